@@ -1,0 +1,76 @@
+"""The tiny interface between tasks and methods: observations in, action chunk out.
+
+Simulators produce :class:`Observation`; scripted experts and learned policies both
+implement :class:`ChunkPolicy`; :class:`RecedingHorizon` turns any of them into the
+step-by-step ``reset()`` / ``act()`` controller that collection and evaluation run.
+This module imports neither simulators nor models, so both can depend on it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+#: Common action: [dx, dy, dz] in metres (world frame), [rx, ry, rz] axis-angle rotation
+#: delta in radians (world frame), gripper command in [-1 (open), 1 (closed)].
+ACTION_DIM = 7
+
+
+@dataclass
+class Frame:
+    """One camera's image at one step: ``rgb`` (H, W, 3) uint8, ``seg`` (H, W) uint8 semantic ids."""
+
+    rgb: np.ndarray
+    seg: np.ndarray
+
+
+@dataclass
+class Observation:
+    """What the robot sees and feels at one step.
+
+    ``privileged`` is simulator ground truth (object poses, ...): scripted experts and
+    detectors may read it, learned policies must not.
+    """
+
+    frames: dict[str, Frame]
+    proprio: np.ndarray
+    privileged: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+@runtime_checkable
+class ChunkPolicy(Protocol):
+    """Anything that maps an observation and an instruction to an action chunk."""
+
+    def reset(self) -> None:
+        """Forget the previous episode."""
+
+    def predict_chunk(self, observation: Observation, instruction: str) -> np.ndarray:
+        """A (K, ACTION_DIM) float array of the next K actions."""
+
+
+class RecedingHorizon:
+    """Execute a :class:`ChunkPolicy` step by step, re-planning every ``replan_every`` steps."""
+
+    def __init__(self, policy: ChunkPolicy, replan_every: int = 1):
+        if replan_every < 1:
+            raise ValueError("replan_every must be >= 1")
+        self.policy = policy
+        self.replan_every = int(replan_every)
+        self._chunk: np.ndarray | None = None
+        self._i = 0
+
+    def reset(self) -> None:
+        self.policy.reset()
+        self._chunk, self._i = None, 0
+
+    def act(self, observation: Observation, instruction: str) -> np.ndarray:
+        if self._chunk is None or self._i >= min(self.replan_every, len(self._chunk)):
+            chunk = np.asarray(self.policy.predict_chunk(observation, instruction), dtype=np.float32)
+            if chunk.ndim != 2 or chunk.shape[1] != ACTION_DIM or len(chunk) == 0:
+                raise ValueError(f"policy returned a chunk of shape {chunk.shape}, expected (K, {ACTION_DIM})")
+            self._chunk, self._i = chunk, 0
+        action = self._chunk[self._i]
+        self._i += 1
+        return action

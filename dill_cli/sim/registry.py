@@ -1,0 +1,51 @@
+"""Names of every episode source, resolved lazily so that importing one simulator never
+imports the other (SAPIEN and MuJoCo each take seconds and memory to load).
+
+Names are ``<family>/<task>``: ``maniskill/PickCube-v1``, ``robosuite/Lift``,
+``suite/pick_red`` (the benchmark suite, see :mod:`dill_cli.sim.suite`).
+"""
+
+from __future__ import annotations
+
+import importlib
+
+from dill_cli.sim.recording import EpisodeSource
+
+#: family -> module exposing ``TASKS: list[str]`` and ``make_source(task: str) -> EpisodeSource``
+FAMILIES = {
+    "maniskill": "dill_cli.sim.maniskill_tasks",
+    "robosuite": "dill_cli.sim.robosuite_tasks",
+    "suite": "dill_cli.sim.suite",
+}
+
+
+class UnknownSourceError(ValueError):
+    pass
+
+
+def _module(family: str):
+    if family not in FAMILIES:
+        raise UnknownSourceError(f"unknown simulator family '{family}' (known: {', '.join(FAMILIES)})")
+    return importlib.import_module(FAMILIES[family])
+
+
+def split_name(name: str) -> tuple[str, str]:
+    family, sep, task = name.partition("/")
+    if not sep or not task:
+        raise UnknownSourceError(f"source '{name}' is not of the form <family>/<task> (families: {', '.join(FAMILIES)})")
+    return family, task
+
+
+def check_source(name: str) -> None:
+    """Raise UnknownSourceError unless ``name`` names a known task (imports that family)."""
+    family, task = split_name(name)
+    tasks = _module(family).TASKS
+    if task not in tasks:
+        raise UnknownSourceError(f"unknown {family} task '{task}' (known: {', '.join(tasks)})")
+
+
+def make_source(name: str) -> EpisodeSource:
+    """Build the episode source ``<family>/<task>``."""
+    check_source(name)
+    family, task = split_name(name)
+    return _module(family).make_source(task)
