@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib
 
+from dill_cli.errors import ConfigError
 from dill_cli.sim.recording import EpisodeSource
 
 #: family -> module exposing ``TASKS: list[str]`` and ``make_source(task: str) -> EpisodeSource``
@@ -19,8 +20,8 @@ FAMILIES = {
 }
 
 
-class UnknownSourceError(ValueError):
-    pass
+class UnknownSourceError(ConfigError):
+    """A task name in params that no simulator family knows (exit code 2)."""
 
 
 def _module(family: str):

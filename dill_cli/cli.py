@@ -1,0 +1,104 @@
+"""The ``dill`` command line: one thin command per stage.
+
+Each command parses its options, loads its ``params.yaml`` section (with ``--set``
+overrides) and calls one ``run_<stage>`` function. Errors the user can fix end with one
+red line and a non-zero exit code (2 for configuration errors), never a traceback.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.table import Table
+
+from dill_cli.errors import ConfigError, DillError
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+app = typer.Typer(
+    name="dill",
+    help="Train and audit robot VLA policies with Domain-Invariant Latent Lookahead (DILL).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+console = Console(stderr=True)
+
+
+@app.callback()
+def _root() -> None:
+    """Train and audit robot VLA policies with Domain-Invariant Latent Lookahead (DILL)."""
+
+ParamsOpt = typer.Option(Path("params.yaml"), "--params", help="Parameters file (YAML).")
+SetOpt = typer.Option(None, "--set", help="Override a parameter: --set collect.resolution=32 (repeatable).")
+
+
+def progress_bar() -> Progress:
+    return Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                    TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn(), console=console)
+
+
+def _human_bytes(n: float) -> str:
+    for unit in ("B", "KB", "MB", "GB"):
+        if n < 1024 or unit == "GB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024
+    return f"{n:.1f} GB"
+
+
+@app.command()
+def collect(
+    split: List[str] = typer.Option(None, "--split", help="source, confounded or original (repeatable; default all)."),
+    params: Path = ParamsOpt,
+    overrides: Optional[List[str]] = SetOpt,
+) -> None:
+    """Record expert demonstrations: the multi-view source collection and the suite's splits."""
+    from dill_cli.config import load_section
+    from dill_cli.data.collect import SPLITS, run_collect
+
+    cfg = load_section("collect", params, overrides)
+    splits = list(split) if split else list(SPLITS)
+    for s in splits:
+        if s not in SPLITS:
+            raise ConfigError(f"unknown split '{s}' (known: {', '.join(SPLITS)})")
+    t0 = time.perf_counter()
+    with progress_bar() as progress:
+        summaries = run_collect(cfg, splits, progress)
+    table = Table(title=f"dill collect — {time.perf_counter() - t0:.0f} s")
+    for col in ("split", "episodes", "expert success", "frames", "bytes", "seconds", "file"):
+        table.add_column(col, justify="left" if col in ("split", "file") else "right")
+    for s in summaries:
+        table.add_row(s.split, str(s.episodes), f"{s.expert_success_rate:.0%}", str(s.frames), _human_bytes(s.bytes),
+                      f"{s.seconds:.0f}", s.path)
+    Console().print(table)
+
+
+def main() -> None:
+    """Entry point: run the app and turn user errors into one line."""
+    try:
+        app(standalone_mode=False)
+    except DillError as e:
+        console.print(f"[bold red]error:[/] {e}", highlight=False, soft_wrap=True)
+        sys.exit(e.exit_code)
+    except KeyboardInterrupt:
+        console.print("[bold red]interrupted[/]")
+        sys.exit(130)
+    except Exception as e:
+        # Usage errors of typer's (vendored) click: a one-line message and exit code 2.
+        if hasattr(e, "format_message") and hasattr(e, "exit_code"):
+            message = e.format_message()
+            if message:  # empty for "no command given", where the help was just shown
+                console.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
+            sys.exit(e.exit_code or 2)
+        raise
+
+
+if __name__ == "__main__":
+    main()

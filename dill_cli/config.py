@@ -1,0 +1,207 @@
+"""Typed configuration for every ``params.yaml`` section, with strict validation.
+
+``params.yaml`` is the single source of hyper-parameters. A stage reads its section with
+:func:`load_section`; ``--set a.b.c=value`` overrides are applied to the raw YAML first
+(the value parsed as YAML, so ``--set collect.workers=1`` is an int), then the result is
+checked against the dataclass: unknown keys and values of the wrong type raise
+:class:`ConfigError` naming the key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+from dill_cli.errors import ConfigError
+
+T = TypeVar("T")
+
+
+# --- sections ---------------------------------------------------------------------------------
+
+@dataclass
+class SourceCollectConfig:
+    """The multi-view source collection (encoder/policy pretraining data)."""
+
+    tasks: list[str] = field(default_factory=lambda: ["maniskill/PickCube-v1", "robosuite/Lift"])
+    episodes_per_task: int = 4
+    #: one camera per azimuth; every episode is rendered from all of them
+    azimuths: list[float] = field(default_factory=lambda: [0.0, 30.0, 60.0, 90.0])
+    #: None: the scene's default elevation
+    elevation: float | None = None
+
+
+@dataclass
+class ConfoundedSplitConfig:
+    """The shortcut-confounded downstream split: Task-L seen only left, Task-R only right."""
+
+    episodes_per_task: int = 4
+    left_range: list[float] = field(default_factory=lambda: [10.0, 25.0])
+    right_range: list[float] = field(default_factory=lambda: [55.0, 70.0])
+
+
+@dataclass
+class OriginalSplitConfig:
+    """The original downstream split: all tasks at one nominal view."""
+
+    episodes_per_task: int = 4
+    azimuth: float = 40.0
+
+
+@dataclass
+class CollectConfig:
+    seed: int = 0
+    resolution: int = 64
+    #: worker processes; each renders on its own core
+    workers: int = 2
+    #: failed expert episodes are retried with a new seed this many times
+    max_retries: int = 5
+    out_dir: str = "data"
+    source: SourceCollectConfig = field(default_factory=SourceCollectConfig)
+    confounded: ConfoundedSplitConfig = field(default_factory=ConfoundedSplitConfig)
+    original: OriginalSplitConfig = field(default_factory=OriginalSplitConfig)
+
+    def validate(self) -> None:
+        _require(self.resolution >= 16, "collect.resolution", "must be >= 16")
+        _require(self.workers >= 1, "collect.workers", "must be >= 1")
+        _require(self.max_retries >= 0, "collect.max_retries", "must be >= 0")
+        for name in ("source", "confounded", "original"):
+            _require(getattr(self, name).episodes_per_task >= 1, f"collect.{name}.episodes_per_task", "must be >= 1")
+        _require(len(self.source.azimuths) >= 1, "collect.source.azimuths", "needs at least one camera")
+        _require(len(self.source.tasks) >= 1, "collect.source.tasks", "needs at least one task")
+        for key in ("left_range", "right_range"):
+            r = getattr(self.confounded, key)
+            _require(len(r) == 2 and r[0] <= r[1], f"collect.confounded.{key}", "must be [low, high] with low <= high")
+
+
+SECTIONS: dict[str, type] = {"collect": CollectConfig}
+
+
+# --- loading -------------------------------------------------------------------------------------
+
+def _require(ok: bool, key: str, why: str) -> None:
+    if not ok:
+        raise ConfigError(f"bad value for '{key}': {why}")
+
+
+def read_params(path: str | Path) -> dict:
+    path = Path(path)
+    if not path.exists():
+        raise ConfigError(f"params file not found: {path}")
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as e:
+        raise ConfigError(f"{path}: not valid YAML ({str(e).splitlines()[0]})") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: the top level must be a mapping of sections")
+    return data
+
+
+def apply_overrides(data: dict, overrides: list[str]) -> dict:
+    """Apply ``key.path=value`` strings to a nested dict (values parsed as YAML)."""
+    for item in overrides:
+        key, sep, raw = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"--set expects key=value, got '{item}'")
+        try:
+            value = yaml.safe_load(raw) if raw.strip() else None
+        except yaml.YAMLError:
+            value = raw
+        node = data
+        parts = key.strip().split(".")
+        for i, part in enumerate(parts[:-1]):
+            nxt = node.get(part) if isinstance(node, dict) else None
+            if nxt is None and isinstance(node, dict):
+                nxt = node[part] = {}
+            if not isinstance(nxt, dict):
+                raise ConfigError(f"unknown parameter '{key}' ('{'.'.join(parts[:i + 1])}' is not a section)")
+            node = nxt
+        node[parts[-1]] = value
+    return data
+
+
+def _check_value(value: Any, tp: Any, key: str) -> Any:
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        args = typing.get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for a in args:
+            if a is type(None):
+                continue
+            try:
+                return _check_value(value, a, key)
+            except ConfigError as e:
+                errors.append(e)
+        raise errors[0]
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, dict):
+            raise ConfigError(f"bad value for '{key}': expected a mapping, got {value!r}")
+        return _build(tp, value, key)
+    if origin is list:
+        (inner,) = typing.get_args(tp)
+        if not isinstance(value, list):
+            raise ConfigError(f"bad value for '{key}': expected a list, got {value!r}")
+        return [_check_value(v, inner, f"{key}[{i}]") for i, v in enumerate(value)]
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise ConfigError(f"bad value for '{key}': expected a mapping, got {value!r}")
+        return dict(value)
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"bad value for '{key}': expected true/false, got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"bad value for '{key}': expected an integer, got {value!r}")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"bad value for '{key}': expected a number, got {value!r}")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"bad value for '{key}': expected a string, got {value!r}")
+        return value
+    return value
+
+
+def _build(cls: type[T], data: dict, prefix: str) -> T:
+    hints = typing.get_type_hints(cls)
+    names = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(set(data) - set(names))
+    if unknown:
+        raise ConfigError(f"unknown parameter '{prefix}.{unknown[0]}' (known in '{prefix}': {', '.join(names)})")
+    kwargs = {k: _check_value(v, hints[k], f"{prefix}.{k}") for k, v in data.items()}
+    return cls(**kwargs)
+
+
+def load_section(section: str, params: str | Path = "params.yaml", overrides: list[str] | None = None) -> Any:
+    """The validated config of ``section`` from ``params`` with ``overrides`` applied.
+
+    Overrides name keys from the top of the file (``collect.resolution=32``); an override
+    of another section is checked against that section too, so typos never pass silently.
+    """
+    if section not in SECTIONS:
+        raise ConfigError(f"unknown section '{section}'")
+    data = apply_overrides(read_params(params), list(overrides or []))
+    for key in data:
+        if key not in SECTIONS:
+            raise ConfigError(f"unknown parameter section '{key}' in {params} (known: {', '.join(SECTIONS)})")
+    configs = {name: _build(cls, data.get(name) or {}, name) for name, cls in SECTIONS.items() if name in data or name == section}
+    cfg = configs[section]
+    if hasattr(cfg, "validate"):
+        cfg.validate()
+    return cfg
+
+
+def to_dict(cfg: Any) -> dict:
+    """A config as plain data (for metadata and metrics files)."""
+    return dataclasses.asdict(cfg)

@@ -1,0 +1,238 @@
+"""``dill collect``: expert demonstrations into episode stores.
+
+Three datasets, each one HDF5 store under ``out_dir``:
+
+* ``source.h5`` — the multi-view source collection (ManiSkill3 motion planners and
+  robosuite scripted experts), every episode rendered from every source camera;
+* ``confounded.h5`` — the benchmark suite's shortcut-confounded split (Task-L only at
+  left azimuths, Task-R only at right azimuths);
+* ``original.h5`` — the suite's original split (all tasks at the nominal view).
+
+Every episode is a job with a seed derived from (collect seed, split, task, episode,
+attempt); jobs run in worker processes and are written in job order, so the files do not
+depend on scheduling. A failed expert episode is retried with the next attempt's seed and
+never stored.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Iterator
+
+import multiprocessing as mp
+import numpy as np
+
+from dill_cli.config import CollectConfig, to_dict
+from dill_cli.errors import DillError
+from dill_cli.sim.recording import EpisodeRecord
+
+SPLITS = ("source", "confounded", "original")
+_SPLIT_IDS = {name: i for i, name in enumerate(SPLITS)}
+
+
+@dataclass(frozen=True)
+class Job:
+    split: str
+    source: str  # registry name, e.g. "suite/pick_red"
+    task_pos: int
+    episode: int
+    azimuths: tuple[float, ...]
+    camera_names: tuple[str, ...]
+    elevation: float | None
+    resolution: int
+    base_seed: int
+    max_retries: int
+
+
+@dataclass
+class JobResult:
+    job: Job
+    record: EpisodeRecord | None
+    attempts: int
+    seconds: float
+    failed_seeds: list[int] = field(default_factory=list)
+
+
+def episode_seed(base: int, split: str, task_pos: int, episode: int, attempt: int) -> int:
+    """A 31-bit seed that depends on every coordinate of the episode and nothing else."""
+    ss = np.random.SeedSequence([base, _SPLIT_IDS[split], task_pos, episode, attempt])
+    return int(ss.generate_state(1)[0] & 0x7FFFFFFF)
+
+
+def _view_rng(base: int, split: str, task_pos: int, episode: int) -> np.random.Generator:
+    return np.random.default_rng([base, _SPLIT_IDS[split], task_pos, episode, 1_000_003])
+
+
+def plan_jobs(cfg: CollectConfig, split: str) -> list[Job]:
+    """Every episode job of ``split``, task-major (so a worker keeps one simulator scene)."""
+    common = dict(resolution=cfg.resolution, base_seed=cfg.seed, max_retries=cfg.max_retries)
+    jobs: list[Job] = []
+    if split == "source":
+        az = tuple(float(a) for a in cfg.source.azimuths)
+        names = tuple(f"az{int(round(a)):03d}" for a in az)
+        if len(set(names)) != len(names):
+            raise DillError("collect.source.azimuths must be distinct whole degrees")
+        for t, src in enumerate(cfg.source.tasks):
+            for e in range(cfg.source.episodes_per_task):
+                jobs.append(Job(split, src, t, e, az, names, cfg.source.elevation, **common))
+        return jobs
+    from dill_cli.sim import suite  # the task list and groups are the protocol's, kept in one place
+
+    for task in suite.SUITE_TASKS:
+        k = int(task.index)
+        if split == "confounded":
+            lo, hi = cfg.confounded.left_range if k in suite.TASK_L else cfg.confounded.right_range
+            n = cfg.confounded.episodes_per_task
+        else:
+            n = cfg.original.episodes_per_task
+        for e in range(n):
+            if split == "confounded":
+                azimuth = float(np.round(_view_rng(cfg.seed, split, k, e).uniform(lo, hi), 2))
+            else:
+                azimuth = float(cfg.original.azimuth)
+            jobs.append(Job(split, f"suite/{task.name}", k, e, (azimuth,), ("main",), None, **common))
+    return jobs
+
+
+# --- workers ---------------------------------------------------------------------------------
+
+_SOURCE_CACHE: dict = {}
+
+
+def _get_source(name: str):
+    """One live simulator scene per worker: switching tasks closes the previous one."""
+    from dill_cli.sim.registry import make_source
+
+    if name not in _SOURCE_CACHE:
+        for old in list(_SOURCE_CACHE.values()):
+            old.close()
+        _SOURCE_CACHE.clear()
+        _SOURCE_CACHE[name] = make_source(name)
+    return _SOURCE_CACHE[name]
+
+
+def _close_sources() -> None:
+    for src in _SOURCE_CACHE.values():
+        src.close()
+    _SOURCE_CACHE.clear()
+
+
+def run_job(job: Job) -> JobResult:
+    """Generate one stored-quality episode, retrying failed expert runs with new seeds."""
+    t0 = time.perf_counter()
+    source = _get_source(job.source)
+    cameras = {n: source.camera_pose(a, elevation=job.elevation) for n, a in zip(job.camera_names, job.azimuths)}
+    failed: list[int] = []
+    for attempt in range(job.max_retries + 1):
+        seed = episode_seed(job.base_seed, job.split, job.task_pos, job.episode, attempt)
+        rec = source.generate(seed, cameras, job.resolution)
+        if rec.success:
+            rec.attrs.update(split=job.split, source=job.source, attempt=attempt, episode=job.episode)
+            return JobResult(job, rec, attempt + 1, time.perf_counter() - t0, failed)
+        failed.append(seed)
+    return JobResult(job, None, job.max_retries + 1, time.perf_counter() - t0, failed)
+
+
+def _init_worker(threads: int) -> None:
+    # Each worker renders on its own share of the cores; llvmpipe and BLAS would otherwise
+    # each start a thread per core and fight over them.
+    for var in ("LP_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[var] = str(threads)
+    os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+def iter_results(jobs: list[Job], workers: int) -> Iterator[JobResult]:
+    """Run jobs, yielding results in job order."""
+    if workers <= 1 or len(jobs) <= 1:
+        try:
+            for job in jobs:
+                yield run_job(job)
+        finally:
+            _close_sources()
+        return
+    threads = max(1, (os.cpu_count() or 2) // workers)
+    ctx = mp.get_context("spawn")  # simulators hold GL/Vulkan contexts that must not be forked
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(threads,)) as pool:
+        # Contiguous blocks per worker keep each worker on one task's scene.
+        yield from pool.map(run_job, jobs, chunksize=max(1, min(8, len(jobs) // (workers * 4) or 1)))
+
+
+# --- the stage ---------------------------------------------------------------------------------
+
+@dataclass
+class SplitSummary:
+    split: str
+    path: str
+    episodes: int
+    attempts: int
+    frames: int
+    bytes: int
+    seconds: float
+    per_task: dict[str, dict] = field(default_factory=dict)
+
+    @property
+    def expert_success_rate(self) -> float:
+        return self.episodes / self.attempts if self.attempts else 0.0
+
+    def to_dict(self) -> dict:
+        d = {k: getattr(self, k) for k in ("split", "path", "episodes", "attempts", "frames", "bytes", "seconds")}
+        d["expert_success_rate"] = self.expert_success_rate
+        d["per_task"] = self.per_task
+        return d
+
+
+def collect_split(cfg: CollectConfig, split: str, progress=None) -> SplitSummary:
+    """Write ``<out_dir>/<split>.h5``; the previous file stays intact until the new one is complete."""
+    from dill_cli.data.store import EpisodeWriter
+    from dill_cli.sim.registry import check_source
+
+    jobs = plan_jobs(cfg, split)
+    for name in sorted({j.source for j in jobs}):
+        check_source(name)
+    path = Path(cfg.out_dir) / f"{split}.h5"
+    meta = {"split": split, "collect": to_dict(cfg)}
+    task_id = progress.add_task(f"{split}", total=len(jobs)) if progress else None
+    t0 = time.perf_counter()
+    summary = SplitSummary(split, str(path), 0, 0, 0, 0, 0.0)
+    with EpisodeWriter(path, meta) as writer:
+        for res in iter_results(jobs, cfg.workers):
+            task_stats = summary.per_task.setdefault(res.job.source, {"episodes": 0, "attempts": 0})
+            task_stats["attempts"] += res.attempts
+            summary.attempts += res.attempts
+            if res.record is None:
+                raise DillError(f"{res.job.source}: the expert failed {res.attempts} attempts in a row "
+                                f"(seeds {res.failed_seeds}); raise collect.max_retries or check the task")
+            writer.append(res.record)
+            task_stats["episodes"] += 1
+            summary.episodes += 1
+            summary.frames += res.record.num_steps * len(res.record.cameras)
+            if progress:
+                rate = summary.episodes / summary.attempts
+                progress.update(task_id, advance=1, description=f"{split}  expert success {rate:.0%}")
+    summary.seconds = time.perf_counter() - t0
+    summary.bytes = path.stat().st_size
+    for stats in summary.per_task.values():
+        stats["expert_success_rate"] = stats["episodes"] / stats["attempts"]
+    return summary
+
+
+def run_collect(cfg: CollectConfig, splits: Iterable[str] = SPLITS, progress=None,
+                reports_dir: str | Path = "reports/collect") -> list[SplitSummary]:
+    """Collect the named splits; write a metrics JSON per split under ``reports_dir``."""
+    from dill_cli.atomic import write_text_atomic
+
+    splits = list(splits)
+    for s in splits:
+        if s not in SPLITS:
+            raise DillError(f"unknown split '{s}' (known: {', '.join(SPLITS)})")
+    summaries = []
+    for split in splits:
+        summary = collect_split(cfg, split, progress)
+        write_text_atomic(Path(reports_dir) / f"{split}.json", json.dumps(summary.to_dict(), indent=2) + "\n")
+        summaries.append(summary)
+    return summaries

@@ -1,0 +1,20 @@
+stages:
+  collect:
+    foreach: [source, confounded, original]
+    do:
+      cmd: dill collect --split ${item}
+      deps:
+        - dill_cli/sim
+        - dill_cli/data/collect.py
+        - dill_cli/data/store.py
+      params:
+        - collect.seed
+        - collect.resolution
+        - collect.max_retries
+        - collect.out_dir
+        - collect.${item}
+      outs:
+        - data/${item}.h5
+      metrics:
+        - reports/collect/${item}.json:
+            cache: false

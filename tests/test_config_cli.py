@@ -1,0 +1,68 @@
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from dill_cli.config import CollectConfig, load_section
+from dill_cli.errors import ConfigError
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_default_params_load():
+    cfg = load_section("collect", REPO / "params.yaml")
+    assert isinstance(cfg, CollectConfig) and cfg.resolution == 64 and len(cfg.source.tasks) >= 6
+
+
+def test_overrides_are_typed(tmp_path):
+    cfg = load_section("collect", REPO / "params.yaml",
+                       ["collect.resolution=32", "collect.source.azimuths=[0, 90]", "collect.source.elevation=20"])
+    assert cfg.resolution == 32 and cfg.source.azimuths == [0.0, 90.0] and cfg.source.elevation == 20.0
+
+
+@pytest.mark.parametrize("override, message", [
+    ("collect.resolutoin=32", "unknown parameter 'collect.resolutoin'"),
+    ("collect.resolution=big", "expected an integer"),
+    ("collect.resolution=8", "must be >= 16"),
+    ("collect.source.tasks=PickCube", "expected a list"),
+    ("collect.confounded.left_range=[30, 10]", "low <= high"),
+    ("nosection.x=1", "unknown parameter section 'nosection'"),
+    ("collect.resolution.x=1", "is not a section"),
+    ("justakey", "expects key=value"),
+])
+def test_bad_overrides(override, message):
+    with pytest.raises(ConfigError, match=message.replace("[", r"\[").replace("(", r"\(")):
+        load_section("collect", REPO / "params.yaml", [override])
+
+
+def _dill(*args, cwd=REPO):
+    return subprocess.run([sys.executable, "-m", "dill_cli.cli", *args], cwd=cwd, capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["collect", "--set", "collect.bogus=1"], "unknown parameter 'collect.bogus'"),
+    (["collect", "--set", "collect.workers=two"], "expected an integer"),
+    (["collect", "--split", "everything"], "unknown split 'everything'"),
+    (["collect", "--params", "missing.yaml"], "params file not found"),
+    (["collect", "--no-such-flag"], "No such option"),
+])
+def test_cli_errors_are_one_line_exit_2(args, needle):
+    r = _dill(*args)
+    assert r.returncode == 2, r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in r.stderr
+
+
+def test_bad_source_task_is_one_line(tmp_path):
+    params = tmp_path / "p.yaml"
+    params.write_text((REPO / "params.yaml").read_text())
+    r = _dill("collect", "--split", "source", "--params", str(params),
+              "--set", "collect.source.tasks=[maniskill/NoSuchTask-v9]", "--set", f"collect.out_dir={tmp_path}")
+    assert r.returncode == 2 and "unknown maniskill task 'NoSuchTask-v9'" in r.stderr
+    assert "Traceback" not in r.stderr and not list(tmp_path.glob("*.h5"))
+
+
+def test_help_lists_stages():
+    r = _dill("--help")
+    assert r.returncode == 0 and "collect" in r.stdout

@@ -1,0 +1,109 @@
+import h5py
+import numpy as np
+import pytest
+
+from dill_cli.data.store import FORMAT_VERSION, EpisodeStore, EpisodeWriter
+from dill_cli.errors import DataError
+
+
+def _write(path, records, meta=None):
+    with EpisodeWriter(path, meta or {"k": 1}) as w:
+        for r in records:
+            w.append(r)
+
+
+def test_round_trip(tmp_path, record_factory):
+    recs = [record_factory(seed=s, steps=5 + s) for s in range(3)]
+    path = tmp_path / "d.h5"
+    _write(path, recs, {"split": "x"})
+    with EpisodeStore(path) as store:
+        assert len(store) == 3 and store.meta == {"split": "x"}
+        for i, rec in enumerate(recs):
+            got = store.episode(i)
+            assert got.instruction == rec.instruction and got.seed == rec.seed and got.success
+            assert got.num_steps == rec.num_steps and got.attrs == rec.attrs
+            np.testing.assert_array_equal(got.actions, rec.actions)
+            np.testing.assert_array_equal(got.states, rec.states)
+            assert got.segmentation_labels == rec.segmentation_labels
+            for cam, track in rec.cameras.items():
+                np.testing.assert_array_equal(got.cameras[cam].rgb, track.rgb)
+                np.testing.assert_array_equal(got.cameras[cam].seg, track.seg)
+                assert got.cameras[cam].pose == track.pose
+            rgb, seg = store.frames(i, "az045", 1, 3)
+            np.testing.assert_array_equal(rgb, rec.cameras["az045"].rgb[1:3])
+        assert store.infos[2].num_steps == 7 and store.infos[0].cameras == ("az000", "az045")
+
+
+def test_same_records_same_bytes(tmp_path, record_factory):
+    recs = [record_factory(seed=s) for s in range(2)]
+    _write(tmp_path / "a.h5", recs)
+    _write(tmp_path / "b.h5", recs)
+    assert (tmp_path / "a.h5").read_bytes() == (tmp_path / "b.h5").read_bytes()
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(DataError, match="no such episode file"):
+        EpisodeStore(tmp_path / "nope.h5")
+
+
+def test_truncated_file(tmp_path, record_factory):
+    path = tmp_path / "d.h5"
+    _write(path, [record_factory(seed=s) for s in range(3)])
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    with pytest.raises(DataError, match=str(path)):
+        EpisodeStore(path)
+
+
+def test_foreign_files(tmp_path):
+    text = tmp_path / "notes.h5"
+    text.write_text("hello")
+    with pytest.raises(DataError, match="cannot open"):
+        EpisodeStore(text)
+    other = tmp_path / "other.h5"
+    with h5py.File(other, "w") as f:
+        f.create_dataset("x", data=[1, 2, 3])
+    with pytest.raises(DataError, match="not a dill episode file"):
+        EpisodeStore(other)
+
+
+def test_wrong_version(tmp_path, record_factory):
+    path = tmp_path / "d.h5"
+    _write(path, [record_factory()])
+    with h5py.File(path, "r+") as f:
+        f.attrs["format_version"] = FORMAT_VERSION + 1
+    with pytest.raises(DataError, match="format version"):
+        EpisodeStore(path)
+
+
+def test_killed_writer_leaves_old_file_intact(tmp_path, record_factory):
+    path = tmp_path / "d.h5"
+    _write(path, [record_factory(seed=1)])
+    before = path.read_bytes()
+    with pytest.raises(RuntimeError):
+        with EpisodeWriter(path) as w:
+            w.append(record_factory(seed=2))
+            raise RuntimeError("killed")
+    assert path.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["d.h5"]
+
+
+def test_unfinished_file_is_rejected(tmp_path, record_factory):
+    # What a SIGKILL leaves behind: the temporary file, never renamed and never marked complete.
+    w = EpisodeWriter(tmp_path / "d.h5")
+    w.append(record_factory())
+    w._f.flush()
+    tmp = w._tmp
+    with pytest.raises(DataError, match="incomplete"):
+        EpisodeStore(tmp)
+    w.abort()
+    assert not (tmp_path / "d.h5").exists() and not tmp.exists()
+
+
+def test_inconsistent_record_is_refused(tmp_path, record_factory):
+    rec = record_factory()
+    rec.actions = rec.actions[:-1]
+    with pytest.raises(ValueError, match="expected \(5, N\)"):
+        with EpisodeWriter(tmp_path / "d.h5") as w:
+            w.append(rec)
+    assert not (tmp_path / "d.h5").exists()
