@@ -44,7 +44,13 @@ if [ -x "$VENV/bin/python" ] && [ "$(cat "$VENV/.dill-stamp" 2>/dev/null)" = "$s
 fi
 log "creating the virtual environment in $VENV"
 [ -x "$VENV/bin/python" ] || "$PY" -m venv "$VENV"
-pip_() { "$VENV/bin/python" -m pip --disable-pip-version-check -q "$@"; }
+PIP_LOG="$VENV/setup-pip.log"
+: > "$PIP_LOG"
+# pip's output goes to a log (this machine's pip prints a warning per package); shown on failure.
+pip_() {
+  "$VENV/bin/python" -m pip --disable-pip-version-check "$@" >>"$PIP_LOG" 2>&1 \
+    || { tail -n 30 "$PIP_LOG" >&2; log "pip failed; full log: $PIP_LOG"; exit 1; }
+}
 # torch first, as the CPU build: a plain `pip install torch` from PyPI pulls a multi-GB CUDA build.
 if ! "$VENV/bin/python" -c 'import torch, sys; sys.exit(torch.__version__ != "2.13.0+cpu")' 2>/dev/null; then
   wheel=$(ls /opt/wheels/torch-2.13.0+cpu-*.whl 2>/dev/null | head -n1 || true)

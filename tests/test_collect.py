@@ -1,0 +1,74 @@
+"""A smoke `dill collect` through the real simulators, and the collection's invariants."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dill_cli.config import load_section
+from dill_cli.data.collect import episode_seed, plan_jobs, run_job
+from dill_cli.data.store import EpisodeStore
+from dill_cli.sim import suite
+
+REPO = Path(__file__).resolve().parents[1]
+SMOKE = REPO / "configs" / "smoke.yaml"
+
+
+def test_plan_is_deterministic_and_confounded():
+    cfg = load_section("collect", SMOKE, ["collect.confounded.episodes_per_task=3"])
+    jobs = plan_jobs(cfg, "confounded")
+    assert jobs == plan_jobs(cfg, "confounded")
+    assert len(jobs) == 3 * len(suite.SUITE_TASKS)
+    for j in jobs:
+        (az,) = j.azimuths
+        lo, hi = (10, 25) if j.task_pos in suite.TASK_L else (55, 70)
+        assert lo <= az <= hi
+    assert len({j.azimuths for j in jobs}) > 3  # views vary within a range
+    assert {j.azimuths for j in plan_jobs(cfg, "original")} == {(40.0,)}
+
+
+def test_seeds_differ_per_coordinate():
+    seeds = {episode_seed(0, s, t, e, a) for s in ("source", "confounded") for t in range(3) for e in range(3) for a in range(2)}
+    assert len(seeds) == 2 * 3 * 3 * 2
+
+
+def test_run_job_is_reproducible():
+    cfg = load_section("collect", SMOKE)
+    job = plan_jobs(cfg, "confounded")[0]
+    a, b = run_job(job), run_job(job)
+    assert a.record is not None and a.record.success
+    np.testing.assert_array_equal(a.record.actions, b.record.actions)
+    np.testing.assert_array_equal(a.record.cameras["main"].rgb, b.record.cameras["main"].rgb)
+
+
+@pytest.fixture(scope="module")
+def smoke_collect(tmp_path_factory):
+    out = tmp_path_factory.mktemp("collect")
+    r = subprocess.run([sys.executable, "-m", "dill_cli.cli", "collect", "--params", str(SMOKE),
+                        "--set", f"collect.out_dir={out}"], cwd=out, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return out, r
+
+
+def test_smoke_collect_writes_valid_splits(smoke_collect):
+    out, r = smoke_collect
+    assert "dill collect" in r.stdout and "expert success" in r.stdout
+    with EpisodeStore(out / "source.h5") as s:
+        assert len(s) == 2 and {i.simulator for i in s.infos} == {"maniskill", "robosuite"}
+        for info in s.infos:
+            assert info.success and info.cameras == ("az000", "az090")
+            rgb, seg = s.frames(info.index, "az090")
+            assert rgb.shape[1:] == (32, 32, 3) and rgb.dtype == np.uint8 and seg.shape == rgb.shape[:3]
+    with EpisodeStore(out / "confounded.h5") as s:
+        assert len(s) == len(suite.SUITE_TASKS)
+        for info in s.infos:
+            k = info.extra["task_index"]
+            assert info.success and info.extra["executed_task"] == k
+            assert (10 <= info.view_azimuth <= 25) if k in suite.TASK_L else (55 <= info.view_azimuth <= 70)
+    with EpisodeStore(out / "original.h5") as s:
+        assert {i.view_azimuth for i in s.infos} == {40.0}
+    metrics = json.loads((out / "reports" / "collect" / "source.json").read_text())
+    assert metrics["episodes"] == 2 and 0 < metrics["expert_success_rate"] <= 1
