@@ -132,6 +132,7 @@ def run_job(job: Job) -> JobResult:
         seed = episode_seed(job.base_seed, job.split, job.task_pos, job.episode, attempt)
         rec = source.generate(seed, cameras, job.resolution)
         if rec.success:
+            rec.task_id = job.source  # one naming scheme across simulators: <family>/<task>
             rec.attrs.update(split=job.split, source=job.source, attempt=attempt, episode=job.episode)
             return JobResult(job, rec, attempt + 1, time.perf_counter() - t0, failed)
         failed.append(seed)

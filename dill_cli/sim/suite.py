@@ -1,0 +1,299 @@
+"""The benchmark suite (our LIBERO stand-in): one robosuite tabletop, a Panda, five cubes.
+
+Ten language tasks, indexed 0..9: 0-4 "pick up the {colour} cube", 5-9 "point at the
+{colour} cube" for red, green, blue, yellow, purple. The cube layout is a pure function of
+the episode seed (:func:`cube_layout`). :class:`ExecutedTaskDetector` says which of the
+ten tasks an episode actually executed (only coherent executions count); success of task
+k is "the detector says k".
+
+Cameras: :func:`suite_camera` places a third-person camera on a circle around the
+workspace (azimuth in degrees, :class:`~dill_cli.sim.base.CameraPose` convention).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from dill_cli.sim.base import CameraPose
+from dill_cli.sim.recording import EpisodeRecord, record_rollout
+from dill_cli.sim.robosuite_adapter import RobosuiteAdapter, import_robosuite, make_env
+
+COLOURS: dict[str, tuple[float, float, float, float]] = {
+    "red": (0.85, 0.1, 0.1, 1.0),
+    "green": (0.1, 0.7, 0.15, 1.0),
+    "blue": (0.1, 0.25, 0.9, 1.0),
+    "yellow": (0.95, 0.85, 0.1, 1.0),
+    "purple": (0.55, 0.15, 0.75, 1.0),
+}
+COLOUR_NAMES = list(COLOURS)
+CUBE_HALF = 0.025  # 5 cm cubes: >= ~5 px wide at 64x64 from the default camera
+TABLE_TOP_Z = 0.8
+
+#: Cube centres are sampled in this box (world x, y), in the Panda's easy reach (its base
+#: stands at x = -0.56), with at least MIN_SEPARATION between centres.
+LAYOUT_X = (-0.17, 0.13)
+LAYOUT_Y = (-0.2, 0.2)
+MIN_SEPARATION = 0.10
+MAX_YAW = np.pi / 6
+
+#: Detector thresholds (metres, control steps).
+LIFT_HEIGHT = 0.05  # a cube counts as lifted when its centre rose this much above its rest height
+DOWN_TOLERANCE = 0.02  # every other cube must stay within this of its rest height
+POINT_RADIUS = 0.025  # horizontal distance of the end-effector tip from the cube centre
+POINT_HEIGHT = (0.005, 0.06)  # tip height above the cube's top face
+POINT_HOLD_STEPS = 4
+
+#: Default third-person camera (the circle the azimuth moves on).
+CAMERA_TARGET = (-0.08, 0.0, 0.9)
+CAMERA_ELEVATION = 38.0
+CAMERA_DISTANCE = 1.0
+CAMERA_FOVY = 44.0
+NOMINAL_AZIMUTH = 40.0
+
+#: Control steps per episode (10 Hz); experts finish in ~25 (pick) / ~12 (point).
+MAX_STEPS = {"pick": 50, "point": 30}
+SETTLE_STEPS = 2
+
+
+@dataclass(frozen=True)
+class SuiteTask:
+    index: int
+    name: str  # e.g. "pick_red"
+    verb: str  # "pick" or "point"
+    colour: str
+    instruction: str
+
+
+SUITE_TASKS: list[SuiteTask] = [
+    SuiteTask(i, f"pick_{c}", "pick", c, f"pick up the {c} cube") for i, c in enumerate(COLOUR_NAMES)
+] + [SuiteTask(5 + i, f"point_{c}", "point", c, f"point at the {c} cube") for i, c in enumerate(COLOUR_NAMES)]
+TASKS: list[str] = [t.name for t in SUITE_TASKS]
+TASK_L = (0, 1, 3, 5, 8)
+TASK_R = (2, 4, 6, 7, 9)
+_BY_NAME = {t.name: t for t in SUITE_TASKS}
+
+
+def task_by_name(name: str) -> SuiteTask:
+    """The suite task called ``name`` (``pick_red`` ... ``point_purple``)."""
+    if name not in _BY_NAME:
+        raise ValueError(f"unknown suite task '{name}' (known: {', '.join(TASKS)})")
+    return _BY_NAME[name]
+
+
+def cube_name(colour: str) -> str:
+    return f"{colour}_cube"
+
+
+def suite_camera(azimuth: float, elevation: float | None = None, distance: float | None = None,
+                 roll: float = 0.0) -> CameraPose:
+    """The suite's third-person camera at ``azimuth`` degrees (None: the suite defaults)."""
+    return CameraPose(azimuth=float(azimuth), elevation=CAMERA_ELEVATION if elevation is None else float(elevation),
+                      distance=CAMERA_DISTANCE if distance is None else float(distance), roll=float(roll),
+                      fovy=CAMERA_FOVY, target=CAMERA_TARGET)
+
+
+def cube_layout(seed: int) -> np.ndarray:
+    """(5, 3) array of cube (x, y, yaw), a pure function of ``seed``, cubes well separated."""
+    rng = np.random.default_rng([int(seed), 5])
+    while True:  # rejection sampling; the box is roomy enough that this ends fast
+        xy = np.column_stack([rng.uniform(*LAYOUT_X, size=5), rng.uniform(*LAYOUT_Y, size=5)])
+        d = np.linalg.norm(xy[:, None] - xy[None], axis=-1) + np.eye(5)
+        if d.min() >= MIN_SEPARATION:
+            return np.column_stack([xy, rng.uniform(-MAX_YAW, MAX_YAW, size=5)])
+
+
+# --- the robosuite environment ---------------------------------------------------------------
+def _scene_class():
+    """robosuite environment class of the suite scene (built lazily: importing robosuite is slow)."""
+    import_robosuite()
+    from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
+    from robosuite.models.arenas import TableArena
+    from robosuite.models.objects import BoxObject
+    from robosuite.models.tasks import ManipulationTask
+
+    class SuiteScene(ManipulationEnv):
+        """Table, Panda, five coloured cubes placed by :func:`cube_layout` of ``layout_seed``."""
+
+        def __init__(self, **kwargs):
+            self.table_full_size = (0.8, 0.8, 0.05)
+            self.table_offset = np.array((0.0, 0.0, TABLE_TOP_Z))
+            self.layout_seed = 0
+            super().__init__(**kwargs)
+
+        def _load_model(self):
+            super()._load_model()
+            robot = self.robots[0]
+            robot.robot_model.set_base_xpos(robot.robot_model.base_xpos_offset["table"](self.table_full_size[0]))
+            arena = TableArena(table_full_size=self.table_full_size, table_offset=self.table_offset)
+            arena.set_origin([0, 0, 0])
+            self.cubes = [BoxObject(name=cube_name(c), size=[CUBE_HALF] * 3, rgba=COLOURS[c]) for c in COLOUR_NAMES]
+            self.model = ManipulationTask(mujoco_arena=arena, mujoco_robots=[r.robot_model for r in self.robots],
+                                          mujoco_objects=self.cubes)
+
+        def _reset_internal(self):
+            super()._reset_internal()
+            for (x, y, yaw), cube in zip(cube_layout(self.layout_seed), self.cubes):
+                quat = np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])  # wxyz about z
+                self.sim.data.set_joint_qpos(cube.joints[0], np.concatenate([[x, y, TABLE_TOP_Z + CUBE_HALF], quat]))
+
+        def reward(self, action=None):
+            return 0.0
+
+        def _check_success(self):
+            return False
+
+    return SuiteScene
+
+
+# --- which task was executed --------------------------------------------------------------------
+class ExecutedTaskDetector:
+    """Which of the ten suite tasks an episode executed, from privileged state per step.
+
+    * pick k: cube k's centre rose >= :data:`LIFT_HEIGHT` above its rest height while
+      every other cube stayed within :data:`DOWN_TOLERANCE` of its own;
+    * point k: the end-effector tip stayed within :data:`POINT_RADIUS` horizontally of
+      cube k and :data:`POINT_HEIGHT` above its top face for :data:`POINT_HOLD_STEPS`
+      consecutive steps, with no cube lifted.
+
+    The first coherent execution is latched: ``executed()`` is then that task's index;
+    before any (an arm hovering between cubes, a cube knocked over, ...) it is None.
+    """
+
+    def __init__(self):
+        self.reset()
+
+    def reset(self) -> None:
+        self._rest_z: np.ndarray | None = None
+        self._hold = np.zeros(len(COLOUR_NAMES), dtype=int)
+        self._executed: int | None = None
+
+    def update(self, privileged: dict[str, np.ndarray]) -> int | None:
+        """Feed one step's privileged state; returns ``executed()``."""
+        pos = np.stack([np.asarray(privileged[f"{cube_name(c)}_pos"], np.float64) for c in COLOUR_NAMES])
+        if self._rest_z is None:
+            self._rest_z = pos[:, 2].copy()
+        if self._executed is not None:
+            return self._executed
+        rise = pos[:, 2] - self._rest_z
+        lifted = rise >= LIFT_HEIGHT
+        if lifted.sum() == 1:
+            k = int(np.flatnonzero(lifted)[0])
+            if np.all(np.delete(np.abs(rise), k) <= DOWN_TOLERANCE):
+                self._executed = k  # pick tasks are 0..4 in colour order
+                return self._executed
+        if lifted.any():
+            self._hold[:] = 0
+            return None
+        tip = np.asarray(privileged["ee_pos"], np.float64)
+        horiz = np.linalg.norm(pos[:, :2] - tip[None, :2], axis=1)
+        above = tip[2] - (pos[:, 2] + CUBE_HALF)
+        near = (horiz <= POINT_RADIUS) & (above >= POINT_HEIGHT[0]) & (above <= POINT_HEIGHT[1])
+        self._hold = np.where(near, self._hold + 1, 0)
+        held = np.flatnonzero(self._hold >= POINT_HOLD_STEPS)
+        if len(held) == 1:
+            self._executed = len(COLOUR_NAMES) + int(held[0])
+        return self._executed
+
+    def executed(self) -> int | None:
+        """Index of the executed task, or None while nothing coherent has been done."""
+        return self._executed
+
+
+def executed_task(privileged_sequence: Sequence[dict[str, np.ndarray]]) -> int | None:
+    """The task executed over a whole episode's privileged states (None: nothing coherent)."""
+    det = ExecutedTaskDetector()
+    for p in privileged_sequence:
+        det.update(p)
+    return det.executed()
+
+
+# --- the adapter ------------------------------------------------------------------------------------
+class SuiteEnv(RobosuiteAdapter):
+    """The suite scene for one commanded task, with cameras and the executed-task detector.
+
+    ``task`` is a task index or name. ``success()`` is True when the detector reports the
+    commanded task; ``executed_task()`` is what was actually executed (None: nothing).
+    """
+
+    def __init__(self, task: int | str = 0, resolution: int = 64, cameras: dict[str, CameraPose] | None = None,
+                 robot_render: str = "collision", control_freq: int | None = None):
+        self.task = SUITE_TASKS[task] if isinstance(task, (int, np.integer)) else task_by_name(task)
+        kwargs = {} if control_freq is None else {"control_freq": control_freq}
+        env = make_env(_scene_class(), **kwargs)
+        cams = {"view": suite_camera(NOMINAL_AZIMUTH)} if cameras is None else cameras
+        super().__init__(env, self.task.name, self.task.instruction, resolution, cams,
+                         objects={cube_name(c): cube for c, cube in zip(COLOUR_NAMES, env.cubes)},
+                         robot_render=robot_render)
+        self.detector = ExecutedTaskDetector()
+
+    def set_task(self, task: int | str) -> None:
+        """Command another task in the same scene (no rebuild)."""
+        self.task = SUITE_TASKS[task] if isinstance(task, (int, np.integer)) else task_by_name(task)
+        self.task_id, self.instruction = self.task.name, self.task.instruction
+
+    def reset(self, seed: int) -> None:
+        self.env.layout_seed = int(seed)
+        super().reset(seed)
+        self.detector.reset()
+        self.detector.update(self.privileged())
+
+    def step(self, action: np.ndarray):
+        result = super().step(action)
+        self.detector.update(self.privileged())
+        result.success = self.success()
+        result.info["executed_task"] = self.executed_task()
+        return result
+
+    def executed_task(self) -> int | None:
+        return self.detector.executed()
+
+    def success(self) -> bool:
+        return self.detector.executed() == self.task.index
+
+
+# --- episode source -------------------------------------------------------------------------------
+class SuiteSource:
+    """Expert demonstrations of one suite task (an :class:`~dill_cli.sim.recording.EpisodeSource`)."""
+
+    simulator = "robosuite"
+
+    def __init__(self, task_name: str):
+        self.task = task_by_name(task_name)
+        self.task_id, self.instruction = self.task.name, self.task.instruction
+        self._env: SuiteEnv | None = None
+
+    def camera_pose(self, azimuth: float, elevation: float | None = None, distance: float | None = None,
+                    roll: float = 0.0) -> CameraPose:
+        return suite_camera(azimuth, elevation, distance, roll)
+
+    def generate(self, seed: int, cameras: dict[str, CameraPose], resolution: int) -> EpisodeRecord:
+        from dill_cli.interface import RecedingHorizon
+        from dill_cli.sim.experts import SuiteExpert
+
+        if self._env is None:
+            self._env = SuiteEnv(self.task.index, resolution=resolution, cameras=cameras)
+        env = self._env
+        env.resolution = int(resolution)
+        for name in [n for n in env.cameras if n not in cameras]:
+            del env.cameras[name]  # keep slots bound; only the requested cameras are rendered
+        for name, pose in cameras.items():
+            env.set_camera(name, pose)
+        controller = RecedingHorizon(SuiteExpert(), replan_every=1)
+        controller.reset()
+        rec = record_rollout(env, controller.act, seed, MAX_STEPS[self.task.verb], settle_steps=SETTLE_STEPS)
+        executed = env.executed_task()
+        rec.attrs.update(executed_task=-1 if executed is None else int(executed), task_index=self.task.index)
+        return rec
+
+    def close(self) -> None:
+        if self._env is not None:
+            self._env.close()
+            self._env = None
+
+
+def make_source(task_name: str) -> SuiteSource:
+    """Episode source for suite task ``task_name`` (see :data:`TASKS`)."""
+    return SuiteSource(task_name)
