@@ -71,12 +71,12 @@ def collect(
     t0 = time.perf_counter()
     with progress_bar() as progress:
         summaries = run_collect(cfg, splits, progress)
-    table = Table(title=f"dill collect — {time.perf_counter() - t0:.0f} s")
-    for col in ("split", "episodes", "expert success", "frames", "bytes", "seconds", "file"):
-        table.add_column(col, justify="left" if col in ("split", "file") else "right")
+    table = Table(title=f"dill collect — {time.perf_counter() - t0:.0f} s, files in {cfg.out_dir}/")
+    for col in ("split", "episodes", "expert success", "frames", "size", "seconds"):
+        table.add_column(col, justify="left" if col == "split" else "right", no_wrap=True)
     for s in summaries:
         table.add_row(s.split, str(s.episodes), f"{s.expert_success_rate:.0%}", str(s.frames), _human_bytes(s.bytes),
-                      f"{s.seconds:.0f}", s.path)
+                      f"{s.seconds:.0f}")
     Console().print(table)
 
 
