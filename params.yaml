@@ -10,7 +10,7 @@ collect:
     tasks:
       - maniskill/PickCube-v1
       - maniskill/PushCube-v1
-      - maniskill/StackCube-v1
+      - maniskill/LiftPegUpright-v1
       - maniskill/PullCube-v1
       - robosuite/Lift
       - robosuite/Stack
