@@ -15,6 +15,8 @@ stages:
         - collect.${item}
       outs:
         - data/${item}.h5
+        - reports/collect/${item}_tasks.json:
+            cache: false
       metrics:
         - reports/collect/${item}.json:
             cache: false

@@ -40,7 +40,41 @@ ParamsOpt = typer.Option(Path("params.yaml"), "--params", help="Parameters file 
 SetOpt = typer.Option(None, "--set", help="Override a parameter: --set collect.resolution=32 (repeatable).")
 
 
-def progress_bar() -> Progress:
+class LineProgress:
+    """The subset of rich's Progress API that stages use, printed as occasional lines.
+
+    Used when stderr is not a terminal (DVC logs, CI): rich draws nothing live there.
+    """
+
+    def __init__(self, every: float = 0.1):
+        self.every, self._tasks, self._t0 = every, {}, time.perf_counter()
+
+    def __enter__(self) -> "LineProgress":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        pass
+
+    def add_task(self, description: str, total: int) -> int:
+        self._tasks[len(self._tasks)] = {"description": description, "total": max(1, total), "done": 0, "shown": -1}
+        return len(self._tasks) - 1
+
+    def update(self, task_id: int, advance: int = 0, description: str | None = None) -> None:
+        t = self._tasks[task_id]
+        t["done"] += advance
+        if description:
+            t["description"] = description
+        step = int(t["done"] / t["total"] / self.every)
+        if step > t["shown"] or t["done"] == t["total"]:
+            t["shown"] = step
+            console.print(f"{t['description']}: {t['done']}/{t['total']} ({time.perf_counter() - self._t0:.0f} s)",
+                          highlight=False)
+
+
+def progress_bar() -> Progress | LineProgress:
+    """A live bar on a terminal, progress lines elsewhere."""
+    if not console.is_terminal:
+        return LineProgress()
     return Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                     TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn(), console=console)
 

@@ -183,7 +183,6 @@ class SplitSummary:
     def to_dict(self) -> dict:
         d = {k: getattr(self, k) for k in ("split", "path", "episodes", "attempts", "frames", "bytes", "seconds")}
         d["expert_success_rate"] = self.expert_success_rate
-        d["per_task"] = self.per_task
         return d
 
 
@@ -234,6 +233,8 @@ def run_collect(cfg: CollectConfig, splits: Iterable[str] = SPLITS, progress=Non
     summaries = []
     for split in splits:
         summary = collect_split(cfg, split, progress)
+        # Headline numbers as DVC metrics; the per-task breakdown beside them.
         write_text_atomic(Path(reports_dir) / f"{split}.json", json.dumps(summary.to_dict(), indent=2) + "\n")
+        write_text_atomic(Path(reports_dir) / f"{split}_tasks.json", json.dumps(summary.per_task, indent=2) + "\n")
         summaries.append(summary)
     return summaries
