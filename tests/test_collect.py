@@ -72,3 +72,23 @@ def test_smoke_collect_writes_valid_splits(smoke_collect):
         assert {i.view_azimuth for i in s.infos} == {40.0}
     metrics = json.loads((out / "reports" / "collect" / "source.json").read_text())
     assert metrics["episodes"] == 2 and 0 < metrics["expert_success_rate"] <= 1
+
+
+@pytest.mark.parametrize("name", ["suite/pick_red", "maniskill/PickCube-v1", "robosuite/Lift"])
+def test_render_states_reproduces_recorded_frames(name):
+    """Re-rendering stored states from the recording camera gives the recorded images back,
+    and another camera gives a different view of the same states."""
+    from dill_cli.sim.registry import make_source
+
+    src = make_source(name)
+    try:
+        cams = {"a": src.camera_pose(20.0)}
+        rec = src.generate(7, cams, 32)
+        tracks = src.render_states(rec.states, cams, 32)
+        np.testing.assert_array_equal(tracks["a"].rgb, rec.cameras["a"].rgb)
+        np.testing.assert_array_equal(tracks["a"].seg, rec.cameras["a"].seg)
+        other = src.render_states(rec.states[:3], {"b": src.camera_pose(70.0, roll=5.0)}, 32)
+        assert other["b"].rgb.shape == (3, 32, 32, 3)
+        assert not np.array_equal(other["b"].rgb, rec.cameras["a"].rgb[:3])
+    finally:
+        src.close()

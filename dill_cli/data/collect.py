@@ -17,19 +17,18 @@ never stored.
 from __future__ import annotations
 
 import json
-import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Iterator
+from typing import Iterable
 
-import multiprocessing as mp
 import numpy as np
 
 from dill_cli.config import CollectConfig, to_dict
 from dill_cli.errors import DillError
+from dill_cli.parallel import ordered_map
 from dill_cli.sim.recording import EpisodeRecord
+from dill_cli.sim.registry import cached_source, close_cached_sources
 
 SPLITS = ("source", "confounded", "original")
 _SPLIT_IDS = {name: i for i, name in enumerate(SPLITS)}
@@ -101,31 +100,10 @@ def plan_jobs(cfg: CollectConfig, split: str) -> list[Job]:
 
 # --- workers ---------------------------------------------------------------------------------
 
-_SOURCE_CACHE: dict = {}
-
-
-def _get_source(name: str):
-    """One live simulator scene per worker: switching tasks closes the previous one."""
-    from dill_cli.sim.registry import make_source
-
-    if name not in _SOURCE_CACHE:
-        for old in list(_SOURCE_CACHE.values()):
-            old.close()
-        _SOURCE_CACHE.clear()
-        _SOURCE_CACHE[name] = make_source(name)
-    return _SOURCE_CACHE[name]
-
-
-def _close_sources() -> None:
-    for src in _SOURCE_CACHE.values():
-        src.close()
-    _SOURCE_CACHE.clear()
-
-
 def run_job(job: Job) -> JobResult:
     """Generate one stored-quality episode, retrying failed expert runs with new seeds."""
     t0 = time.perf_counter()
-    source = _get_source(job.source)
+    source = cached_source(job.source)
     cameras = {n: source.camera_pose(a, elevation=job.elevation) for n, a in zip(job.camera_names, job.azimuths)}
     failed: list[int] = []
     for attempt in range(job.max_retries + 1):
@@ -137,30 +115,6 @@ def run_job(job: Job) -> JobResult:
             return JobResult(job, rec, attempt + 1, time.perf_counter() - t0, failed)
         failed.append(seed)
     return JobResult(job, None, job.max_retries + 1, time.perf_counter() - t0, failed)
-
-
-def _init_worker(threads: int) -> None:
-    # Each worker renders on its own share of the cores; llvmpipe and BLAS would otherwise
-    # each start a thread per core and fight over them.
-    for var in ("LP_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[var] = str(threads)
-    os.environ.setdefault("MUJOCO_GL", "egl")
-
-
-def iter_results(jobs: list[Job], workers: int) -> Iterator[JobResult]:
-    """Run jobs, yielding results in job order."""
-    if workers <= 1 or len(jobs) <= 1:
-        try:
-            for job in jobs:
-                yield run_job(job)
-        finally:
-            _close_sources()
-        return
-    threads = max(1, (os.cpu_count() or 2) // workers)
-    ctx = mp.get_context("spawn")  # simulators hold GL/Vulkan contexts that must not be forked
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(threads,)) as pool:
-        # Contiguous blocks per worker keep each worker on one task's scene.
-        yield from pool.map(run_job, jobs, chunksize=max(1, min(8, len(jobs) // (workers * 4) or 1)))
 
 
 # --- the stage ---------------------------------------------------------------------------------
@@ -200,7 +154,7 @@ def collect_split(cfg: CollectConfig, split: str, progress=None) -> SplitSummary
     t0 = time.perf_counter()
     summary = SplitSummary(split, str(path), 0, 0, 0, 0, 0.0)
     with EpisodeWriter(path, meta) as writer:
-        for res in iter_results(jobs, cfg.workers):
+        for res in ordered_map(run_job, jobs, cfg.workers, on_exit=close_cached_sources):
             task_stats = summary.per_task.setdefault(res.job.source, {"episodes": 0, "attempts": 0})
             task_stats["attempts"] += res.attempts
             summary.attempts += res.attempts

@@ -159,6 +159,22 @@ class SimAdapter(abc.ABC):
     def set_camera(self, name: str, pose: CameraPose) -> None:
         """Add camera ``name`` at ``pose``, or move it there if it exists."""
 
+    def set_resolution(self, resolution: int) -> None:
+        """Render square images of ``resolution`` pixels from now on."""
+        self.resolution = int(resolution)
+
+    def keep_cameras(self, names: Sequence[str]) -> None:
+        """Stop rendering every camera not in ``names``."""
+        for name in [n for n in self.cameras if n not in names]:
+            del self.cameras[name]
+
+    def configure_cameras(self, cameras: dict[str, CameraPose], resolution: int) -> None:
+        """Render exactly ``cameras`` at ``resolution`` from now on."""
+        self.set_resolution(resolution)
+        self.keep_cameras(list(cameras))
+        for name, pose in cameras.items():
+            self.set_camera(name, pose)
+
     # --- replay --------------------------------------------------------------------
     @abc.abstractmethod
     def get_state(self) -> np.ndarray:

@@ -36,7 +36,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from dill_cli.sim.base import CameraPose
-from dill_cli.sim.recording import CameraTrack, EpisodeRecord
+from dill_cli.sim.recording import CameraTrack, EpisodeRecord, render_states
 
 
 @dataclass(frozen=True)
@@ -179,30 +179,23 @@ class ManiSkillSource:
         actions = tcp_actions(np.asarray(rec.pos)[keep], np.asarray(rec.rot)[keep], grip)
 
         ad = self.adapter
-        ad.set_resolution(resolution)
-        ad.keep_cameras(list(cameras))
-        for name, pose in cameras.items():
-            ad.set_camera(name, pose)
+        states = np.stack([rec.states[i] for i in keep]).astype(np.float64)
         names = list(cameras)
-        rgb = {n_: [] for n_ in names}
-        seg = {n_: [] for n_ in names}
-        for i in keep:
-            ad.set_state(rec.states[i])
-            for name, frame in ad.render(names).items():
-                rgb[name].append(frame.rgb)
-                seg[name].append(frame.seg)
         record = EpisodeRecord(
             simulator=self.simulator, task_id=self.task_id, instruction=self.instruction, seed=int(seed),
             success=success, actions=actions,
             proprio=np.stack([rec.proprio[i] for i in keep]).astype(np.float32),
-            states=np.stack([rec.states[i] for i in keep]).astype(np.float64),
-            cameras={n_: CameraTrack(cameras[n_], np.stack(rgb[n_]), np.stack(seg[n_])) for n_ in names},
+            states=states, cameras=render_states(ad, states, cameras, resolution),
             segmentation_labels=ad.segmentation_labels, view_azimuth=float(cameras[names[0]].azimuth),
             attrs={"subsample": k, "control_steps": n - 1, "control_freq": int(ad._u.control_freq),
                    "planner_status": status, "planner_control_mode": "pd_joint_pos"},
         )
         record.validate()
         return record
+
+    def render_states(self, states: np.ndarray, cameras: dict[str, CameraPose], resolution: int) -> dict[str, CameraTrack]:
+        """Re-render stored states of this task from ``cameras``."""
+        return render_states(self.adapter, states, cameras, resolution)
 
     def close(self) -> None:
         if self._adapter is not None:

@@ -77,6 +77,9 @@ class EpisodeSource(Protocol):
     def generate(self, seed: int, cameras: dict[str, CameraPose], resolution: int) -> EpisodeRecord:
         """One expert episode from ``seed``, rendered by ``cameras``; ``success`` may be False."""
 
+    def render_states(self, states: np.ndarray, cameras: dict[str, CameraPose], resolution: int) -> dict[str, CameraTrack]:
+        """Re-render recorded ``states`` (T, S) of this task from other ``cameras``."""
+
     def close(self) -> None:
         """Free the simulator."""
 
@@ -121,3 +124,19 @@ def record_rollout(adapter: SimAdapter, act: Callable, seed: int, max_steps: int
     )
     rec.validate()
     return rec
+
+
+def render_states(adapter: SimAdapter, states: np.ndarray, cameras: dict[str, CameraPose],
+                  resolution: int) -> dict[str, CameraTrack]:
+    """Restore each recorded state in ``adapter`` and render it from every camera in ``cameras``."""
+    if not cameras:
+        raise ValueError("render_states needs at least one camera")
+    adapter.configure_cameras(cameras, resolution)
+    rgb: dict[str, list] = {n: [] for n in cameras}
+    seg: dict[str, list] = {n: [] for n in cameras}
+    for state in states:
+        adapter.set_state(state)
+        for name, frame in adapter.render(list(cameras)).items():
+            rgb[name].append(frame.rgb)
+            seg[name].append(frame.seg)
+    return {n: CameraTrack(cameras[n], np.stack(rgb[n]), np.stack(seg[n])) for n in cameras}

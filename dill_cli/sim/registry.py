@@ -50,3 +50,21 @@ def make_source(name: str) -> EpisodeSource:
     check_source(name)
     family, task = split_name(name)
     return _module(family).make_source(task)
+
+
+_CACHE: dict[str, EpisodeSource] = {}
+
+
+def cached_source(name: str) -> EpisodeSource:
+    """One live simulator scene per process: switching to another task closes the previous one
+    (each scene holds hundreds of MB and a renderer)."""
+    if name not in _CACHE:
+        close_cached_sources()
+        _CACHE[name] = make_source(name)
+    return _CACHE[name]
+
+
+def close_cached_sources() -> None:
+    for src in _CACHE.values():
+        src.close()
+    _CACHE.clear()

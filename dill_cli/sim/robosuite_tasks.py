@@ -9,8 +9,10 @@ uses the shared labels, each task object with its own id from ``FIRST_OBJECT_LAB
 
 from __future__ import annotations
 
+import numpy as np
+
 from dill_cli.sim.base import CameraPose
-from dill_cli.sim.recording import EpisodeRecord, record_rollout
+from dill_cli.sim.recording import CameraTrack, EpisodeRecord, record_rollout, render_states
 from dill_cli.sim.robosuite_adapter import RobosuiteAdapter, make_env
 
 TASKS: list[str] = ["Lift", "Stack"]
@@ -75,19 +77,22 @@ class RobosuiteSource:
         from dill_cli.interface import RecedingHorizon
         from dill_cli.sim.experts import SuiteExpert
 
-        if self._env is None:
-            self._env = make_adapter(self.task_id, cameras=cameras, resolution=resolution)
-        env = self._env
-        env.resolution = int(resolution)
-        for name in [n for n in env.cameras if n not in cameras]:
-            del env.cameras[name]
-        for name, pose in cameras.items():
-            env.set_camera(name, pose)
+        env = self._adapter(cameras, resolution)
         controller = RecedingHorizon(SuiteExpert(), replan_every=1)
         controller.reset()
         rec = record_rollout(env, controller.act, seed, MAX_STEPS[self.task_id], settle_steps=SETTLE_STEPS)
         rec.attrs.update(executed_task=-1, task_index=-1)
         return rec
+
+    def _adapter(self, cameras: dict[str, CameraPose], resolution: int) -> RobosuiteAdapter:
+        if self._env is None:
+            self._env = make_adapter(self.task_id, cameras=cameras, resolution=resolution)
+        self._env.configure_cameras(cameras, resolution)
+        return self._env
+
+    def render_states(self, states: np.ndarray, cameras: dict[str, CameraPose], resolution: int) -> dict[str, CameraTrack]:
+        """Re-render stored states of this task from ``cameras``."""
+        return render_states(self._adapter(cameras, resolution), states, cameras, resolution)
 
     def close(self) -> None:
         if self._env is not None:

@@ -18,7 +18,7 @@ from typing import Sequence
 import numpy as np
 
 from dill_cli.sim.base import CameraPose
-from dill_cli.sim.recording import EpisodeRecord, record_rollout
+from dill_cli.sim.recording import CameraTrack, EpisodeRecord, record_rollout, render_states
 from dill_cli.sim.robosuite_adapter import RobosuiteAdapter, import_robosuite, make_env
 
 COLOURS: dict[str, tuple[float, float, float, float]] = {
@@ -273,20 +273,23 @@ class SuiteSource:
         from dill_cli.interface import RecedingHorizon
         from dill_cli.sim.experts import SuiteExpert
 
-        if self._env is None:
-            self._env = SuiteEnv(self.task.index, resolution=resolution, cameras=cameras)
-        env = self._env
-        env.resolution = int(resolution)
-        for name in [n for n in env.cameras if n not in cameras]:
-            del env.cameras[name]  # keep slots bound; only the requested cameras are rendered
-        for name, pose in cameras.items():
-            env.set_camera(name, pose)
+        env = self._adapter(cameras, resolution)
         controller = RecedingHorizon(SuiteExpert(), replan_every=1)
         controller.reset()
         rec = record_rollout(env, controller.act, seed, MAX_STEPS[self.task.verb], settle_steps=SETTLE_STEPS)
         executed = env.executed_task()
         rec.attrs.update(executed_task=-1 if executed is None else int(executed), task_index=self.task.index)
         return rec
+
+    def _adapter(self, cameras: dict[str, CameraPose], resolution: int) -> "SuiteEnv":
+        if self._env is None:
+            self._env = SuiteEnv(self.task.index, resolution=resolution, cameras=cameras)
+        self._env.configure_cameras(cameras, resolution)  # camera slots stay bound; only these render
+        return self._env
+
+    def render_states(self, states: np.ndarray, cameras: dict[str, CameraPose], resolution: int) -> dict[str, CameraTrack]:
+        """Re-render stored states of this task from ``cameras``."""
+        return render_states(self._adapter(cameras, resolution), states, cameras, resolution)
 
     def close(self) -> None:
         if self._env is not None:
