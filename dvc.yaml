@@ -20,3 +20,26 @@ stages:
       metrics:
         - reports/collect/${item}.json:
             cache: false
+  augment:
+    cmd: dill augment
+    deps:
+      - data/source.h5
+      - dill_cli/transforms
+      - dill_cli/data/augment.py
+      - dill_cli/data/pairs.py
+      - dill_cli/data/preview.py
+    params:
+      - augment.seed
+      - augment.data_dir
+      - augment.textures
+      - augment.views
+      - augment.pairs
+    outs:
+      - data/textures.npz
+      - data/source_views.h5
+      - data/pairs.npz
+      - reports/augment/preview.png:
+          cache: false
+    metrics:
+      - reports/augment/summary.json:
+          cache: false

@@ -24,3 +24,27 @@ collect:
   original:               # robustness split: all tasks at one nominal view
     episodes_per_task: 10
     azimuth: 40
+augment:
+  seed: 0
+  workers: 2
+  data_dir: data
+  textures:               # procedural pool for background replacement (paper: 92 / 163 / 604)
+    table: 200
+    floor: 250
+    wall: 400
+    size: 64
+  views:                  # extra cameras re-rendered from the stored simulator states
+    per_episode: 1
+    azimuth_range: [-20, 110]
+    elevation_jitter: 10
+    distance_scale: [0.85, 1.15]
+    roll_range: [-8, 8]
+  pairs:                  # positive-pair mining, paper Appendix A.1
+    chunk_len: 4
+    frame_stride: 2
+    task_items: 2048
+    domain_items: 2048
+    cross_task_prob: 0.5
+    max_parts: 2
+    holdout_per_task: 1
+    transforms: null      # null: every transform type

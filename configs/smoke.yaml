@@ -17,3 +17,10 @@ collect:
   original:
     episodes_per_task: 1
     azimuth: 40
+augment:
+  seed: 0
+  workers: 1
+  data_dir: data/smoke
+  textures: {table: 10, floor: 10, wall: 10, size: 32}
+  views: {per_episode: 1, azimuth_range: [-20, 110], elevation_jitter: 10, distance_scale: [0.85, 1.15], roll_range: [-8, 8]}
+  pairs: {chunk_len: 4, frame_stride: 1, task_items: 32, domain_items: 32, cross_task_prob: 0.5, max_parts: 2, holdout_per_task: 0, transforms: null}

@@ -114,6 +114,29 @@ def collect(
     Console().print(table)
 
 
+@app.command()
+def augment(params: Path = ParamsOpt, overrides: Optional[List[str]] = SetOpt) -> None:
+    """Build the texture pool, re-render extra source views, mine positive pairs, write a preview."""
+    from dill_cli.config import load_section
+    from dill_cli.data.augment import run_augment
+
+    cfg = load_section("augment", params, overrides)
+    t0 = time.perf_counter()
+    with progress_bar() as progress:
+        s = run_augment(cfg, progress)
+    table = Table(title=f"dill augment — {time.perf_counter() - t0:.0f} s, files in {cfg.data_dir}/ and reports/augment/")
+    table.add_column("output", no_wrap=True)
+    table.add_column("what")
+    table.add_row("textures.npz", f"{s['textures']} textures (table/floor/wall), {s['textures_seconds']:.1f} s")
+    if "view_frames" in s:
+        table.add_row("source_views.h5", f"{s['view_frames']} re-rendered frames, {s['views_seconds']:.0f} s")
+    table.add_row("pairs.npz", f"{s['task_items']} task + {s['domain_items']} domain items over "
+                               f"{s['train_episodes']} episodes ({s['holdout_episodes']} held out), "
+                               f"{s['transform_types']} transform types")
+    table.add_row("preview.png", f"transforms at {s['clips_per_s']:.0f} clips/s")
+    Console().print(table)
+
+
 def main() -> None:
     """Entry point: run the app and turn user errors into one line."""
     try:

@@ -6,6 +6,10 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -32,3 +36,22 @@ def make_record(seed: int = 0, steps: int = 6, size: int = 16, cameras=("az000",
 @pytest.fixture
 def record_factory():
     return make_record
+
+
+REPO = Path(__file__).resolve().parents[1]
+SMOKE = REPO / "configs" / "smoke.yaml"
+
+
+def run_dill(*args, cwd=REPO, timeout=900):
+    """Run the real ``dill`` CLI in a subprocess (the way users and DVC run it)."""
+    return subprocess.run([sys.executable, "-m", "dill_cli.cli", *args], cwd=cwd, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+@pytest.fixture(scope="session")
+def smoke_collect(tmp_path_factory):
+    """`dill collect` with the smoke profile, once per test session: (out_dir, completed process)."""
+    out = tmp_path_factory.mktemp("smoke")
+    r = run_dill("collect", "--params", str(SMOKE), "--set", f"collect.out_dir={out}", cwd=out)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return out, r

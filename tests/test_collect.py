@@ -1,21 +1,15 @@
 """A smoke `dill collect` through the real simulators, and the collection's invariants."""
 
 import json
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import SMOKE
 
 from dill_cli.config import load_section
 from dill_cli.data.collect import episode_seed, plan_jobs, run_job
 from dill_cli.data.store import EpisodeStore
 from dill_cli.sim import suite
-
-REPO = Path(__file__).resolve().parents[1]
-SMOKE = REPO / "configs" / "smoke.yaml"
-
 
 def test_plan_is_deterministic_and_confounded():
     cfg = load_section("collect", SMOKE, ["collect.confounded.episodes_per_task=3"])
@@ -42,15 +36,6 @@ def test_run_job_is_reproducible():
     assert a.record is not None and a.record.success
     np.testing.assert_array_equal(a.record.actions, b.record.actions)
     np.testing.assert_array_equal(a.record.cameras["main"].rgb, b.record.cameras["main"].rgb)
-
-
-@pytest.fixture(scope="module")
-def smoke_collect(tmp_path_factory):
-    out = tmp_path_factory.mktemp("collect")
-    r = subprocess.run([sys.executable, "-m", "dill_cli.cli", "collect", "--params", str(SMOKE),
-                        "--set", f"collect.out_dir={out}"], cwd=out, capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, r.stderr[-3000:]
-    return out, r
 
 
 def test_smoke_collect_writes_valid_splits(smoke_collect):
