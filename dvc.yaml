@@ -43,3 +43,40 @@ stages:
     metrics:
       - reports/augment/summary.json:
           cache: false
+  pretrain-encoder:
+    cmd: dill pretrain-encoder
+    deps:
+      - data/pairs.npz
+      - data/textures.npz
+      - data/source.h5
+      - data/source_views.h5
+      - dill_cli/losses.py
+      - dill_cli/models
+      - dill_cli/train/encoder.py
+    params:
+      - pretrain_encoder
+    outs:
+      - data/encoder/encoder.pt
+      - reports/encoder/loss.png:
+          cache: false
+      - reports/encoder/history.json:
+          cache: false
+    metrics:
+      - reports/encoder/metrics.json:
+          cache: false
+  probe-encoder:
+    foreach: [task, domain]
+    do:
+      cmd: dill probe --repr ${item}
+      deps:
+        - data/encoder/encoder.pt
+        - data/pairs.npz
+        - dill_cli/probe
+      params:
+        - probe
+      outs:
+        - reports/probe/${item}_hist.png:
+            cache: false
+      metrics:
+        - reports/probe/${item}.json:
+            cache: false

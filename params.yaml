@@ -48,3 +48,41 @@ augment:
     max_parts: 2
     holdout_per_task: 1
     transforms: null      # null: every transform type
+pretrain_encoder:         # Task-Domain Encoder, L_TDD (paper Eq. 6)
+  seed: 0
+  data_dir: data
+  out_dir: data/encoder
+  reports_dir: reports/encoder
+  steps: 300
+  task_batch: 16          # items of 2 task pairs -> 32 pairs
+  domain_batch: 8         # items of 4 domain pairs -> 32 pairs
+  lr: 0.001
+  weight_decay: 0.05
+  warmup_steps: 30
+  tau: 0.1
+  l_task: 1.0
+  l_dom: 1.0
+  l_dis: 0.5
+  sigreg_directions: 128
+  sigreg_sigma: 1.0
+  checkpoint_every: 25
+  threads: 2
+  model:
+    backbone: conv        # conv (from scratch, CPU) | vjepa2 (frozen V-JEPA 2 + LoRA, needs the paper extra)
+    d_z: 128
+    num_queries: 4
+    num_heads: 4
+    channels: 32
+    tubelet: 2
+    vjepa_model: facebook/vjepa2-vitl-fpc64-256
+    local_files_only: true
+    lora_rank: 16
+    lora_alpha: 32.0
+probe:                    # similarity diagnostics on unseen task-domain pairs
+  seed: 1000
+  data_dir: data
+  encoder: data/encoder/encoder.pt
+  reports_dir: reports/probe
+  clips_per_episode: 2
+  conditions: 8
+  threads: 2

@@ -137,6 +137,63 @@ def augment(params: Path = ParamsOpt, overrides: Optional[List[str]] = SetOpt) -
     Console().print(table)
 
 
+@app.command("pretrain-encoder")
+def pretrain_encoder(
+    resume: bool = typer.Option(False, "--resume", help="Continue from the last checkpoint of an interrupted run."),
+    params: Path = ParamsOpt,
+    overrides: Optional[List[str]] = SetOpt,
+) -> None:
+    """Train the Task-Domain Encoder with L_TDD on the mined pairs."""
+    from dill_cli.config import load_section
+    from dill_cli.train.encoder import run_pretrain_encoder
+
+    cfg = load_section("pretrain_encoder", params, overrides)
+    t0 = time.perf_counter()
+    with progress_bar() as progress:
+        task = progress.add_task("encoder", total=cfg.steps)
+
+        def on_step(step: int, row: dict) -> None:
+            progress.update(task, advance=1, description=(
+                f"encoder  loss {row['loss']:.3f}  task {row['task']:.3f}  dom {row['dom']:.3f}  dis {row['dis']:.4f}"))
+
+        if resume and (Path(cfg.out_dir) / "last.pt").exists():
+            from dill_cli.train.checkpoint import load_checkpoint
+
+            progress.update(task, advance=int(load_checkpoint(Path(cfg.out_dir) / "last.pt").get("step", 0)))
+        m = run_pretrain_encoder(cfg, resume=resume, on_step=on_step)
+    table = Table(title=f"dill pretrain-encoder — {time.perf_counter() - t0:.0f} s, encoder in {cfg.out_dir}/encoder.pt")
+    for col in ("term", "first step", "final (last 20 steps)"):
+        table.add_column(col, justify="left" if col == "term" else "right")
+    for key, name in (("loss", "L_TDD"), ("task", "L_task"), ("dom", "L_dom"), ("dis", "L_dis (SIGReg)")):
+        table.add_row(name, f"{m['first'].get(key, float('nan')):.4f}", f"{m['final'][key]:.4f}")
+    table.caption = (f"{m['seconds_per_step']:.2f} s/step, {m['clips_per_s']:.0f} clips/s, "
+                     f"data preparation {m['data_share']:.0%} of a step")
+    Console().print(table)
+
+
+@app.command()
+def probe(
+    repr_: str = typer.Option("task", "--repr", help="Which latent: task or domain (encoder branches)."),
+    params: Path = ParamsOpt,
+    overrides: Optional[List[str]] = SetOpt,
+) -> None:
+    """Pairwise similarity diagnostics of a latent on unseen task-domain pairs."""
+    from dill_cli.config import load_section
+    from dill_cli.probe.similarity import run_probe_encoder
+
+    if repr_ not in ("task", "domain"):
+        raise ConfigError(f"unknown representation '{repr_}' (known: task, domain)")
+    cfg = load_section("probe", params, overrides)
+    with progress_bar() as progress:
+        r = run_probe_encoder(cfg, repr_, progress)
+    table = Table(title=f"dill probe --repr {repr_} — {r['clips']} held-out clips x {r['conditions']} unseen conditions")
+    for col in ("task-pair sim", "domain-pair sim", "gap (task - domain)"):
+        table.add_column(col, justify="right")
+    table.add_row(f"{r['task_pair_mean']:.3f}", f"{r['domain_pair_mean']:.3f}", f"{r['gap']:+.3f}")
+    table.caption = f"histograms: {cfg.reports_dir}/{repr_}_hist.png"
+    Console().print(table)
+
+
 def main() -> None:
     """Entry point: run the app and turn user errors into one line."""
     try:

@@ -142,7 +142,71 @@ class AugmentConfig:
             check_types(self.pairs.transforms)
 
 
-SECTIONS: dict[str, type] = {"collect": CollectConfig, "augment": AugmentConfig}
+@dataclass
+class EncoderModelConfig:
+    """Architecture of the Task-Domain Encoder (``dill_cli.models.encoders.EncoderConfig``)."""
+
+    backbone: str = "conv"  # "conv" (from scratch, CPU) or "vjepa2" (frozen V-JEPA 2 + LoRA)
+    d_z: int = 128
+    num_queries: int = 4
+    num_heads: int = 4
+    channels: int = 32
+    tubelet: int = 2
+    vjepa_model: str = "facebook/vjepa2-vitl-fpc64-256"
+    local_files_only: bool = True
+    lora_rank: int = 16
+    lora_alpha: float = 32.0
+
+
+@dataclass
+class PretrainEncoderConfig:
+    seed: int = 0
+    data_dir: str = "data"
+    out_dir: str = "data/encoder"
+    reports_dir: str = "reports/encoder"
+    steps: int = 300
+    task_batch: int = 16  # items: 2 task pairs each
+    domain_batch: int = 8  # items: 4 domain pairs each
+    lr: float = 1e-3
+    weight_decay: float = 0.05
+    warmup_steps: int = 30
+    tau: float = 0.1
+    l_task: float = 1.0
+    l_dom: float = 1.0
+    l_dis: float = 0.5
+    sigreg_directions: int = 128
+    sigreg_sigma: float = 1.0
+    checkpoint_every: int = 25
+    threads: int = 2
+    model: EncoderModelConfig = field(default_factory=EncoderModelConfig)
+
+    def validate(self) -> None:
+        from dill_cli.models.encoders import BACKBONES
+
+        _require(self.model.backbone in BACKBONES, "pretrain_encoder.model.backbone", f"must be one of {BACKBONES}")
+        for key in ("steps", "task_batch", "domain_batch", "checkpoint_every", "threads"):
+            _require(getattr(self, key) >= 1, f"pretrain_encoder.{key}", "must be >= 1")
+        _require(self.task_batch >= 2 and self.domain_batch >= 1, "pretrain_encoder.task_batch",
+                 "InfoNCE needs at least two pairs")
+        _require(self.tau > 0, "pretrain_encoder.tau", "must be > 0")
+        _require(self.lr > 0, "pretrain_encoder.lr", "must be > 0")
+
+
+@dataclass
+class ProbeConfig:
+    """Pairwise similarity diagnostics (paper Sec. 4.3, Appendix C.1) on unseen task-domain pairs."""
+
+    seed: int = 1000  # transform seeds disjoint from pair mining's
+    data_dir: str = "data"
+    encoder: str = "data/encoder/encoder.pt"
+    reports_dir: str = "reports/probe"
+    clips_per_episode: int = 2
+    conditions: int = 8  # domain conditions applied to every held-out clip
+    threads: int = 2
+
+
+SECTIONS: dict[str, type] = {"collect": CollectConfig, "augment": AugmentConfig,
+                             "pretrain_encoder": PretrainEncoderConfig, "probe": ProbeConfig}
 
 
 # --- loading -------------------------------------------------------------------------------------

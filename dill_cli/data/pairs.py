@@ -201,6 +201,10 @@ class PairDataset:
     def __len__(self) -> int:
         return len(self.m)
 
+    @property
+    def num_domain_items(self) -> int:
+        return int(len(self.m.arrays["dom_ep_a"]))
+
     def _views(self, episode: int, anchor: str) -> list[str]:
         return [c for c in self.bank.cameras(episode) if c != anchor]
 
@@ -250,23 +254,25 @@ class PairDataset:
 
     def __getitem__(self, i: int) -> dict[str, np.ndarray]:
         return {"task": self.task_item(i % len(self.m)),
-                "domain": self.domain_item(i % len(self.m.arrays["dom_ep_a"]))}
+                "domain": self.domain_item(i % self.num_domain_items)}
 
 
-def collate_pairs(items: Sequence[dict[str, np.ndarray]]) -> dict:
-    """Stack items and flatten: task ``[B, 2, 2, ...] -> [2B, 2, ...]``, domain ``[B, 4, 2, ...] -> [4B, 2, ...]``.
+def stack_pairs(items: Sequence[np.ndarray]):
+    """Stack items of P pairs each and flatten ``[B, P, 2, ...] -> [P*B, 2, ...]`` (paper A.1).
 
-    The second axis of the result is (anchor, positive); frames become torch tensors of
-    shape (N, 2, T, 3, H, W), uint8.
+    Returns a uint8 torch tensor (P*B, 2, T, 3, H, W); axis 1 is (anchor, positive) and
+    each item's pairs stay contiguous.
     """
     import torch
 
-    out = {}
-    for key in ("task", "domain"):
-        x = np.stack([it[key] for it in items])  # (B, P, 2, T, H, W, 3)
-        x = x.reshape(-1, *x.shape[2:])  # (P*B, 2, T, H, W, 3), items' pairs contiguous
-        out[key] = torch.from_numpy(np.ascontiguousarray(x.transpose(0, 1, 2, 5, 3, 4)))
-    return out
+    x = np.stack(items)  # (B, P, 2, T, H, W, 3)
+    x = x.reshape(-1, *x.shape[2:])
+    return torch.from_numpy(np.ascontiguousarray(x.transpose(0, 1, 2, 5, 3, 4)))
+
+
+def collate_pairs(items: Sequence[dict[str, np.ndarray]]) -> dict:
+    """Collate :class:`PairDataset` items: task ``[B, 2, ...] -> [2B, ...]``, domain ``[B, 4, ...] -> [4B, ...]``."""
+    return {key: stack_pairs([it[key] for it in items]) for key in ("task", "domain")}
 
 
 def batch_indices(n_items: int, batch_size: int, step: int, seed: int) -> np.ndarray:

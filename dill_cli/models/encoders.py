@@ -1,0 +1,143 @@
+"""Task and domain encoders (paper Sec. 3.2, Appendix A.4).
+
+``E_task`` and ``E_dom`` are two separate video encoders, each a video backbone followed by
+its own multi-query attention pooling head. Backbone per branch:
+
+* ``conv`` (CPU default, trained from scratch): two separate ``ConvVideoBackbone``s, no
+  shared trunk. The paper's branches share only a *frozen* V-JEPA 2 and differ by their
+  LoRA adapters; with a from-scratch trunk, sharing it would make every trunk weight
+  trainable by both objectives, i.e. no branch-specific backbone at all, so the faithful
+  analogue is two independent small backbones.
+* ``vjepa2`` (paper scale): one frozen V-JEPA 2 encoder with a ``task`` and a ``domain``
+  LoRA adapter (``dill_cli.models.vjepa``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from torch import Tensor, nn
+
+from dill_cli.models.backbones import ConvVideoBackbone
+from dill_cli.models.pooling import AttentionPooling
+
+__all__ = ["EncoderConfig", "VideoEncoder", "TaskDomainEncoder", "build_encoder", "BACKBONES"]
+
+BACKBONES = ("conv", "vjepa2")
+
+
+@dataclass(frozen=True)
+class EncoderConfig:
+    """Hyper-parameters of the Task-Domain Encoder.
+
+    Attributes:
+        backbone: "conv" (small CNN from scratch) or "vjepa2" (frozen V-JEPA 2 + LoRA).
+        d_z: D_z, the latent dimension of each branch (u = [z_task; z_dom] has 2 D_z).
+        num_queries: R, learned queries of each pooling head.
+        num_heads: attention heads of each pooling head.
+        channels: conv backbone width C (tokens have 2 C channels).
+        tubelet: conv backbone frames fused per tubelet.
+        vjepa_model: hub id or local directory of the V-JEPA 2 checkpoint.
+        vjepa_config: VJEPA2Config kwargs for a randomly initialised V-JEPA 2 (tests);
+            overrides ``vjepa_model``.
+        local_files_only: load V-JEPA 2 weights without network access.
+        lora_rank, lora_alpha, lora_dropout: LoRA hyper-parameters of both adapters.
+        lora_targets: encoder Linear layers adapted by LoRA.
+    """
+
+    backbone: str = "conv"
+    d_z: int = 128
+    num_queries: int = 4
+    num_heads: int = 4
+    channels: int = 32
+    tubelet: int = 2
+    vjepa_model: str = "facebook/vjepa2-vitl-fpc64-256"
+    vjepa_config: dict[str, Any] | None = None
+    local_files_only: bool = False
+    lora_rank: int = 16
+    lora_alpha: float = 32.0
+    lora_dropout: float = 0.0
+    lora_targets: tuple[str, ...] = field(default=("query", "key", "value", "proj"))
+
+    def __post_init__(self) -> None:
+        if self.backbone not in BACKBONES:
+            raise ValueError(f"encoder backbone must be one of {BACKBONES}, got {self.backbone!r}")
+        for name in ("d_z", "num_queries", "num_heads", "channels", "tubelet", "lora_rank"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"encoder {name} must be >= 1, got {getattr(self, name)}")
+
+
+class VideoEncoder(nn.Module):
+    """E(x) = Head(backbone(x)): clips (B, T, 3, H, W) -> z (B, D_z).
+
+    ``backbone`` maps clips to tokens (B, N, C) and has an ``out_dim`` attribute (C);
+    ``pooling`` maps tokens to z.
+    """
+
+    def __init__(self, backbone: nn.Module, pooling: AttentionPooling) -> None:
+        super().__init__()
+        self.backbone = backbone
+        self.pooling = pooling
+
+    @property
+    def d_z(self) -> int:
+        """The latent dimension."""
+        return self.pooling.out_dim
+
+    def forward(self, clips: Tensor) -> Tensor:
+        """clips (B, T, 3, H, W), uint8 or float in [0, 1] -> z (B, D_z)."""
+        return self.pooling(self.backbone(clips))
+
+
+class TaskDomainEncoder(nn.Module):
+    """The two branches E_task and E_dom (separate parameters, see module docstring)."""
+
+    def __init__(self, task: VideoEncoder, domain: VideoEncoder) -> None:
+        super().__init__()
+        self.task = task
+        self.domain = domain
+
+    def encode_task(self, clips: Tensor) -> Tensor:
+        """z_task = E_task(clips), (B, D_z)."""
+        return self.task(clips)
+
+    def encode_domain(self, clips: Tensor) -> Tensor:
+        """z_dom = E_dom(clips), (B, D_z)."""
+        return self.domain(clips)
+
+    def forward(self, clips: Tensor) -> tuple[Tensor, Tensor]:
+        """clips (B, T, 3, H, W) -> (z_task, z_dom), each (B, D_z)."""
+        return self.encode_task(clips), self.encode_domain(clips)
+
+
+def _head(in_dim: int, cfg: EncoderConfig) -> AttentionPooling:
+    return AttentionPooling(in_dim, cfg.num_queries, cfg.d_z, num_heads=cfg.num_heads)
+
+
+def build_encoder(cfg: EncoderConfig) -> TaskDomainEncoder:
+    """Build the Task-Domain Encoder described by ``cfg`` (parameters from torch's RNG:
+    seed it first for a reproducible initialisation)."""
+    if cfg.backbone == "conv":
+        branches = []
+        for _ in ("task", "domain"):
+            bb = ConvVideoBackbone(cfg.channels, cfg.tubelet)
+            branches.append(VideoEncoder(bb, _head(bb.out_dim, cfg)))
+        return TaskDomainEncoder(*branches)
+    from dill_cli.models.vjepa import VJEPA2Branch, VJEPA2LoRA  # optional extra
+
+    shared = VJEPA2LoRA(
+        model=cfg.vjepa_model,
+        config=cfg.vjepa_config,
+        adapters=("task", "domain"),
+        lora_rank=cfg.lora_rank,
+        lora_alpha=cfg.lora_alpha,
+        lora_dropout=cfg.lora_dropout,
+        lora_targets=cfg.lora_targets,
+        local_files_only=cfg.local_files_only,
+    )
+    task_bb, dom_bb = VJEPA2Branch(shared, "task"), VJEPA2Branch(shared, "domain")
+    return TaskDomainEncoder(
+        VideoEncoder(task_bb, _head(task_bb.out_dim, cfg)),
+        VideoEncoder(dom_bb, _head(dom_bb.out_dim, cfg)),
+    )

@@ -1,0 +1,1 @@
+"""Latent diagnostics: pairwise similarity of task and domain pairs, linear probes."""

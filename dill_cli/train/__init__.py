@@ -1,0 +1,1 @@
+"""Training loops (encoder, policy), checkpoints and schedules."""

@@ -1,0 +1,184 @@
+"""``dill pretrain-encoder``: the Task-Domain Encoder trained with L_TDD (paper Eq. 6).
+
+    L_TDD = l_task * InfoNCE(task pairs) + l_dom * InfoNCE(domain pairs)
+          + l_dis * SIGReg([z_task; z_dom])
+
+Every step is a pure function of (params, step): batches come from
+:func:`~dill_cli.data.pairs.batch_indices` and SIGReg's directions from a generator
+seeded by the step, so a run resumed from its last checkpoint continues exactly as the
+uninterrupted run would have.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+
+from dill_cli.config import PretrainEncoderConfig, to_dict
+from dill_cli.errors import DataError
+from dill_cli.losses import info_nce, sigreg
+from dill_cli.models.encoders import EncoderConfig, TaskDomainEncoder, build_encoder
+from dill_cli.train.checkpoint import load_checkpoint, save_checkpoint, warmup_cosine
+
+ENCODER_FILE, LAST_FILE = "encoder.pt", "last.pt"
+
+
+def encoder_config(cfg: PretrainEncoderConfig) -> EncoderConfig:
+    return EncoderConfig(**to_dict(cfg.model))
+
+
+def load_encoder(path: str | Path) -> tuple[TaskDomainEncoder, dict]:
+    """The trained encoder (eval mode) and its checkpoint metadata from ``encoder.pt``."""
+    ck = load_checkpoint(path)
+    if ck.get("kind") != "task_domain_encoder":
+        raise DataError(f"{path}: not a Task-Domain Encoder checkpoint")
+    model = build_encoder(EncoderConfig(**ck["encoder_config"]))
+    model.load_state_dict(ck["model"])
+    model.eval()
+    return model, ck
+
+
+def tdd_loss(model: TaskDomainEncoder, task: torch.Tensor, domain: torch.Tensor, cfg: PretrainEncoderConfig,
+             generator: torch.Generator) -> dict[str, torch.Tensor]:
+    """The three terms of L_TDD and their weighted sum on one collated batch.
+
+    ``task``: (2B, 2, T, 3, H, W) task-positive pairs; ``domain``: (4B, 2, ...) domain pairs.
+    SIGReg sees u = [z_task; z_dom] of the same clips: the anchors of both kinds of pair.
+    """
+    zt = model.encode_task(task.flatten(0, 1)).unflatten(0, (len(task), 2))
+    zd = model.encode_domain(domain.flatten(0, 1)).unflatten(0, (len(domain), 2))
+    l_task = info_nce(zt[:, 0], zt[:, 1], cfg.tau)
+    l_dom = info_nce(zd[:, 0], zd[:, 1], cfg.tau)
+    # the other branch on the anchors, so that every u_i pairs two latents of one clip
+    u = torch.cat([torch.cat([zt[:, 0], model.encode_domain(task[:, 0])], 1),
+                   torch.cat([model.encode_task(domain[:, 0]), zd[:, 0]], 1)], 0)
+    l_dis = sigreg(u, num_directions=cfg.sigreg_directions, sigma=cfg.sigreg_sigma, generator=generator)
+    total = cfg.l_task * l_task + cfg.l_dom * l_dom + cfg.l_dis * l_dis
+    return {"loss": total, "task": l_task, "dom": l_dom, "dis": l_dis}
+
+
+def _open_data(cfg: PretrainEncoderConfig):
+    """Manifest, frame bank and texture pool of ``dill augment``'s outputs."""
+    from dill_cli.data.pairs import FrameBank, Manifest, PairDataset
+    from dill_cli.data.store import EpisodeStore
+    from dill_cli.transforms.textures import TexturePool
+
+    data = Path(cfg.data_dir)
+    manifest = Manifest.load(data / "pairs.npz")
+    pool = TexturePool.load(data / "textures.npz")
+    stores = [EpisodeStore(data / "source.h5")]
+    if (data / "source_views.h5").exists():
+        stores.append(EpisodeStore(data / "source_views.h5"))
+    try:
+        bank = FrameBank(stores, manifest.meta["episodes"])
+    finally:
+        for s in stores:
+            s.close()
+    return PairDataset(manifest, bank, pool, int(manifest.meta.get("max_parts", 2)))
+
+
+def _batch(ds, step: int, cfg: PretrainEncoderConfig) -> dict:
+    """The task and domain pairs of training step ``step``."""
+    from dill_cli.data.pairs import batch_indices, stack_pairs
+
+    ti = batch_indices(len(ds), cfg.task_batch, step, cfg.seed)
+    di = batch_indices(ds.num_domain_items, cfg.domain_batch, step, cfg.seed + 1)
+    return {"task": stack_pairs([ds.task_item(int(i)) for i in ti]),
+            "domain": stack_pairs([ds.domain_item(int(i)) for i in di])}
+
+
+def run_pretrain_encoder(cfg: PretrainEncoderConfig, resume: bool = False,
+                         on_step: Callable[[int, dict], None] | None = None) -> dict:
+    """Train, checkpointing atomically every ``checkpoint_every`` steps; returns the metrics."""
+    from dill_cli.atomic import write_text_atomic
+
+    torch.set_num_threads(cfg.threads)
+    torch.manual_seed(cfg.seed)
+    out = Path(cfg.out_dir)
+    ds = _open_data(cfg)
+    model = build_encoder(encoder_config(cfg))
+    params = [p for p in model.parameters() if p.requires_grad]
+    opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: warmup_cosine(s, cfg.steps, cfg.warmup_steps))
+    start, history = 0, []
+    if resume and (out / LAST_FILE).exists():
+        ck = load_checkpoint(out / LAST_FILE)
+        if ck.get("config") != to_dict(cfg):
+            raise DataError(f"{out / LAST_FILE}: was written with other parameters; run without --resume to start over")
+        model.load_state_dict(ck["model"])
+        opt.load_state_dict(ck["opt"])
+        sched.load_state_dict(ck["sched"])
+        start, history = int(ck["step"]), ck["history"]
+
+    def checkpoint(step: int) -> None:
+        save_checkpoint(out / LAST_FILE, {"model": model.state_dict(), "opt": opt.state_dict(),
+                                          "sched": sched.state_dict(), "step": step, "history": history,
+                                          "config": to_dict(cfg)})
+
+    t_data = t_step = 0.0
+    model.train()
+    for step in range(start, cfg.steps):
+        t0 = time.perf_counter()
+        batch = _batch(ds, step, cfg)
+        t1 = time.perf_counter()
+        gen = torch.Generator().manual_seed(cfg.seed * 1_000_003 + step)
+        losses = tdd_loss(model, batch["task"], batch["domain"], cfg, gen)
+        opt.zero_grad(set_to_none=True)
+        losses["loss"].backward()
+        opt.step()
+        sched.step()
+        t2 = time.perf_counter()
+        t_data, t_step = t_data + (t1 - t0), t_step + (t2 - t0)
+        row = {k: float(v.detach()) for k, v in losses.items()}
+        row["lr"] = float(sched.get_last_lr()[0])
+        history.append(row)
+        if on_step:
+            on_step(step, row)
+        if (step + 1) % cfg.checkpoint_every == 0 or step + 1 == cfg.steps:
+            checkpoint(step + 1)
+
+    done = cfg.steps - start
+    clips = (cfg.task_batch * 4 + cfg.domain_batch * 8)
+    tail = history[-max(1, min(20, len(history))):]
+    metrics = {
+        "steps": cfg.steps, "resumed_from": start,
+        "final": {k: float(np.mean([r[k] for r in tail])) for k in ("loss", "task", "dom", "dis")},
+        "first": history[0] if history else {},
+        "clips_per_step": clips,
+        "seconds_per_step": t_step / max(1, done), "data_share": t_data / max(t_step, 1e-9),
+        "clips_per_s": clips * done / max(t_step, 1e-9),
+    }
+    save_checkpoint(out / ENCODER_FILE, {"kind": "task_domain_encoder", "model": model.state_dict(),
+                                         "encoder_config": dataclasses.asdict(encoder_config(cfg)),
+                                         "config": to_dict(cfg), "metrics": metrics})
+    reports = Path(cfg.reports_dir)
+    write_text_atomic(reports / "metrics.json", json.dumps(metrics, indent=2) + "\n")
+    write_text_atomic(reports / "history.json", json.dumps(history) + "\n")
+    _plot_history(history, reports / "loss.png")
+    return metrics
+
+
+def _plot_history(history: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from dill_cli.atomic import atomic_output
+
+    fig, ax = plt.subplots(1, 3, figsize=(9, 2.6), dpi=110)
+    for a, key, title in zip(ax, ("task", "dom", "dis"), ("L_task (InfoNCE)", "L_dom (InfoNCE)", "L_dis (SIGReg)")):
+        a.plot([r[key] for r in history], lw=0.8)
+        a.set_title(title, fontsize=8)
+        a.set_xlabel("step", fontsize=7)
+        a.tick_params(labelsize=6)
+    fig.tight_layout()
+    with atomic_output(path) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)

@@ -1,0 +1,101 @@
+"""`dill pretrain-encoder` and `dill probe --repr task|domain` on the smoke profile."""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import torch
+from conftest import SMOKE, run_dill
+
+from dill_cli.probe.similarity import pair_similarities
+
+
+@pytest.fixture(scope="module")
+def smoke_augmented(smoke_collect):
+    out, _ = smoke_collect
+    if not (out / "pairs.npz").exists():
+        r = run_dill("augment", "--params", str(SMOKE), "--set", f"augment.data_dir={out}", cwd=out)
+        assert r.returncode == 0, r.stderr[-3000:]
+    return out
+
+
+def _train_args(out, enc_dir, *extra):
+    return ("pretrain-encoder", "--params", str(SMOKE), "--set", f"pretrain_encoder.data_dir={out}",
+            "--set", f"pretrain_encoder.out_dir={enc_dir}", *extra)
+
+
+def test_train_probe_and_resume_after_kill(smoke_augmented, tmp_path):
+    out = smoke_augmented
+    full = tmp_path / "full"
+    r = run_dill(*_train_args(out, full, "--set", "pretrain_encoder.steps=8"), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "L_TDD" in r.stdout
+    metrics = json.loads((tmp_path / "reports" / "encoder" / "metrics.json").read_text())
+    assert metrics["steps"] == 8 and np.isfinite(metrics["final"]["loss"])
+
+    # kill -9 a second run once it has checkpointed, then resume it: same weights as the full run
+    killed = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "dill_cli.cli", *_train_args(out, killed, "--set", "pretrain_encoder.steps=8")]
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    while not (killed / "last.pt").exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert not (killed / "encoder.pt").exists(), "the run finished before it could be killed"
+    step = torch.load(killed / "last.pt", weights_only=False)["step"]
+    assert 0 < step < 8
+    r = run_dill(*_train_args(out, killed, "--set", "pretrain_encoder.steps=8", "--resume"), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    a = torch.load(full / "encoder.pt", weights_only=False)["model"]
+    b = torch.load(killed / "encoder.pt", weights_only=False)["model"]
+    for k in a:
+        torch.testing.assert_close(a[k], b[k], rtol=1e-5, atol=1e-6)
+
+    # resume with other parameters is refused in one line
+    r = run_dill(*_train_args(out, killed, "--set", "pretrain_encoder.steps=8", "--set", "pretrain_encoder.lr=0.5",
+                              "--resume"), cwd=tmp_path)
+    assert r.returncode == 1 and "other parameters" in r.stderr and "Traceback" not in r.stderr
+
+    for branch in ("task", "domain"):
+        r = run_dill("probe", "--repr", branch, "--params", str(SMOKE), "--set", f"probe.data_dir={out}",
+                     "--set", f"probe.encoder={full / 'encoder.pt'}", cwd=tmp_path)
+        assert r.returncode == 0, r.stderr[-3000:]
+        rep = json.loads((tmp_path / "reports" / "probe" / f"{branch}.json").read_text())
+        assert -1 <= rep["gap"] <= 2 and rep["task_pairs"] > 0 and rep["domain_pairs"] > 0
+        assert (tmp_path / "reports" / "probe" / f"{branch}_hist.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_training_is_deterministic(smoke_augmented, tmp_path):
+    out = smoke_augmented
+    for name in ("a", "b"):
+        r = run_dill(*_train_args(out, tmp_path / name, "--set", "pretrain_encoder.steps=3"), cwd=tmp_path)
+        assert r.returncode == 0, r.stderr[-3000:]
+    a = torch.load(tmp_path / "a" / "encoder.pt", weights_only=False)["model"]
+    b = torch.load(tmp_path / "b" / "encoder.pt", weights_only=False)["model"]
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_probe_bad_repr_and_missing_encoder(tmp_path):
+    r = run_dill("probe", "--repr", "colour", "--params", str(SMOKE), cwd=tmp_path)
+    assert r.returncode == 2 and "unknown representation 'colour'" in r.stderr
+    r = run_dill("probe", "--repr", "task", "--params", str(SMOKE), "--set", f"probe.encoder={tmp_path}/none.pt",
+                 cwd=tmp_path)
+    assert r.returncode == 1 and "no such checkpoint" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_pair_similarities_separate_task_and_domain_latents():
+    # latents that encode only the clip: task pairs ~1, domain pairs ~0
+    rng = np.random.default_rng(0)
+    clip = torch.from_numpy(rng.normal(size=(6, 1, 32))).repeat(1, 4, 1)
+    task, domain = pair_similarities(clip + 0.01 * torch.randn(6, 4, 32), np.arange(6))
+    assert task.mean() > 0.99 and abs(domain.mean()) < 0.3
+    # latents that encode only the condition: the opposite
+    cond = torch.from_numpy(rng.normal(size=(1, 4, 32))).repeat(6, 1, 1)
+    task, domain = pair_similarities(cond + 0.01 * torch.randn(6, 4, 32), np.arange(6))
+    assert domain.mean() > 0.99 and abs(task.mean()) < 0.5
+    assert task.size == 6 * 6 and domain.size == 4 * 15
