@@ -53,12 +53,12 @@ pretrain_encoder:         # Task-Domain Encoder, L_TDD (paper Eq. 6)
   data_dir: data
   out_dir: data/encoder
   reports_dir: reports/encoder
-  steps: 300
+  steps: 600
   task_batch: 16          # items of 2 task pairs -> 32 pairs
   domain_batch: 8         # items of 4 domain pairs -> 32 pairs
   lr: 0.001
   weight_decay: 0.05
-  warmup_steps: 30
+  warmup_steps: 50
   tau: 0.1
   l_task: 1.0
   l_dom: 1.0

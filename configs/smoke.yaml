@@ -7,7 +7,7 @@ collect:
   out_dir: data/smoke
   source:
     tasks: [maniskill/PickCube-v1, robosuite/Lift]
-    episodes_per_task: 1
+    episodes_per_task: 2
     azimuths: [0, 90]
     elevation: null
   confounded:
@@ -23,7 +23,7 @@ augment:
   data_dir: data/smoke
   textures: {table: 10, floor: 10, wall: 10, size: 32}
   views: {per_episode: 1, azimuth_range: [-20, 110], elevation_jitter: 10, distance_scale: [0.85, 1.15], roll_range: [-8, 8]}
-  pairs: {chunk_len: 4, frame_stride: 1, task_items: 32, domain_items: 32, cross_task_prob: 0.5, max_parts: 2, holdout_per_task: 0, transforms: null}
+  pairs: {chunk_len: 4, frame_stride: 1, task_items: 32, domain_items: 32, cross_task_prob: 0.5, max_parts: 2, holdout_per_task: 1, transforms: null}
 pretrain_encoder:
   seed: 0
   data_dir: data/smoke

@@ -42,7 +42,7 @@ def test_smoke_collect_writes_valid_splits(smoke_collect):
     out, r = smoke_collect
     assert "dill collect" in r.stdout and "expert success" in r.stdout
     with EpisodeStore(out / "source.h5") as s:
-        assert len(s) == 2 and {i.simulator for i in s.infos} == {"maniskill", "robosuite"}
+        assert len(s) == 4 and {i.simulator for i in s.infos} == {"maniskill", "robosuite"}
         for info in s.infos:
             assert info.success and info.cameras == ("az000", "az090")
             rgb, seg = s.frames(info.index, "az090")
@@ -56,7 +56,7 @@ def test_smoke_collect_writes_valid_splits(smoke_collect):
     with EpisodeStore(out / "original.h5") as s:
         assert {i.view_azimuth for i in s.infos} == {40.0}
     metrics = json.loads((out / "reports" / "collect" / "source.json").read_text())
-    assert metrics["episodes"] == 2 and 0 < metrics["expert_success_rate"] <= 1
+    assert metrics["episodes"] == 4 and 0 < metrics["expert_success_rate"] <= 1
 
 
 @pytest.mark.parametrize("name", ["suite/pick_red", "maniskill/PickCube-v1", "robosuite/Lift"])
