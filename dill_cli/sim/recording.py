@@ -84,6 +84,53 @@ class EpisodeSource(Protocol):
         """Free the simulator."""
 
 
+class ExpertSource:
+    """Shared plumbing of sources that run a scripted expert in one lazily built adapter.
+
+    Subclasses set ``simulator``, ``task_id``, ``instruction`` and implement
+    :meth:`_make_adapter`, :meth:`_expert` and :meth:`_episode_attrs`.
+    """
+
+    simulator = ""
+    max_steps = 50
+    settle_steps = 2
+
+    def __init__(self) -> None:
+        self._env: SimAdapter | None = None
+
+    def _make_adapter(self, cameras: dict[str, CameraPose], resolution: int) -> SimAdapter:
+        raise NotImplementedError
+
+    def _expert(self) -> Callable:
+        """A fresh ``act(observation, instruction) -> action`` for one episode."""
+        raise NotImplementedError
+
+    def _episode_attrs(self, env: SimAdapter) -> dict:
+        return {}
+
+    def adapter_for(self, cameras: dict[str, CameraPose], resolution: int) -> SimAdapter:
+        """The scene's adapter, rendering exactly ``cameras`` at ``resolution``."""
+        if self._env is None:
+            self._env = self._make_adapter(cameras, resolution)
+        self._env.configure_cameras(cameras, resolution)
+        return self._env
+
+    def generate(self, seed: int, cameras: dict[str, CameraPose], resolution: int) -> EpisodeRecord:
+        env = self.adapter_for(cameras, resolution)
+        rec = record_rollout(env, self._expert(), seed, self.max_steps, settle_steps=self.settle_steps)
+        rec.attrs.update(self._episode_attrs(env))
+        return rec
+
+    def render_states(self, states: np.ndarray, cameras: dict[str, CameraPose], resolution: int) -> dict[str, CameraTrack]:
+        """Re-render stored states of this task from ``cameras``."""
+        return render_states(self.adapter_for(cameras, resolution), states, cameras, resolution)
+
+    def close(self) -> None:
+        if self._env is not None:
+            self._env.close()
+            self._env = None
+
+
 def record_rollout(adapter: SimAdapter, act: Callable, seed: int, max_steps: int,
                    stop_on_success: bool = True, settle_steps: int = 0) -> EpisodeRecord:
     """Run ``act(observation, instruction) -> action`` in ``adapter`` and record everything.

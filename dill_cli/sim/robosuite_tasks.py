@@ -9,10 +9,9 @@ uses the shared labels, each task object with its own id from ``FIRST_OBJECT_LAB
 
 from __future__ import annotations
 
-import numpy as np
 
 from dill_cli.sim.base import CameraPose
-from dill_cli.sim.recording import CameraTrack, EpisodeRecord, record_rollout, render_states
+from dill_cli.sim.recording import ExpertSource
 from dill_cli.sim.robosuite_adapter import RobosuiteAdapter, make_env
 
 TASKS: list[str] = ["Lift", "Stack"]
@@ -58,46 +57,36 @@ def make_adapter(task: str, cameras: dict[str, CameraPose] | None = None, resolu
                             success_fn=lambda ad: bool(ad.env._check_success()), robot_render=robot_render)
 
 
-class RobosuiteSource:
+class RobosuiteSource(ExpertSource):
     """Expert episodes of one robosuite task (an :class:`~dill_cli.sim.recording.EpisodeSource`)."""
 
     simulator = "robosuite"
+    settle_steps = SETTLE_STEPS
 
     def __init__(self, task: str):
+        super().__init__()
         _check(task)
         self.task_id = task
         self.instruction = _SPECS[task][0]
-        self._env: RobosuiteAdapter | None = None
+        self.max_steps = MAX_STEPS[task]
 
     def camera_pose(self, azimuth: float, elevation: float | None = None, distance: float | None = None,
                     roll: float = 0.0) -> CameraPose:
         return camera_pose(azimuth, elevation, distance, roll)
 
-    def generate(self, seed: int, cameras: dict[str, CameraPose], resolution: int) -> EpisodeRecord:
+    def _make_adapter(self, cameras: dict[str, CameraPose], resolution: int) -> RobosuiteAdapter:
+        return make_adapter(self.task_id, cameras=cameras, resolution=resolution)
+
+    def _expert(self):
         from dill_cli.interface import RecedingHorizon
         from dill_cli.sim.experts import SuiteExpert
 
-        env = self._adapter(cameras, resolution)
         controller = RecedingHorizon(SuiteExpert(), replan_every=1)
         controller.reset()
-        rec = record_rollout(env, controller.act, seed, MAX_STEPS[self.task_id], settle_steps=SETTLE_STEPS)
-        rec.attrs.update(executed_task=-1, task_index=-1)
-        return rec
+        return controller.act
 
-    def _adapter(self, cameras: dict[str, CameraPose], resolution: int) -> RobosuiteAdapter:
-        if self._env is None:
-            self._env = make_adapter(self.task_id, cameras=cameras, resolution=resolution)
-        self._env.configure_cameras(cameras, resolution)
-        return self._env
-
-    def render_states(self, states: np.ndarray, cameras: dict[str, CameraPose], resolution: int) -> dict[str, CameraTrack]:
-        """Re-render stored states of this task from ``cameras``."""
-        return render_states(self._adapter(cameras, resolution), states, cameras, resolution)
-
-    def close(self) -> None:
-        if self._env is not None:
-            self._env.close()
-            self._env = None
+    def _episode_attrs(self, env) -> dict:
+        return {"executed_task": -1, "task_index": -1}
 
 
 def make_source(task: str) -> RobosuiteSource:

@@ -18,7 +18,7 @@ from typing import Sequence
 import numpy as np
 
 from dill_cli.sim.base import CameraPose
-from dill_cli.sim.recording import CameraTrack, EpisodeRecord, record_rollout, render_states
+from dill_cli.sim.recording import ExpertSource
 from dill_cli.sim.robosuite_adapter import RobosuiteAdapter, import_robosuite, make_env
 
 COLOURS: dict[str, tuple[float, float, float, float]] = {
@@ -255,46 +255,37 @@ class SuiteEnv(RobosuiteAdapter):
 
 
 # --- episode source -------------------------------------------------------------------------------
-class SuiteSource:
+class SuiteSource(ExpertSource):
     """Expert demonstrations of one suite task (an :class:`~dill_cli.sim.recording.EpisodeSource`)."""
 
     simulator = "robosuite"
+    settle_steps = SETTLE_STEPS
 
     def __init__(self, task_name: str):
+        super().__init__()
         self.task = task_by_name(task_name)
         self.task_id, self.instruction = self.task.name, self.task.instruction
-        self._env: SuiteEnv | None = None
+        self.max_steps = MAX_STEPS[self.task.verb]
 
     def camera_pose(self, azimuth: float, elevation: float | None = None, distance: float | None = None,
                     roll: float = 0.0) -> CameraPose:
         return suite_camera(azimuth, elevation, distance, roll)
 
-    def generate(self, seed: int, cameras: dict[str, CameraPose], resolution: int) -> EpisodeRecord:
+    def _make_adapter(self, cameras: dict[str, CameraPose], resolution: int) -> "SuiteEnv":
+        # camera slots stay bound between episodes; configure_cameras picks the ones rendered
+        return SuiteEnv(self.task.index, resolution=resolution, cameras=cameras)
+
+    def _expert(self):
         from dill_cli.interface import RecedingHorizon
         from dill_cli.sim.experts import SuiteExpert
 
-        env = self._adapter(cameras, resolution)
         controller = RecedingHorizon(SuiteExpert(), replan_every=1)
         controller.reset()
-        rec = record_rollout(env, controller.act, seed, MAX_STEPS[self.task.verb], settle_steps=SETTLE_STEPS)
+        return controller.act
+
+    def _episode_attrs(self, env: "SuiteEnv") -> dict:
         executed = env.executed_task()
-        rec.attrs.update(executed_task=-1 if executed is None else int(executed), task_index=self.task.index)
-        return rec
-
-    def _adapter(self, cameras: dict[str, CameraPose], resolution: int) -> "SuiteEnv":
-        if self._env is None:
-            self._env = SuiteEnv(self.task.index, resolution=resolution, cameras=cameras)
-        self._env.configure_cameras(cameras, resolution)  # camera slots stay bound; only these render
-        return self._env
-
-    def render_states(self, states: np.ndarray, cameras: dict[str, CameraPose], resolution: int) -> dict[str, CameraTrack]:
-        """Re-render stored states of this task from ``cameras``."""
-        return render_states(self._adapter(cameras, resolution), states, cameras, resolution)
-
-    def close(self) -> None:
-        if self._env is not None:
-            self._env.close()
-            self._env = None
+        return {"executed_task": -1 if executed is None else int(executed), "task_index": self.task.index}
 
 
 def make_source(task_name: str) -> SuiteSource:
