@@ -63,6 +63,6 @@ if ! "$VENV/bin/python" -c 'import torch, sys; sys.exit(torch.__version__ != "2.
   fi
 fi
 log "installing pinned dependencies and dill (editable)"
-pip_ install -c requirements.lock -e ".[test]"
+pip_ install -c requirements.lock -e ".[test,paper]"
 echo "$stamp_now" > "$VENV/.dill-stamp"
 log "ready: $VENV (activate with: . $VENV/bin/activate)"

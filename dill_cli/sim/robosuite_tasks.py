@@ -9,7 +9,6 @@ uses the shared labels, each task object with its own id from ``FIRST_OBJECT_LAB
 
 from __future__ import annotations
 
-
 from dill_cli.sim.base import CameraPose
 from dill_cli.sim.recording import ExpertSource
 from dill_cli.sim.robosuite_adapter import RobosuiteAdapter, make_env

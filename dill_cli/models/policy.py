@@ -1,0 +1,255 @@
+"""The DILL policy (paper Sec. 3.3, Appendix A.3-A.5) and its objective L_policy.
+
+    H = M(o_t, l)                        vision-language backbone tokens
+    z_look = P_look(H), z_curr = P_curr(H)  two AttentiveLatentHeads (separate parameters)
+    a_hat = A([z_look; z_curr])          MLP-ResNet action head -> (K_a, 7) chunk
+
+    L_policy = l_act L_act + l_look InfoNCE(z_look, sg(E_task(o+)))
+             + l_dis SIGReg([z_curr; sg(E_dom(o+))])
+
+The Task-Domain Encoder is frozen and never used at inference, so this module neither
+imports nor holds it: the trainer passes its precomputed (cached) latents to
+``policy_loss`` as targets.
+
+Variants switch parts off: ``use_lookahead=False`` drops the Lookahead Predictor (the
+action head then reads z_curr alone); ``use_current_head=False`` drops the Current
+Representation Head (the action head reads z_look, or the masked mean of the tokens when
+both heads are off: a plain BC policy); a loss term is skipped when its weight is 0 or its
+target is not given.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import torch
+from torch import Tensor, nn
+
+from dill_cli.errors import ConfigError
+from dill_cli.interface import ACTION_DIM
+from dill_cli.losses import info_nce, sigreg
+from dill_cli.models.heads import ActionHead, AttentiveLatentHead
+from dill_cli.models.vl_backbone import SmallVLBackbone
+
+__all__ = ["PolicyConfig", "DillPolicy", "build_policy", "policy_loss", "POLICY_BACKBONES"]
+
+POLICY_BACKBONES = ("small", "qwen2_5_vl")
+
+
+@dataclass(frozen=True)
+class PolicyConfig:
+    """Hyper-parameters of the policy (CPU defaults; paper values in brackets).
+
+    Attributes:
+        backbone: "small" (CNN + token transformer, from scratch) or "qwen2_5_vl" (LoRA).
+        d_model: small backbone token dimension (64 by a measured step time).
+        channels: small backbone CNN width C.
+        backbone_layers, backbone_heads: small backbone transformer depth and heads.
+        max_text_len: the most instruction tokens (small backbone).
+        proprio_dim: P > 0 feeds proprioception as one more token; 0 ignores it.
+        d_z: D_z of both latent heads [4096]; must equal the encoder's D_z for InfoNCE.
+        num_queries: learned queries per latent head [8].
+        num_heads: attention heads per latent head layer [16].
+        head_layers: attentive pooler layers per latent head [2].
+        action_hidden: action head hidden width [2048].
+        action_blocks: action head residual blocks [2].
+        chunk: K_a, actions per chunk [50].
+        use_lookahead: build the Lookahead Predictor (z_look).
+        use_current_head: build the Current Representation Head (z_curr).
+        qwen_model: hub id or local directory of the Qwen2.5-VL checkpoint.
+        qwen_config: Qwen2_5_VLConfig kwargs for a random model (tests); overrides qwen_model.
+        qwen_image_size: square image size fed to Qwen2.5-VL.
+        qwen_dtype: "float32" or "bfloat16" parameters of the VLM.
+        local_files_only: load Qwen weights without network access.
+        lora_rank, lora_alpha, lora_dropout, lora_targets: LoRA of the language model.
+    """
+
+    backbone: str = "small"
+    d_model: int = 64  # 128 doubles the step (0.37 vs 0.2 CPU-s at B=64): the transformer dominates
+    channels: int = 32
+    backbone_layers: int = 2
+    backbone_heads: int = 4
+    max_text_len: int = 32
+    proprio_dim: int = 0
+    d_z: int = 128
+    num_queries: int = 4
+    num_heads: int = 4
+    head_layers: int = 2
+    action_hidden: int = 256
+    action_blocks: int = 2
+    chunk: int = 8
+    use_lookahead: bool = True
+    use_current_head: bool = True
+    qwen_model: str = "Qwen/Qwen2.5-VL-3B-Instruct"
+    qwen_config: dict[str, Any] | None = None
+    qwen_image_size: int = 224
+    qwen_dtype: str = "float32"
+    local_files_only: bool = False
+    lora_rank: int = 16
+    lora_alpha: float = 32.0
+    lora_dropout: float = 0.0
+    lora_targets: tuple[str, ...] = field(default=("q_proj", "k_proj", "v_proj", "o_proj"))
+
+    def __post_init__(self) -> None:
+        if self.backbone not in POLICY_BACKBONES:
+            raise ConfigError(f"policy backbone must be one of {POLICY_BACKBONES}, got {self.backbone!r}")
+        for name in ("d_model", "channels", "backbone_layers", "backbone_heads", "max_text_len", "d_z",
+                     "num_queries", "num_heads", "head_layers", "action_hidden", "chunk", "lora_rank"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"policy {name} must be >= 1, got {getattr(self, name)}")
+        if self.proprio_dim < 0 or self.action_blocks < 0:
+            raise ConfigError("policy proprio_dim and action_blocks must be >= 0")
+        if self.qwen_dtype not in ("float32", "bfloat16", "float16"):
+            raise ConfigError(f"policy qwen_dtype must be float32, bfloat16 or float16, got {self.qwen_dtype!r}")
+
+    @property
+    def cond_dim(self) -> int:
+        """Input dimension of the action head for this head layout."""
+        n = int(self.use_lookahead) + int(self.use_current_head)
+        return n * self.d_z if n else -1  # -1: pooled backbone tokens, known once built
+
+
+def _masked_mean(tokens: Tensor, mask: Tensor) -> Tensor:
+    w = mask.to(tokens.dtype).unsqueeze(-1)
+    return (tokens * w).sum(1) / w.sum(1).clamp_min(1.0)
+
+
+class DillPolicy(nn.Module):
+    """Backbone + optional Lookahead Predictor / Current Representation Head + action head.
+
+    ``backbone(images, ids, mask, proprio) -> (tokens (B, N, out_dim), valid (B, N))``.
+    """
+
+    def __init__(self, cfg: PolicyConfig, backbone: nn.Module) -> None:
+        super().__init__()
+        self.cfg = cfg
+        self.backbone = backbone
+        d = int(backbone.out_dim)
+
+        def head() -> AttentiveLatentHead:
+            return AttentiveLatentHead(d, cfg.d_z, cfg.num_queries, cfg.num_heads, cfg.head_layers)
+
+        self.lookahead = head() if cfg.use_lookahead else None
+        self.current = head() if cfg.use_current_head else None
+        cond_dim = cfg.cond_dim if cfg.cond_dim > 0 else d
+        self.action_head = ActionHead(cond_dim, cfg.chunk, cfg.action_hidden, cfg.action_blocks, ACTION_DIM)
+
+    def forward(self, images: Tensor, ids: Tensor, mask: Tensor, proprio: Tensor | None = None) -> dict[str, Tensor | None]:
+        """images (B, 3, H, W) uint8, ids/mask (B, L), proprio (B, P) or None ->
+        ``actions`` (B, K_a, 7), ``z_look`` / ``z_curr`` (B, d_z) or None, ``cond`` (the
+        action head's input, (B, cond_dim))."""
+        tokens, valid = self.backbone(images, ids, mask, proprio)
+        z_look = self.lookahead(tokens, valid) if self.lookahead is not None else None
+        z_curr = self.current(tokens, valid) if self.current is not None else None
+        parts = [z for z in (z_look, z_curr) if z is not None]
+        cond = torch.cat(parts, dim=1) if parts else _masked_mean(tokens, valid)
+        return {"actions": self.action_head(cond), "z_look": z_look, "z_curr": z_curr, "cond": cond}
+
+    @torch.no_grad()
+    def act(self, images: Tensor, ids: Tensor, mask: Tensor, proprio: Tensor | None = None) -> Tensor:
+        """Inference: the action chunk (B, K_a, 7) only (no encoder, no loss)."""
+        return self.forward(images, ids, mask, proprio)["actions"]
+
+
+def build_policy(cfg: PolicyConfig, vocab_size: int | None = None) -> DillPolicy:
+    """Build the policy for ``cfg``; the small backbone needs the tokenizer's ``vocab_size``.
+
+    Raises:
+        ConfigError: small backbone without a vocabulary size.
+        QwenVLUnavailableError: the qwen2_5_vl backbone without the extra or its weights.
+    """
+    if cfg.backbone == "small":
+        if vocab_size is None:
+            raise ConfigError("the small policy backbone needs the tokenizer's vocab_size")
+        backbone: nn.Module = SmallVLBackbone(
+            vocab_size, d_model=cfg.d_model, channels=cfg.channels, num_layers=cfg.backbone_layers,
+            num_heads=cfg.backbone_heads, max_text_len=cfg.max_text_len, proprio_dim=cfg.proprio_dim,
+        )
+    else:
+        from dill_cli.models.qwen_vl import QwenVLBackbone  # keeps the extra optional
+
+        backbone = QwenVLBackbone(
+            model=cfg.qwen_model, config=cfg.qwen_config, image_size=cfg.qwen_image_size,
+            lora_rank=cfg.lora_rank, lora_alpha=cfg.lora_alpha, lora_dropout=cfg.lora_dropout,
+            lora_targets=cfg.lora_targets, local_files_only=cfg.local_files_only, proprio_dim=cfg.proprio_dim,
+            dtype=getattr(torch, cfg.qwen_dtype),
+        )
+    return DillPolicy(cfg, backbone)
+
+
+def action_l1(pred: Tensor, target: Tensor, valid: Tensor | None = None) -> Tensor:
+    """L_act: 1/K_a sum_k ||a_hat_k - a_k||_1 (summed over the action dims), batch mean.
+
+    ``valid`` (B, K_a) bool, optional: steps past an episode's end are left out, each
+    chunk averaged over its valid steps.
+    """
+    if pred.shape != target.shape:
+        raise ValueError(f"action chunk shapes differ: predicted {tuple(pred.shape)}, target {tuple(target.shape)}")
+    per_step = (pred - target.to(pred.dtype)).abs().sum(-1)  # (B, K_a)
+    if valid is None:
+        return per_step.mean()
+    w = valid.to(per_step.dtype)
+    return ((per_step * w).sum(1) / w.sum(1).clamp_min(1.0)).mean()
+
+
+def policy_loss(
+    out: dict[str, Tensor | None],
+    target_actions: Tensor,
+    target_task_latent: Tensor | None = None,
+    target_domain_latent: Tensor | None = None,
+    *,
+    l_act: float = 1.0,
+    l_look: float = 1.0,
+    l_dis: float = 1.0,
+    tau: float = 0.1,
+    action_valid: Tensor | None = None,
+    sigreg_directions: int = 256,
+    sigreg_sigma: float = 1.0,
+    generator: torch.Generator | None = None,
+) -> dict[str, Tensor]:
+    """L_policy and its terms (paper Eq. 8-10 / Appendix A.3).
+
+    Args:
+        out: ``DillPolicy.forward``'s dict.
+        target_actions: (B, K_a, 7) expert chunk.
+        target_task_latent: E_task(o+) (B, d_z), precomputed; enables ``look``.
+        target_domain_latent: E_dom(o+) (B, D), precomputed; enables ``dis``.
+        l_act, l_look, l_dis: weights; a term with weight 0 is not computed.
+        tau: InfoNCE temperature tau_look.
+        action_valid: optional (B, K_a) mask of real (not padded) action steps.
+        sigreg_directions, sigreg_sigma, generator: SIGReg's M, sigma and direction RNG
+            (pass a seeded generator: directions are then resampled every call).
+
+    Returns:
+        ``loss`` (the weighted sum) and the unweighted terms present: ``act``, ``look``,
+        ``dis``. Targets are detached (stop-gradient): no gradient reaches the encoder.
+
+    Raises:
+        ValueError: a target is given with a positive weight but the policy has no head
+            to align with it (a variant/config mismatch, never silently skipped).
+    """
+    terms: dict[str, Tensor] = {}
+    total = None
+
+    def add(name: str, weight: float, value: Tensor) -> None:
+        nonlocal total
+        terms[name] = value
+        total = weight * value if total is None else total + weight * value
+
+    if l_act:
+        add("act", l_act, action_l1(out["actions"], target_actions, action_valid))
+    if l_look and target_task_latent is not None:
+        if out.get("z_look") is None:
+            raise ValueError("a lookahead target was given but the policy has no Lookahead Predictor (use_lookahead)")
+        add("look", l_look, info_nce(out["z_look"], target_task_latent.detach(), tau))
+    if l_dis and target_domain_latent is not None:
+        if out.get("z_curr") is None:
+            raise ValueError("a domain latent was given but the policy has no Current Representation Head")
+        z_curr = out["z_curr"]
+        u = torch.cat([z_curr, target_domain_latent.detach().to(z_curr.dtype)], dim=1)
+        add("dis", l_dis, sigreg(u, num_directions=sigreg_directions, sigma=sigreg_sigma, generator=generator))
+    if total is None:
+        raise ValueError("policy_loss has no term to compute: every weight is 0 or every target missing")
+    terms["loss"] = total
+    return terms

@@ -1,0 +1,92 @@
+"""The CPU-default vision-language backbone M(o_t, l) -> tokens (paper Sec. 3.3).
+
+    image (B, 3, H, W) -> ConvVideoBackbone with one-frame tubelets (k4/s4 then k3/s2:
+    downsampled at once, DESIGN.md's cost rule) -> (H/8 * W/8) patch tokens -> Linear to d
+    instruction ids (B, L) -> word embedding + learned position
+    proprio (B, P), optional -> Linear to one token
+    [patches; words; proprio] + a learned type embedding each -> 2-layer pre-norm
+    transformer encoder -> tokens (B, N, d) and their validity mask (B, N).
+
+The image CNN is the encoders' ``ConvVideoBackbone`` seen on one-frame clips (its fixed
+2-D sin/cos position code and GroupNorm come with it), trained from scratch here with its
+own parameters: the policy never shares weights with the (frozen) Task-Domain Encoder.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor, nn
+
+from dill_cli.models.backbones import ConvVideoBackbone
+
+__all__ = ["SmallVLBackbone"]
+
+
+class SmallVLBackbone(nn.Module):
+    """Small CNN + token transformer over image patches, instruction words and proprio.
+
+    Args:
+        vocab_size: instruction vocabulary size (``Tokenizer.vocab_size``).
+        d_model: token dimension of the transformer (``out_dim``).
+        channels: CNN width C of the first stage (patch features have 2 C channels).
+        num_layers, num_heads: transformer encoder depth and heads.
+        ff_mult: transformer feed-forward width in units of ``d_model``.
+        max_text_len: the most instruction positions (learned position table size).
+        proprio_dim: P > 0 adds proprioception as one more token; 0 ignores it.
+        dropout: transformer dropout (0 keeps training deterministic given the seed).
+    """
+
+    def __init__(
+        self,
+        vocab_size: int,
+        d_model: int = 128,
+        channels: int = 32,
+        num_layers: int = 2,
+        num_heads: int = 4,
+        ff_mult: int = 2,
+        max_text_len: int = 32,
+        proprio_dim: int = 0,
+        dropout: float = 0.0,
+    ) -> None:
+        super().__init__()
+        if vocab_size < 2:
+            raise ValueError(f"SmallVLBackbone needs vocab_size >= 2 (pad + unk), got {vocab_size}")
+        self.out_dim = d_model
+        self.max_text_len = max_text_len
+        self.proprio_dim = proprio_dim
+        self.cnn = ConvVideoBackbone(channels=channels, tubelet=1)
+        self.patch_proj = nn.Linear(self.cnn.out_dim, d_model)
+        self.word = nn.Embedding(vocab_size, d_model, padding_idx=0)
+        self.text_pos = nn.Parameter(torch.zeros(max_text_len, d_model))
+        self.proprio = nn.Linear(proprio_dim, d_model) if proprio_dim > 0 else None
+        # Types: 0 image patch, 1 word, 2 proprio — tells the attention which stream a token is from.
+        self.type_emb = nn.Parameter(torch.zeros(3, d_model))
+        nn.init.normal_(self.text_pos, std=0.02)
+        nn.init.normal_(self.type_emb, std=0.02)
+        layer = nn.TransformerEncoderLayer(
+            d_model, num_heads, dim_feedforward=ff_mult * d_model, dropout=dropout,
+            activation="gelu", batch_first=True, norm_first=True,
+        )
+        # enable_nested_tensor is a no-op (and warns) with norm_first layers.
+        self.encoder = nn.TransformerEncoder(layer, num_layers, norm=nn.LayerNorm(d_model), enable_nested_tensor=False)
+
+    def forward(self, images: Tensor, ids: Tensor, mask: Tensor, proprio: Tensor | None = None) -> tuple[Tensor, Tensor]:
+        """images (B, 3, H, W) uint8 (or float in [0, 1]), ids/mask (B, L), proprio (B, P)
+        -> tokens (B, N, d_model), valid (B, N) bool with N = H/8 * W/8 + L (+ 1)."""
+        if images.ndim != 4 or images.shape[1] != 3:
+            raise ValueError(f"SmallVLBackbone expects images (B, 3, H, W), got {tuple(images.shape)}")
+        b, length = ids.shape
+        if length > self.max_text_len:
+            raise ValueError(f"instruction of {length} tokens exceeds max_text_len={self.max_text_len}")
+        patches = self.patch_proj(self.cnn(images[:, None])) + self.type_emb[0]
+        words = self.word(ids) + self.text_pos[:length] + self.type_emb[1]
+        parts, valid = [patches, words], [torch.ones(b, patches.shape[1], dtype=torch.bool, device=ids.device), mask.bool()]
+        if self.proprio is not None:
+            if proprio is None or proprio.shape != (b, self.proprio_dim):
+                got = None if proprio is None else tuple(proprio.shape)
+                raise ValueError(f"SmallVLBackbone was built with proprio_dim={self.proprio_dim}, got proprio {got}")
+            parts.append((self.proprio(proprio.float()) + self.type_emb[2])[:, None])
+            valid.append(torch.ones(b, 1, dtype=torch.bool, device=ids.device))
+        tokens, valid_mask = torch.cat(parts, dim=1), torch.cat(valid, dim=1)
+        # torch's src_key_padding_mask is True at *padding*; ours is True at valid tokens.
+        return self.encoder(tokens, src_key_padding_mask=~valid_mask), valid_mask
