@@ -197,6 +197,11 @@ class EpisodeStore:
         c = self._group(index)["cameras"][camera]
         return c["rgb"][start:stop], c["seg"][start:stop]
 
+    def arrays(self, index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Actions (T, 7), proprioception (T, P) and states (T, S) of one episode, without its images."""
+        g = self._group(index)
+        return g["actions"][()], g["proprio"][()], g["states"][()]
+
     def episode(self, index: int) -> EpisodeRecord:
         """The whole episode as a record."""
         g = self._group(index)

@@ -1,0 +1,506 @@
+"""Training data of the DILL policy (paper Sec. 3.3, Appendix A.3).
+
+A policy training sample is one ``(episode, camera, t)`` of an episode store. From it:
+
+* the input: the current frame ``o_t`` of that camera, the instruction ``l`` and the
+  proprioception at ``t``;
+* the behaviour-cloning target: the action chunk ``a_{t : t+K_a}``, padded past the
+  episode's end with a validity mask (``L_act`` averages over valid steps only);
+* the lookahead targets, from the *frozen* Task-Domain Encoder on the future chunk
+  ``o+_t = (o_{t+1}, ..., o_{t+T_v})``: ``E_task(o+_t)`` for ``L_look`` and
+  ``E_dom(o+_t)`` for ``L_dis^curr``; plus ``E_task`` of the *current* chunk
+  ``(o_t, ..., o_{t+T_v-1})`` for the ``dill_current`` variant.
+
+Because the encoder is frozen (``sg(.)`` in the paper) and never sees the policy's
+augmentation, the targets are a pure function of (encoder weights, dataset, chunk
+parameters, sample index): :func:`cache_targets` computes them once, and
+:func:`load_or_compute_targets` keeps them next to the dataset keyed by a fingerprint
+of exactly those inputs, so a stale cache is never reused.
+
+Frame indices with a stride ``s``: the future chunk is frames ``t+1+k*s`` and the
+current chunk frames ``t+k*s`` for ``k = 0..T_v-1``. **Clamping choice**: indices past
+the episode's last frame are clamped to it (the last frame repeats), as for a robot at
+rest after the demonstration ends. This keeps every step with at least one real future
+frame usable (``t <= num_steps - 2``), instead of dropping the last ``T_v*s`` steps of
+every episode, which are exactly the steps where the gripper closes / the task ends.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence, TypedDict, Union
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from dill_cli.atomic import atomic_output
+from dill_cli.data.pairs import FrameBank, batch_indices
+from dill_cli.data.store import EpisodeStore
+from dill_cli.errors import DataError
+from dill_cli.interface import ACTION_DIM
+
+__all__ = [
+    "GRIPPER_DIM", "ActionStats", "PolicySamples", "Augment", "PolicyBatch", "FrameSource",
+    "cache_targets", "target_fingerprint", "save_targets", "load_targets", "load_or_compute_targets",
+    "default_cache_path", "file_sha256", "make_batch", "sample_batch_indices", "TARGETS_VERSION",
+]
+
+#: index of the gripper command in the common action (interface.ACTION_DIM layout)
+GRIPPER_DIM = ACTION_DIM - 1
+#: bump when the meaning of cached targets changes (invalidates every cache)
+TARGETS_VERSION = 1
+_EPS = 1e-6
+
+FrameSource = Union[FrameBank, EpisodeStore]
+
+
+# ----------------------------------------------------------------------------- action statistics
+
+@dataclass
+class ActionStats:
+    """Per-dimension normalisation statistics of a dataset's actions.
+
+    ``mode="meanstd"``: ``(a - mean) / std``; ``mode="minmax"``: affine map of
+    ``[min, max]`` onto ``[-1, 1]``. The gripper dimension is never rescaled: it is
+    already a command in ``[-1 (open), 1 (closed)]`` (interface.py), and rescaling a
+    nearly binary signal by its std would blow it up; it is only clipped to ``[-1, 1]``.
+    Constant dimensions get a unit scale (``std``/range below ``1e-6``) instead of a
+    division by zero.
+    """
+
+    mean: np.ndarray
+    std: np.ndarray
+    min: np.ndarray
+    max: np.ndarray
+    mode: str = "meanstd"
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("meanstd", "minmax"):
+            raise ValueError(f"action stats mode must be 'meanstd' or 'minmax', got {self.mode!r}")
+        for k in ("mean", "std", "min", "max"):
+            v = np.asarray(getattr(self, k), dtype=np.float32).reshape(-1)
+            if v.shape != (ACTION_DIM,):
+                raise ValueError(f"action stats {k} must have {ACTION_DIM} entries, got {v.shape}")
+            setattr(self, k, v)
+
+    @classmethod
+    def from_actions(cls, actions: np.ndarray, mode: str = "meanstd") -> "ActionStats":
+        """Statistics of an (N, 7) array of actions."""
+        a = np.asarray(actions, dtype=np.float64).reshape(-1, ACTION_DIM)
+        if len(a) == 0:
+            raise DataError("no actions to compute statistics from")
+        return cls(a.mean(0), a.std(0), a.min(0), a.max(0), mode)
+
+    @classmethod
+    def from_samples(cls, samples: "PolicySamples", mode: str = "meanstd") -> "ActionStats":
+        """Statistics over every step of the episodes in ``samples`` (each step once,
+        whatever the number of cameras: the actions do not depend on the camera)."""
+        return cls.from_actions(np.concatenate([samples.actions[e] for e in samples.episodes]), mode)
+
+    def _shift_scale(self) -> tuple[np.ndarray, np.ndarray]:
+        if self.mode == "meanstd":
+            shift, scale = self.mean.copy(), self.std.copy()
+        else:
+            shift, scale = (self.max + self.min) / 2, (self.max - self.min) / 2
+        scale = np.where(scale < _EPS, 1.0, scale)
+        shift[GRIPPER_DIM], scale[GRIPPER_DIM] = 0.0, 1.0
+        return shift.astype(np.float32), scale.astype(np.float32)
+
+    def normalize(self, actions: np.ndarray | Tensor) -> np.ndarray | Tensor:
+        """Raw actions (..., 7) -> normalised (same type as the input)."""
+        shift, scale = self._shift_scale()
+        if isinstance(actions, Tensor):
+            out = (actions - torch.as_tensor(shift, dtype=actions.dtype)) / torch.as_tensor(scale, dtype=actions.dtype)
+            out[..., GRIPPER_DIM] = out[..., GRIPPER_DIM].clamp(-1, 1)
+            return out
+        out = (np.asarray(actions, dtype=np.float32) - shift) / scale
+        out[..., GRIPPER_DIM] = np.clip(out[..., GRIPPER_DIM], -1, 1)
+        return out
+
+    def denormalize(self, actions: np.ndarray | Tensor) -> np.ndarray | Tensor:
+        """Normalised actions (..., 7) -> raw (the policy's predictions back to commands)."""
+        shift, scale = self._shift_scale()
+        if isinstance(actions, Tensor):
+            out = actions * torch.as_tensor(scale, dtype=actions.dtype) + torch.as_tensor(shift, dtype=actions.dtype)
+            out[..., GRIPPER_DIM] = out[..., GRIPPER_DIM].clamp(-1, 1)
+            return out
+        out = np.asarray(actions, dtype=np.float32) * scale + shift
+        out[..., GRIPPER_DIM] = np.clip(out[..., GRIPPER_DIM], -1, 1)
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable (it travels in the policy checkpoint)."""
+        return {"mode": self.mode, **{k: [float(x) for x in getattr(self, k)] for k in ("mean", "std", "min", "max")}}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "ActionStats":
+        return cls(np.asarray(d["mean"]), np.asarray(d["std"]), np.asarray(d["min"]), np.asarray(d["max"]),
+                   str(d.get("mode", "meanstd")))
+
+
+# ----------------------------------------------------------------------------- the sample index
+
+def _clamped(start: int, n: int, stride: int, last: int) -> np.ndarray:
+    return np.minimum(start + stride * np.arange(n), last)
+
+
+@dataclass
+class PolicySamples:
+    """Every training sample ``(episode, camera, t)`` of one episode store, plus the small
+    per-episode arrays (actions, proprio, instruction) that batches need.
+
+    Attributes:
+        ep, cam, t: (N,) int arrays; ``cam`` indexes :attr:`cameras`.
+        cameras: camera names used by the samples.
+        action_horizon: K_a; chunk_len: T_v; stride: frame stride inside a chunk.
+        actions, proprio: episode -> (num_steps, 7) / (num_steps, P) float32.
+        instructions: episode -> instruction.
+        num_steps: episode -> number of steps.
+    """
+
+    ep: np.ndarray
+    cam: np.ndarray
+    t: np.ndarray
+    cameras: list[str]
+    action_horizon: int
+    chunk_len: int
+    stride: int
+    actions: dict[int, np.ndarray] = field(repr=False)
+    proprio: dict[int, np.ndarray] = field(repr=False)
+    instructions: dict[int, str] = field(repr=False)
+    num_steps: dict[int, int] = field(repr=False)
+
+    @classmethod
+    def build(cls, store: EpisodeStore, action_horizon: int, chunk_len: int, stride: int = 1,
+              multi_view: bool = False, camera: str | None = None,
+              episodes: Sequence[int] | None = None) -> "PolicySamples":
+        """Index ``store``.
+
+        Args:
+            action_horizon: K_a (>= 1).
+            chunk_len: T_v, frames of the encoder's chunks (>= 1).
+            stride: frame stride inside a chunk (the encoder's ``frame_stride``).
+            multi_view: every recorded camera of each episode (the multi-view source
+                collection: the same steps seen from several views are distinct samples);
+                otherwise one camera per episode.
+            camera: with ``multi_view=False``, the camera to use (default: each episode's
+                first recorded camera); an episode without it is an error.
+            episodes: the episodes to index (default all, e.g. the train split).
+
+        Every ``t`` in ``0 .. num_steps - 2`` is a sample: ``o_{t+1}`` is the first future frame and
+        must be a real frame; later future frames and actions past the end are clamped / padded.
+        """
+        if action_horizon < 1 or chunk_len < 1 or stride < 1:
+            raise ValueError("action_horizon, chunk_len and stride must all be >= 1")
+        episodes = list(range(len(store))) if episodes is None else [int(e) for e in episodes]
+        cam_names: list[str] = []
+        rows: list[tuple[int, str, int]] = []
+        acts, prop, instr, steps = {}, {}, {}, {}
+        for e in episodes:
+            info = store.infos[e]
+            if multi_view:
+                cams = list(info.cameras)
+            elif camera is not None:
+                if camera not in info.cameras:
+                    raise DataError(f"{store.path}: episode {e} has no camera {camera!r} (has {list(info.cameras)})")
+                cams = [camera]
+            else:
+                cams = [info.cameras[0]]
+            a, p, _ = store.arrays(e)  # no images decoded
+            acts[e], prop[e] = a.astype(np.float32), p.astype(np.float32)
+            instr[e], steps[e] = info.instruction, info.num_steps
+            for c in cams:
+                if c not in cam_names:
+                    cam_names.append(c)
+                rows += [(e, c, t) for t in range(info.num_steps - 1)]
+        if not rows:
+            raise DataError(f"{store.path}: no policy sample (every episode has fewer than 2 steps)")
+        cam_index = {c: i for i, c in enumerate(cam_names)}
+        return cls(ep=np.array([r[0] for r in rows], np.int32), cam=np.array([cam_index[r[1]] for r in rows], np.int32),
+                   t=np.array([r[2] for r in rows], np.int32), cameras=cam_names, action_horizon=int(action_horizon),
+                   chunk_len=int(chunk_len), stride=int(stride), actions=acts, proprio=prop, instructions=instr,
+                   num_steps=steps)
+
+    def __len__(self) -> int:
+        return int(len(self.t))
+
+    @property
+    def episodes(self) -> list[int]:
+        return sorted(self.actions)
+
+    def sample(self, i: int) -> tuple[int, str, int]:
+        """``(episode, camera name, t)`` of sample ``i``."""
+        return int(self.ep[i]), self.cameras[int(self.cam[i])], int(self.t[i])
+
+    def future_indices(self, i: int) -> np.ndarray:
+        """Frame indices of ``o+_t``: ``t+1+k*stride`` (k < T_v), clamped at the last frame."""
+        e, _, t = self.sample(i)
+        return _clamped(t + 1, self.chunk_len, self.stride, self.num_steps[e] - 1)
+
+    def current_indices(self, i: int) -> np.ndarray:
+        """Frame indices of the current chunk ``(o_t, ..., o_{t+T_v-1})`` (strided, clamped)."""
+        e, _, t = self.sample(i)
+        return _clamped(t, self.chunk_len, self.stride, self.num_steps[e] - 1)
+
+    def action_chunk(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """Raw ``a_{t:t+K_a}`` (K_a, 7) float32 and its validity mask (K_a,) bool.
+
+        Padding past the end: zero motion (the delta convention's "stay still") with the
+        last gripper command held, so even an unmasked loss sees a physically sensible target;
+        the mask is what ``L_act`` should use.
+        """
+        e, _, t = self.sample(i)
+        a = self.actions[e]
+        k = self.action_horizon
+        out = np.zeros((k, ACTION_DIM), np.float32)
+        real = a[t:t + k]
+        out[:len(real)] = real
+        out[len(real):, GRIPPER_DIM] = a[-1, GRIPPER_DIM]
+        valid = np.zeros(k, bool)
+        valid[:len(real)] = True
+        return out, valid
+
+    def index_digest(self) -> str:
+        """Hash of the sample index and chunk parameters (part of the target fingerprint)."""
+        h = hashlib.sha256()
+        for a in (self.ep, self.cam, self.t):
+            h.update(np.ascontiguousarray(a, dtype=np.int64).tobytes())
+        h.update(json.dumps({"cameras": self.cameras, "chunk_len": self.chunk_len, "stride": self.stride,
+                             "num_steps": {str(k): v for k, v in sorted(self.num_steps.items())}},
+                            sort_keys=True).encode())
+        return h.hexdigest()
+
+
+def sample_batch_indices(samples: PolicySamples, batch_size: int, step: int, seed: int) -> np.ndarray:
+    """Sample rows of training step ``step``: a seeded permutation per epoch
+    (:func:`dill_cli.data.pairs.batch_indices`), so a resumed run draws the same batches."""
+    return batch_indices(len(samples), batch_size, step, seed)
+
+
+# ----------------------------------------------------------------------------- frames
+
+def _frames(source: FrameSource, episode: int, camera: str, indices: np.ndarray,
+            with_seg: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
+    """RGB (n, H, W, 3) (and seg (n, H, W)) of ``indices`` of one (episode, camera)."""
+    if isinstance(source, FrameBank):
+        rgb = source.rgb[(episode, camera)][indices]
+        return rgb, source.seg[(episode, camera)][indices] if with_seg else None
+    lo, hi = int(indices.min()), int(indices.max()) + 1  # one contiguous HDF5 read
+    rgb, seg = source.frames(episode, camera, lo, hi)
+    return rgb[indices - lo], seg[indices - lo] if with_seg else None
+
+
+def _source_cameras(source: FrameSource, episode: int) -> list[str]:
+    if isinstance(source, FrameBank):
+        return source.cameras(episode)
+    return list(source.infos[episode].cameras)
+
+
+def _to_clip(rgb: np.ndarray) -> Tensor:
+    """(..., T, H, W, 3) uint8 -> (..., T, 3, H, W) uint8 tensor (the encoders' layout)."""
+    return torch.from_numpy(np.ascontiguousarray(np.moveaxis(rgb, -1, -3)))
+
+
+# ----------------------------------------------------------------------------- encoder targets
+
+TARGET_KEYS = ("task", "dom", "task_current")
+
+
+@torch.no_grad()
+def cache_targets(encoder: torch.nn.Module, bank_or_store: FrameSource, samples: PolicySamples,
+                  chunk_len: int, stride: int, batch: int = 64) -> dict[str, np.ndarray]:
+    """The frozen encoder's targets for every sample, row-aligned with ``samples``.
+
+    Returns ``task = E_task(o+_t)``, ``dom = E_dom(o+_t)`` and ``task_current = E_task`` of
+    the current chunk, each (N, D_z) float32. Computed under ``no_grad`` in eval mode (the
+    encoder's previous mode is restored afterwards).
+    """
+    if (chunk_len, stride) != (samples.chunk_len, samples.stride):
+        raise ValueError(f"chunk params ({chunk_len}, {stride}) differ from the sample index's "
+                         f"({samples.chunk_len}, {samples.stride})")
+    was_training = encoder.training
+    encoder.eval()
+    try:
+        out: dict[str, list[np.ndarray]] = {k: [] for k in TARGET_KEYS}
+        for lo in range(0, len(samples), batch):
+            rows = range(lo, min(lo + batch, len(samples)))
+            fut, cur = [], []
+            for i in rows:
+                e, c, _ = samples.sample(i)
+                fi, ci = samples.future_indices(i), samples.current_indices(i)
+                # one read covers both chunks (they overlap by T_v - 1 frames at stride 1)
+                both = np.concatenate([fi, ci])
+                rgb, _ = _frames(bank_or_store, e, c, both)
+                fut.append(rgb[:len(fi)])
+                cur.append(rgb[len(fi):])
+            f, cu = _to_clip(np.stack(fut)), _to_clip(np.stack(cur))
+            out["task"].append(encoder.encode_task(f).float().numpy())
+            out["dom"].append(encoder.encode_domain(f).float().numpy())
+            out["task_current"].append(encoder.encode_task(cu).float().numpy())
+        return {k: np.concatenate(v).astype(np.float32) for k, v in out.items()}
+    finally:
+        encoder.train(was_training)
+
+
+_HASHES: dict[tuple[str, int, int], str] = {}
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    """SHA-256 of a file's bytes (memoised per path, size and mtime within the process)."""
+    p = Path(path).resolve()
+    st = p.stat()
+    key = (str(p), st.st_size, st.st_mtime_ns)
+    if key not in _HASHES:
+        h = hashlib.sha256()
+        with open(p, "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                h.update(block)
+        _HASHES[key] = h.hexdigest()
+    return _HASHES[key]
+
+
+def target_fingerprint(encoder_path: str | os.PathLike, dataset_paths: Sequence[str | os.PathLike],
+                       samples: PolicySamples) -> str:
+    """What the cached targets are a function of: the encoder checkpoint's bytes, every
+    dataset file's bytes (source and re-rendered views), the sample index and the chunk
+    parameters. Content hashes, not paths or mtimes: a re-trained encoder at the same path
+    invalidates, a copied dataset does not."""
+    d = {"version": TARGETS_VERSION, "encoder": file_sha256(encoder_path),
+         "datasets": [file_sha256(p) for p in dataset_paths], "index": samples.index_digest(),
+         "chunk_len": samples.chunk_len, "stride": samples.stride}
+    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
+
+
+def default_cache_path(dataset_path: str | os.PathLike) -> Path:
+    """``<dataset dir>/<dataset stem>.policy_targets.npz``: one cache per dataset file,
+    overwritten when stale (so stale caches do not pile up)."""
+    p = Path(dataset_path)
+    return p.with_name(f"{p.stem}.policy_targets.npz")
+
+
+def save_targets(path: str | os.PathLike, targets: dict[str, np.ndarray], fingerprint: str) -> None:
+    """Write the cache atomically, with its fingerprint."""
+    with atomic_output(path) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, fingerprint=np.array(fingerprint), **{k: targets[k] for k in TARGET_KEYS})
+
+
+def load_targets(path: str | os.PathLike, fingerprint: str) -> dict[str, np.ndarray] | None:
+    """The cached targets if ``path`` holds a readable cache with this fingerprint, else None
+    (missing, stale or damaged caches are all simply recomputed)."""
+    p = Path(path)
+    if not p.exists():
+        return None
+    try:
+        with np.load(p, allow_pickle=False) as z:
+            if str(z["fingerprint"]) != fingerprint:
+                return None
+            return {k: z[k].astype(np.float32) for k in TARGET_KEYS}
+    except Exception:  # noqa: BLE001 - any unreadable cache is just recomputed
+        return None
+
+
+def load_or_compute_targets(encoder_path: str | os.PathLike, dataset_paths: Sequence[str | os.PathLike],
+                            bank_or_store: FrameSource, samples: PolicySamples,
+                            cache_path: str | os.PathLike | None = None, batch: int = 64,
+                            encoder: torch.nn.Module | None = None) -> tuple[dict[str, np.ndarray], bool]:
+    """Targets from the cache next to ``dataset_paths[0]`` when its fingerprint matches,
+    else computed with the encoder loaded from ``encoder_path`` and saved. Returns
+    ``(targets, from_cache)``. ``encoder``: an already loaded copy of that checkpoint."""
+    from dill_cli.train.encoder import load_encoder
+
+    fp = target_fingerprint(encoder_path, dataset_paths, samples)
+    path = Path(cache_path) if cache_path is not None else default_cache_path(dataset_paths[0])
+    cached = load_targets(path, fp)
+    if cached is not None and len(cached["task"]) == len(samples):
+        return cached, True
+    if encoder is None:
+        encoder, _ = load_encoder(encoder_path)
+    targets = cache_targets(encoder, bank_or_store, samples, samples.chunk_len, samples.stride, batch)
+    save_targets(path, targets, fp)
+    return targets, False
+
+
+# ----------------------------------------------------------------------------- batches
+
+@dataclass(frozen=True)
+class Augment:
+    """Source augmentation of the current frame (the ``base_sa`` variant).
+
+    Each sample's domain condition is drawn from ``default_rng([seed, step, sample])`` with
+    :func:`dill_cli.transforms.sample_condition`, so a batch is a pure function of
+    (seed, step, sample rows) and a resumed run sees the same images.
+
+    Note: the cached encoder targets are of the *un-augmented* future chunk; a variant that
+    augments and also uses ``dom`` (whose point is the current and future chunks sharing a
+    domain condition) would need the same condition applied to ``o+_t`` and online encoding.
+    """
+
+    pool: Any  # TexturePool
+    seed: int
+    types: tuple[str, ...] | None = None  # None: every transform type
+    max_parts: int = 2
+    use_views: bool = True  # allow rendered_view with the episode's other cameras
+
+
+class PolicyBatch(TypedDict, total=False):
+    """What :func:`make_batch` returns (``task``/``dom``/``task_current`` only with targets)."""
+
+    images: Tensor        # (B, 3, H, W) uint8, current frame o_t
+    ids: Tensor           # (B, L) long
+    mask: Tensor          # (B, L) bool
+    proprio: Tensor       # (B, P) float32
+    actions: Tensor       # (B, K_a, 7) float32, normalised
+    action_valid: Tensor  # (B, K_a) bool
+    task: Tensor          # (B, D_z) float32, E_task(o+_t)
+    dom: Tensor           # (B, D_z) float32, E_dom(o+_t)
+    task_current: Tensor  # (B, D_z) float32, E_task(current chunk)
+    index: Tensor         # (B,) long, sample rows
+
+
+def make_batch(samples: PolicySamples, idx: Sequence[int] | np.ndarray, bank: FrameSource, tokenizer,
+               stats: ActionStats, targets: dict[str, np.ndarray] | None = None,
+               augment: Augment | None = None, step: int = 0) -> PolicyBatch:
+    """Materialise sample rows ``idx`` as tensors (see :class:`PolicyBatch`).
+
+    ``step`` only matters with ``augment`` (the augmentation seed is (seed, step, sample)).
+    """
+    from dill_cli.transforms import Chunk, apply, sample_condition
+
+    idx = np.array(idx, dtype=np.int64).reshape(-1)  # a copy: reversed views have negative strides
+    images, proprio, acts, valid, texts = [], [], [], [], []
+    for i in idx:
+        e, c, t = samples.sample(int(i))
+        at = np.array([t])
+        rgb, seg = _frames(bank, e, c, at, with_seg=augment is not None)
+        if augment is not None:
+            views = [v for v in _source_cameras(bank, e) if v != c] if augment.use_views else []
+            rng = np.random.default_rng([int(augment.seed), int(step), int(i)])
+            eta = sample_condition(rng, augment.types, augment.max_parts, views, augment.pool)
+            chunk = Chunk(rgb=rgb, seg=seg, camera=c,
+                          views={v: _frames(bank, e, v, at, with_seg=True) for v in views})
+            rgb = apply(eta, chunk, augment.pool)
+        images.append(rgb[0])
+        proprio.append(samples.proprio[e][t])
+        a, m = samples.action_chunk(int(i))
+        acts.append(stats.normalize(a))
+        valid.append(m)
+        texts.append(samples.instructions[e])
+    ids, mask = tokenizer.encode(texts)
+    out: PolicyBatch = {
+        "images": torch.from_numpy(np.ascontiguousarray(np.stack(images).transpose(0, 3, 1, 2))),
+        "ids": ids, "mask": mask,
+        "proprio": torch.from_numpy(np.stack(proprio).astype(np.float32)),
+        "actions": torch.from_numpy(np.stack(acts).astype(np.float32)),
+        "action_valid": torch.from_numpy(np.stack(valid)),
+        "index": torch.from_numpy(idx),
+    }
+    if targets is not None:
+        for k in TARGET_KEYS:
+            out[k] = torch.from_numpy(np.ascontiguousarray(targets[k][idx], dtype=np.float32))
+    return out

@@ -1,0 +1,197 @@
+"""Policy training data (paper Sec. 3.3): sample index, cached encoder targets, batches."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from dill_cli.data.pairs import FrameBank
+from dill_cli.data.policy_data import (GRIPPER_DIM, ActionStats, Augment, PolicySamples, cache_targets,
+                                       default_cache_path, load_or_compute_targets, make_batch,
+                                       sample_batch_indices, target_fingerprint)
+from dill_cli.data.store import EpisodeStore, EpisodeWriter
+from dill_cli.models.encoders import EncoderConfig, build_encoder
+from dill_cli.models.tokenizer import Tokenizer
+from dill_cli.train.checkpoint import save_checkpoint
+
+CAMS = ("az000", "az045")
+STEPS = (7, 9, 5)
+K_A, T_V = 4, 4
+ENC_CFG = EncoderConfig(d_z=16, channels=8, num_queries=2, num_heads=2)
+
+
+def _write_store(path, seeds=(0, 1, 2)):
+    from conftest import make_record
+
+    with EpisodeWriter(path) as w:
+        for s, n in zip(seeds, STEPS):
+            rec = make_record(seed=s, steps=n, size=16, cameras=CAMS)
+            rec.actions[:, GRIPPER_DIM] = np.where(np.arange(n) < n // 2, -1.0, 1.0)
+            w.append(rec)
+    return path
+
+
+def _save_encoder(path, seed):
+    torch.manual_seed(seed)
+    enc = build_encoder(ENC_CFG).eval()
+    save_checkpoint(path, {"kind": "task_domain_encoder", "model": enc.state_dict(),
+                           "encoder_config": dataclasses.asdict(ENC_CFG)})
+    return enc
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    d = tmp_path_factory.mktemp("policy")
+    store = EpisodeStore(_write_store(d / "source.h5"))
+    enc = _save_encoder(d / "encoder.pt", 0)
+    yield d, store, enc
+    store.close()
+
+
+def test_sample_index_covers_every_step_with_a_future_frame(data):
+    _, store, _ = data
+    one = PolicySamples.build(store, K_A, T_V)
+    assert one.cameras == ["az000"] and len(one) == sum(n - 1 for n in STEPS)
+    multi = PolicySamples.build(store, K_A, T_V, multi_view=True)
+    assert multi.cameras == list(CAMS) and len(multi) == 2 * len(one)
+    named = PolicySamples.build(store, K_A, T_V, camera="az045", episodes=[1])
+    assert set(named.ep) == {1} and named.cameras == ["az045"] and len(named) == STEPS[1] - 1
+
+
+def test_action_chunk_padding_and_future_offsets(data):
+    _, store, _ = data
+    s = PolicySamples.build(store, K_A, T_V, stride=2)
+    raw = store.episode(0).actions
+    last = STEPS[0] - 1
+    for i in np.flatnonzero(s.ep == 0):
+        t = int(s.t[i])
+        a, m = s.action_chunk(i)
+        n_valid = min(K_A, STEPS[0] - t)
+        assert m.tolist() == [True] * n_valid + [False] * (K_A - n_valid)
+        np.testing.assert_array_equal(a[:n_valid], raw[t:t + n_valid])
+        assert np.all(a[n_valid:, :GRIPPER_DIM] == 0) and np.all(a[n_valid:, GRIPPER_DIM] == raw[-1, GRIPPER_DIM])
+        fut, cur = s.future_indices(i), s.current_indices(i)
+        np.testing.assert_array_equal(fut, np.minimum(t + 1 + 2 * np.arange(T_V), last))
+        np.testing.assert_array_equal(cur, np.minimum(t + 2 * np.arange(T_V), last))
+        assert fut[0] == t + 1 <= last  # the first future frame is always real
+
+
+def test_action_stats_round_trip():
+    rng = np.random.default_rng(0)
+    a = rng.normal(3.0, 2.0, size=(200, 7)).astype(np.float32)
+    a[:, 2] = 0.5  # a constant dimension must not divide by zero
+    a[:, GRIPPER_DIM] = rng.choice([-1.0, 1.0], size=200)
+    for mode in ("meanstd", "minmax"):
+        st = ActionStats.from_dict(ActionStats.from_actions(a, mode).to_dict())
+        n = st.normalize(a)
+        np.testing.assert_array_equal(n[:, GRIPPER_DIM], a[:, GRIPPER_DIM])  # gripper untouched, in [-1, 1]
+        if mode == "meanstd":
+            np.testing.assert_allclose(n[:, [0, 1, 3]].mean(0), 0, atol=1e-4)
+        else:
+            assert n.min() >= -1 - 1e-5 and n.max() <= 1 + 1e-5
+        np.testing.assert_allclose(st.denormalize(n), a, atol=1e-4)
+        nt = st.normalize(torch.from_numpy(a))
+        np.testing.assert_allclose(nt.numpy(), n, atol=1e-5)
+        np.testing.assert_allclose(st.denormalize(nt).numpy(), a, atol=1e-4)
+
+
+def test_cached_targets_match_fresh_encoder_outputs(data):
+    _, store, enc = data
+    s = PolicySamples.build(store, K_A, T_V, multi_view=True)
+    bank = FrameBank([store], s.episodes)
+    tg = cache_targets(enc, bank, s, T_V, 1, batch=7)
+    assert {k: v.shape for k, v in tg.items()} == {k: (len(s), 16) for k in ("task", "dom", "task_current")}
+    assert all(v.dtype == np.float32 for v in tg.values())
+    tg_store = cache_targets(enc, store, s, T_V, 1, batch=64)  # straight from the HDF5 store
+    for k in tg:
+        np.testing.assert_allclose(tg_store[k], tg[k], atol=1e-5)
+    with torch.no_grad():
+        for i in (0, 5, len(s) - 1):
+            e, c, _ = s.sample(i)
+            rgb = store.frames(e, c)[0]
+            fut = torch.from_numpy(rgb[s.future_indices(i)]).permute(0, 3, 1, 2)[None]
+            cur = torch.from_numpy(rgb[s.current_indices(i)]).permute(0, 3, 1, 2)[None]
+            np.testing.assert_allclose(tg["task"][i], enc.encode_task(fut)[0].numpy(), atol=1e-5)
+            np.testing.assert_allclose(tg["dom"][i], enc.encode_domain(fut)[0].numpy(), atol=1e-5)
+            np.testing.assert_allclose(tg["task_current"][i], enc.encode_task(cur)[0].numpy(), atol=1e-5)
+    assert not np.allclose(tg["task"], tg["task_current"])
+
+
+def test_target_cache_is_reused_and_invalidated(data, tmp_path):
+    d, _, _ = data
+    src = _write_store(tmp_path / "source.h5")
+    enc_path = tmp_path / "encoder.pt"
+    _save_encoder(enc_path, 0)
+    with EpisodeStore(src) as store:
+        s = PolicySamples.build(store, K_A, T_V, episodes=[0, 2])
+        t1, hit = load_or_compute_targets(enc_path, [src], store, s)
+        assert not hit and default_cache_path(src).exists()
+        t2, hit = load_or_compute_targets(enc_path, [src], store, s)
+        assert hit and all(np.array_equal(t1[k], t2[k]) for k in t1)
+        # other chunk params -> another fingerprint
+        s2 = PolicySamples.build(store, K_A, T_V, stride=2, episodes=[0, 2])
+        assert target_fingerprint(enc_path, [src], s2) != target_fingerprint(enc_path, [src], s)
+    # a re-trained encoder at the same path
+    _save_encoder(enc_path, 1)
+    with EpisodeStore(src) as store:
+        t3, hit = load_or_compute_targets(enc_path, [src], store, s)
+        assert not hit and not np.allclose(t3["task"], t1["task"])
+    # a re-collected dataset at the same path (same layout, other pixels)
+    _write_store(src, seeds=(5, 6, 7))
+    with EpisodeStore(src) as store:
+        _, hit = load_or_compute_targets(enc_path, [src], store, s)
+        assert not hit
+        _, hit = load_or_compute_targets(enc_path, [src], store, s)
+        assert hit
+
+
+def test_make_batch_shapes_and_dtypes(data):
+    _, store, enc = data
+    s = PolicySamples.build(store, K_A, T_V)
+    bank = FrameBank([store], s.episodes)
+    stats = ActionStats.from_samples(s)
+    tok = Tokenizer.build(s.instructions.values())
+    tg = cache_targets(enc, bank, s, T_V, 1)
+    idx = sample_batch_indices(s, 5, step=3, seed=0)
+    np.testing.assert_array_equal(idx, sample_batch_indices(s, 5, step=3, seed=0))
+    b = make_batch(s, idx, bank, tok, stats, tg)
+    assert b["images"].shape == (5, 3, 16, 16) and b["images"].dtype == torch.uint8
+    assert b["ids"].shape[0] == 5 and b["mask"].dtype == torch.bool
+    assert b["proprio"].shape == (5, 9) and b["proprio"].dtype == torch.float32
+    assert b["actions"].shape == (5, K_A, 7) and b["actions"].dtype == torch.float32
+    assert b["action_valid"].shape == (5, K_A) and b["action_valid"].dtype == torch.bool
+    for k in ("task", "dom", "task_current"):
+        assert b[k].shape == (5, 16) and b[k].dtype == torch.float32
+        np.testing.assert_array_equal(b[k].numpy(), tg[k][idx])
+    e, c, t = s.sample(int(idx[0]))
+    np.testing.assert_array_equal(b["images"][0].permute(1, 2, 0).numpy(), store.frames(e, c, t, t + 1)[0][0])
+    a, _ = s.action_chunk(int(idx[0]))
+    np.testing.assert_allclose(stats.denormalize(b["actions"][0].numpy()), a, atol=1e-4)
+    assert "task" not in make_batch(s, idx, bank, tok, stats)
+
+
+def test_augmentation_is_deterministic_and_changes_images(data):
+    from dill_cli.transforms import TexturePool
+
+    _, store, _ = data
+    s = PolicySamples.build(store, K_A, T_V, multi_view=True)
+    bank = FrameBank([store], s.episodes)
+    stats, tok = ActionStats.from_samples(s), Tokenizer.build(s.instructions.values())
+    pool = TexturePool.build(0, {"table": 2, "floor": 2, "wall": 2}, size=16)
+    aug = Augment(pool=pool, seed=7)
+    idx = np.arange(8)
+    plain = make_batch(s, idx, bank, tok, stats)["images"]
+    a1 = make_batch(s, idx, bank, tok, stats, augment=aug, step=2)["images"]
+    a2 = make_batch(s, idx, bank, tok, stats, augment=aug, step=2)["images"]
+    a3 = make_batch(s, idx, bank, tok, stats, augment=aug, step=3)["images"]
+    assert torch.equal(a1, a2)
+    assert a1.shape == plain.shape and a1.dtype == torch.uint8
+    changed = [not torch.equal(a1[i], plain[i]) for i in range(len(idx))]
+    assert sum(changed) >= len(idx) - 1
+    assert not torch.equal(a1, a3)  # a new step draws new conditions
+    # the same sample row in another batch position gets the same condition
+    a4 = make_batch(s, idx[::-1], bank, tok, stats, augment=aug, step=2)["images"]
+    assert torch.equal(a4, a1.flip(0))
