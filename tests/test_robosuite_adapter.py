@@ -120,3 +120,18 @@ def test_robosuite_task_expert_succeeds_with_masks(task):
     n_obj = len(rec.segmentation_labels) - FIRST_OBJECT_LABEL
     ids = set(np.unique(rec.cameras["c1"].seg).tolist())
     assert {2, 3} <= ids and set(range(FIRST_OBJECT_LABEL, FIRST_OBJECT_LABEL + n_obj)) <= ids
+
+
+def test_scene_build_is_reproducible_across_instances():
+    """Two fresh Lift sources give the same episode for a seed (the cube size is drawn at build)."""
+    from dill_cli.sim.registry import make_source
+
+    recs = []
+    for _ in range(2):
+        src = make_source("robosuite/Lift")
+        try:
+            recs.append(src.generate(5, {"a": src.camera_pose(20.0)}, 16))
+        finally:
+            src.close()
+    np.testing.assert_array_equal(recs[0].states, recs[1].states)
+    np.testing.assert_array_equal(recs[0].cameras["a"].rgb, recs[1].cameras["a"].rgb)

@@ -124,6 +124,10 @@ def make_env(env_cls: type | str, control_freq: int = CONTROL_FREQ, **kwargs):
         robots="Panda", controller_configs=controller_config(), has_renderer=False, has_offscreen_renderer=False,
         use_camera_obs=False, hard_reset=False, control_freq=control_freq, ignore_done=True, horizon=10_000,
     )
+    # seed=0: robosuite draws some object sizes while building the model (Lift's and Stack's
+    # cubes: 2.0-2.2 cm) from env.rng, unseeded by default; soft resets keep that model for
+    # every episode, so an unseeded build would make episodes differ between processes.
+    opts = dict(opts, seed=0)
     opts.update(kwargs)
     del robosuite
     return with_camera_slots(env_cls)(**opts)
