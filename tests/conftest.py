@@ -55,3 +55,14 @@ def smoke_collect(tmp_path_factory):
     r = run_dill("collect", "--params", str(SMOKE), "--set", f"collect.out_dir={out}", cwd=out)
     assert r.returncode == 0, r.stderr[-3000:]
     return out, r
+
+
+@pytest.fixture(scope="module")
+def one_torch_thread():
+    """Small tensors on a shared 2-core machine: one thread avoids OpenMP contention."""
+    import torch
+
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import sys
-from collections.abc import Iterator
 
 import pytest
 import torch
@@ -12,6 +11,8 @@ import torch
 from dill_cli.errors import DillError
 from dill_cli.losses import info_nce
 from dill_cli.models import AttentionPooling, ConvVideoBackbone, EncoderConfig, TaskDomainEncoder, build_encoder
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 TINY_VJEPA = dict(
     hidden_size=32,
@@ -28,13 +29,6 @@ TINY_VJEPA = dict(
 )
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread() -> Iterator[None]:
-    # Small tensors on a shared 2-core machine: one thread avoids OpenMP contention.
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
 
 
 def _clips(b: int, t: int = 4, size: int = 32, seed: int = 0) -> torch.Tensor:

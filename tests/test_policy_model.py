@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 
 import pytest
 import torch
@@ -14,18 +13,13 @@ from dill_cli.models.policy import DillPolicy, PolicyConfig, build_policy, polic
 from dill_cli.models.tokenizer import PAD_ID, UNK_ID, Tokenizer
 from dill_cli.models.vl_backbone import SmallVLBackbone
 
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
+
 INSTRUCTIONS = [f"{verb} the {c} cube" for verb in ("pick up", "point at") for c in ("red", "green", "blue")]
 # Small enough for a fast test, large enough to exercise every path (2-layer heads, 2 blocks).
 TINY = dict(d_model=32, channels=8, backbone_heads=2, d_z=16, num_queries=2, num_heads=2, action_hidden=32, chunk=4)
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread() -> Iterator[None]:
-    # Small tensors on a shared 2-core machine: one thread avoids OpenMP contention.
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
 
 
 @pytest.fixture(scope="module")

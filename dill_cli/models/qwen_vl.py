@@ -31,6 +31,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from dill_cli.errors import DillError
+from dill_cli.models.paper_extra import import_paper_extra
 
 __all__ = ["QwenVLUnavailableError", "QwenVLBackbone", "qwen_lora_target_regex", "CLIP_MEAN", "CLIP_STD"]
 
@@ -43,18 +44,7 @@ class QwenVLUnavailableError(DillError):
 
 
 def _import_extra() -> tuple[Any, Any]:
-    try:
-        import peft
-        import transformers
-    except ImportError as e:  # the message names the module that is missing
-        raise QwenVLUnavailableError(
-            f"the qwen2_5_vl backbone needs the optional extra: pip install 'dill-cli[paper]' ({e})"
-        ) from None
-    if not hasattr(transformers, "Qwen2_5_VLModel"):
-        raise QwenVLUnavailableError(
-            f"transformers {transformers.__version__} has no Qwen2_5_VLModel; install 'dill-cli[paper]'"
-        )
-    return transformers, peft
+    return import_paper_extra("Qwen2_5_VLModel", "qwen2_5_vl", QwenVLUnavailableError)
 
 
 def qwen_lora_target_regex(targets: Sequence[str]) -> str:

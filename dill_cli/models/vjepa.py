@@ -26,6 +26,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from dill_cli.errors import DillError
+from dill_cli.models.paper_extra import import_paper_extra
 from dill_cli.models.backbones import IMAGENET_MEAN, IMAGENET_STD, normalize_clips
 
 __all__ = ["VJEPAUnavailableError", "VJEPA2LoRA", "VJEPA2Branch", "lora_target_regex"]
@@ -36,18 +37,7 @@ class VJEPAUnavailableError(DillError):
 
 
 def _import_extra() -> tuple[Any, Any]:
-    try:
-        import peft
-        import transformers
-    except ImportError as e:  # the message names the module that is missing
-        raise VJEPAUnavailableError(
-            f"the vjepa2 backbone needs the optional extra: pip install 'dill-cli[paper]' ({e})"
-        ) from None
-    if not hasattr(transformers, "VJEPA2Model"):
-        raise VJEPAUnavailableError(
-            f"transformers {transformers.__version__} has no VJEPA2Model; install 'dill-cli[paper]'"
-        )
-    return transformers, peft
+    return import_paper_extra("VJEPA2Model", "vjepa2", VJEPAUnavailableError)
 
 
 def lora_target_regex(targets: Sequence[str]) -> str:
