@@ -103,7 +103,7 @@ def test_cached_targets_match_fresh_encoder_outputs(data):
     s = PolicySamples.build(store, K_A, T_V, multi_view=True)
     bank = FrameBank([store], s.episodes)
     tg = cache_targets(enc, bank, s, T_V, 1, batch=7)
-    assert {k: v.shape for k, v in tg.items()} == {k: (len(s), 16) for k in ("task", "dom", "task_current")}
+    assert {k: v.shape for k, v in tg.items()} == {k: (len(s), 1, 16) for k in ("task", "dom", "task_current")}
     assert all(v.dtype == np.float32 for v in tg.values())
     tg_store = cache_targets(enc, store, s, T_V, 1, batch=64)  # straight from the HDF5 store
     for k in tg:
@@ -114,9 +114,9 @@ def test_cached_targets_match_fresh_encoder_outputs(data):
             rgb = store.frames(e, c)[0]
             fut = torch.from_numpy(rgb[s.future_indices(i)]).permute(0, 3, 1, 2)[None]
             cur = torch.from_numpy(rgb[s.current_indices(i)]).permute(0, 3, 1, 2)[None]
-            np.testing.assert_allclose(tg["task"][i], enc.encode_task(fut)[0].numpy(), atol=1e-5)
-            np.testing.assert_allclose(tg["dom"][i], enc.encode_domain(fut)[0].numpy(), atol=1e-5)
-            np.testing.assert_allclose(tg["task_current"][i], enc.encode_task(cur)[0].numpy(), atol=1e-5)
+            np.testing.assert_allclose(tg["task"][i, 0], enc.encode_task(fut)[0].numpy(), atol=1e-5)
+            np.testing.assert_allclose(tg["dom"][i, 0], enc.encode_domain(fut)[0].numpy(), atol=1e-5)
+            np.testing.assert_allclose(tg["task_current"][i, 0], enc.encode_task(cur)[0].numpy(), atol=1e-5)
     assert not np.allclose(tg["task"], tg["task_current"])
 
 
@@ -165,7 +165,7 @@ def test_make_batch_shapes_and_dtypes(data):
     assert b["action_valid"].shape == (5, K_A) and b["action_valid"].dtype == torch.bool
     for k in ("task", "dom", "task_current"):
         assert b[k].shape == (5, 16) and b[k].dtype == torch.float32
-        np.testing.assert_array_equal(b[k].numpy(), tg[k][idx])
+        np.testing.assert_array_equal(b[k].numpy(), tg[k][idx, 0])
     e, c, t = s.sample(int(idx[0]))
     np.testing.assert_array_equal(b["images"][0].permute(1, 2, 0).numpy(), store.frames(e, c, t, t + 1)[0][0])
     a, _ = s.action_chunk(int(idx[0]))
@@ -181,17 +181,54 @@ def test_augmentation_is_deterministic_and_changes_images(data):
     bank = FrameBank([store], s.episodes)
     stats, tok = ActionStats.from_samples(s), Tokenizer.build(s.instructions.values())
     pool = TexturePool.build(0, {"table": 2, "floor": 2, "wall": 2}, size=16)
-    aug = Augment(pool=pool, seed=7)
-    idx = np.arange(8)
+    aug = Augment(pool=pool, seed=7, conditions=3)
+    idx = np.arange(16)
     plain = make_batch(s, idx, bank, tok, stats)["images"]
-    a1 = make_batch(s, idx, bank, tok, stats, augment=aug, step=2)["images"]
+    b1 = make_batch(s, idx, bank, tok, stats, augment=aug, step=2)
+    a1, ver = b1["images"], b1["version"]
     a2 = make_batch(s, idx, bank, tok, stats, augment=aug, step=2)["images"]
     a3 = make_batch(s, idx, bank, tok, stats, augment=aug, step=3)["images"]
     assert torch.equal(a1, a2)
     assert a1.shape == plain.shape and a1.dtype == torch.uint8
-    changed = [not torch.equal(a1[i], plain[i]) for i in range(len(idx))]
-    assert sum(changed) >= len(idx) - 1
-    assert not torch.equal(a1, a3)  # a new step draws new conditions
-    # the same sample row in another batch position gets the same condition
+    assert set(ver.tolist()) <= {0, 1, 2, 3} and len(set(ver.tolist())) >= 2
+    for i in range(len(idx)):  # version 0 is the plain frame; others (almost always) differ
+        if ver[i] == 0:
+            assert torch.equal(a1[i], plain[i])
+    assert sum(not torch.equal(a1[i], plain[i]) for i in range(len(idx)) if ver[i] > 0) >= int((ver > 0).sum()) - 1
+    assert not torch.equal(a1, a3)  # a new step draws new versions
+    # the same sample row in another batch position gets the same version
     a4 = make_batch(s, idx[::-1], bank, tok, stats, augment=aug, step=2)["images"]
     assert torch.equal(a4, a1.flip(0))
+
+
+def test_augmented_targets_share_the_frames_domain_condition(data):
+    """Cached targets of version k are the encoder on the k-th condition of the future chunk,
+    the same condition make_batch applies to the current frame."""
+    from dill_cli.data.policy_data import _chunk
+    from dill_cli.transforms import TexturePool, apply
+
+    _, store, enc = data
+    s = PolicySamples.build(store, K_A, T_V, multi_view=True)
+    bank = FrameBank([store], s.episodes)
+    stats, tok = ActionStats.from_samples(s), Tokenizer.build(s.instructions.values())
+    pool = TexturePool.build(0, {"table": 2, "floor": 2, "wall": 2}, size=16)
+    aug = Augment(pool=pool, seed=3, conditions=2)
+    tg = cache_targets(enc, bank, s, T_V, 1, batch=5, augment=aug, keys=("task", "dom"))
+    assert set(tg) == {"task", "dom"} and tg["task"].shape == (len(s), 3, 16)
+    np.testing.assert_allclose(tg["task"][:, 0], cache_targets(enc, bank, s, T_V, 1, keys=("task",))["task"][:, 0],
+                               atol=1e-5)
+    with torch.no_grad():
+        for i, k in ((0, 1), (4, 2), (len(s) - 1, 1)):
+            e, c, t = s.sample(i)
+            views = aug.views_of(bank, e, c)
+            eta = aug.condition(i, k, views)
+            fut = apply(eta, _chunk(bank, e, c, s.future_indices(i), True, views), pool)
+            clip = torch.from_numpy(fut).permute(0, 3, 1, 2)[None]
+            np.testing.assert_allclose(tg["task"][i, k], enc.encode_task(clip)[0].numpy(), atol=1e-5)
+            np.testing.assert_allclose(tg["dom"][i, k], enc.encode_domain(clip)[0].numpy(), atol=1e-5)
+            cur = apply(eta, _chunk(bank, e, c, np.array([t]), True, views), pool)
+            step = next(st for st in range(200) if aug.version(st, i) == k)
+            b = make_batch(s, [i], bank, tok, stats, tg, augment=aug, step=step)
+            assert int(b["version"][0]) == k
+            np.testing.assert_array_equal(b["images"][0].permute(1, 2, 0).numpy(), cur[0])
+            np.testing.assert_array_equal(b["task"][0].numpy(), tg["task"][i, k])

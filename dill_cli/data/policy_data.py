@@ -11,9 +11,10 @@ A policy training sample is one ``(episode, camera, t)`` of an episode store. Fr
   ``E_dom(o+_t)`` for ``L_dis^curr``; plus ``E_task`` of the *current* chunk
   ``(o_t, ..., o_{t+T_v-1})`` for the ``dill_current`` variant.
 
-Because the encoder is frozen (``sg(.)`` in the paper) and never sees the policy's
-augmentation, the targets are a pure function of (encoder weights, dataset, chunk
-parameters, sample index): :func:`cache_targets` computes them once, and
+Because the encoder is frozen (``sg(.)`` in the paper) and source augmentation draws
+from a fixed set of versions per sample (:class:`Augment`), the targets are a pure
+function of (encoder weights, dataset, chunk parameters, sample index, augmentation
+parameters): :func:`cache_targets` computes them once, and
 :func:`load_or_compute_targets` keeps them next to the dataset keyed by a fingerprint
 of exactly those inputs, so a stale cache is never reused.
 
@@ -47,7 +48,7 @@ from dill_cli.interface import ACTION_DIM
 __all__ = [
     "GRIPPER_DIM", "ActionStats", "PolicySamples", "Augment", "PolicyBatch", "FrameSource",
     "cache_targets", "target_fingerprint", "save_targets", "load_targets", "load_or_compute_targets",
-    "default_cache_path", "file_sha256", "make_batch", "sample_batch_indices", "TARGETS_VERSION",
+    "default_cache_path", "file_sha256", "make_batch", "sample_batch_indices", "TARGETS_VERSION", "TARGET_KEYS",
 ]
 
 #: index of the gripper command in the common action (interface.ACTION_DIM layout)
@@ -311,37 +312,72 @@ def _to_clip(rgb: np.ndarray) -> Tensor:
 TARGET_KEYS = ("task", "dom", "task_current")
 
 
+def _chunk(bank: FrameSource, e: int, c: str, indices: np.ndarray, with_seg: bool, views: Sequence[str]):
+    from dill_cli.transforms import Chunk
+
+    rgb, seg = _frames(bank, e, c, indices, with_seg)
+    return Chunk(rgb=rgb, seg=seg, camera=c, views={v: _frames(bank, e, v, indices, True) for v in views})
+
+
 @torch.no_grad()
 def cache_targets(encoder: torch.nn.Module, bank_or_store: FrameSource, samples: PolicySamples,
-                  chunk_len: int, stride: int, batch: int = 64) -> dict[str, np.ndarray]:
-    """The frozen encoder's targets for every sample, row-aligned with ``samples``.
+                  chunk_len: int, stride: int, batch: int = 64, augment: "Augment | None" = None,
+                  keys: Sequence[str] = TARGET_KEYS, progress=None) -> dict[str, np.ndarray]:
+    """The frozen encoder's targets for every sample and augmented version, row-aligned with ``samples``.
 
-    Returns ``task = E_task(o+_t)``, ``dom = E_dom(o+_t)`` and ``task_current = E_task`` of
-    the current chunk, each (N, D_z) float32. Computed under ``no_grad`` in eval mode (the
-    encoder's previous mode is restored afterwards).
+    Returns, for each of ``keys``, an (N, V, D_z) float32 array: ``task = E_task(o+_t)``,
+    ``dom = E_dom(o+_t)``, ``task_current = E_task`` of the current chunk. ``V`` is 1
+    without ``augment``, else ``1 + augment.conditions``: version 0 is the plain chunk and
+    version k the chunk under the sample's k-th domain condition (the *same* condition
+    :func:`make_batch` applies to ``o_t``, so the current frame and its targets share a
+    domain). Computed under ``no_grad`` in eval mode (the previous mode is restored).
+    ``progress``: optional callable advanced with the number of samples done.
     """
+    from dill_cli.transforms import apply
+
     if (chunk_len, stride) != (samples.chunk_len, samples.stride):
         raise ValueError(f"chunk params ({chunk_len}, {stride}) differ from the sample index's "
                          f"({samples.chunk_len}, {samples.stride})")
+    unknown = set(keys) - set(TARGET_KEYS)
+    if unknown or not keys:
+        raise ValueError(f"target keys must be among {TARGET_KEYS}, got {list(keys)}")
+    versions = 1 + (augment.conditions if augment is not None else 0)
+    need_cur, need_fut = "task_current" in keys, bool({"task", "dom"} & set(keys))
     was_training = encoder.training
     encoder.eval()
     try:
-        out: dict[str, list[np.ndarray]] = {k: [] for k in TARGET_KEYS}
+        out: dict[str, list[np.ndarray]] = {k: [] for k in keys}
         for lo in range(0, len(samples), batch):
             rows = range(lo, min(lo + batch, len(samples)))
             fut, cur = [], []
             for i in rows:
                 e, c, _ = samples.sample(i)
                 fi, ci = samples.future_indices(i), samples.current_indices(i)
-                # one read covers both chunks (they overlap by T_v - 1 frames at stride 1)
-                both = np.concatenate([fi, ci])
-                rgb, _ = _frames(bank_or_store, e, c, both)
-                fut.append(rgb[:len(fi)])
-                cur.append(rgb[len(fi):])
-            f, cu = _to_clip(np.stack(fut)), _to_clip(np.stack(cur))
-            out["task"].append(encoder.encode_task(f).float().numpy())
-            out["dom"].append(encoder.encode_domain(f).float().numpy())
-            out["task_current"].append(encoder.encode_task(cu).float().numpy())
+                if augment is None:
+                    fut.append(_frames(bank_or_store, e, c, fi)[0])
+                    if need_cur:
+                        cur.append(_frames(bank_or_store, e, c, ci)[0])
+                    continue
+                views = augment.views_of(bank_or_store, e, c)
+                f_chunk = _chunk(bank_or_store, e, c, fi, True, views)
+                c_chunk = _chunk(bank_or_store, e, c, ci, True, views) if need_cur else None
+                for k in range(versions):
+                    eta = augment.condition(i, k, views)
+                    fut.append(f_chunk.rgb if eta is None else apply(eta, f_chunk, augment.pool))
+                    if need_cur:
+                        cur.append(c_chunk.rgb if eta is None else apply(eta, c_chunk, augment.pool))
+            n = len(rows)
+            if need_fut:
+                f = _to_clip(np.stack(fut))
+                if "task" in keys:
+                    out["task"].append(encoder.encode_task(f).float().numpy().reshape(n, versions, -1))
+                if "dom" in keys:
+                    out["dom"].append(encoder.encode_domain(f).float().numpy().reshape(n, versions, -1))
+            if need_cur:
+                out["task_current"].append(encoder.encode_task(_to_clip(np.stack(cur))).float().numpy()
+                                           .reshape(n, versions, -1))
+            if progress is not None:
+                progress(n)
         return {k: np.concatenate(v).astype(np.float32) for k, v in out.items()}
     finally:
         encoder.train(was_training)
@@ -365,14 +401,17 @@ def file_sha256(path: str | os.PathLike) -> str:
 
 
 def target_fingerprint(encoder_path: str | os.PathLike, dataset_paths: Sequence[str | os.PathLike],
-                       samples: PolicySamples) -> str:
+                       samples: PolicySamples, augment: "Augment | None" = None,
+                       keys: Sequence[str] = TARGET_KEYS) -> str:
     """What the cached targets are a function of: the encoder checkpoint's bytes, every
-    dataset file's bytes (source and re-rendered views), the sample index and the chunk
-    parameters. Content hashes, not paths or mtimes: a re-trained encoder at the same path
-    invalidates, a copied dataset does not."""
+    dataset file's bytes (source, re-rendered views, texture pool), the sample index, the
+    chunk parameters, the augmentation's parameters and the target keys. Content hashes,
+    not paths or mtimes: a re-trained encoder at the same path invalidates, a copied
+    dataset does not."""
     d = {"version": TARGETS_VERSION, "encoder": file_sha256(encoder_path),
          "datasets": [file_sha256(p) for p in dataset_paths], "index": samples.index_digest(),
-         "chunk_len": samples.chunk_len, "stride": samples.stride}
+         "chunk_len": samples.chunk_len, "stride": samples.stride,
+         "augment": None if augment is None else augment.describe(), "keys": sorted(keys)}
     return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
 
@@ -387,7 +426,7 @@ def save_targets(path: str | os.PathLike, targets: dict[str, np.ndarray], finger
     """Write the cache atomically, with its fingerprint."""
     with atomic_output(path) as tmp:
         with open(tmp, "wb") as fh:
-            np.savez(fh, fingerprint=np.array(fingerprint), **{k: targets[k] for k in TARGET_KEYS})
+            np.savez(fh, fingerprint=np.array(fingerprint), **targets)
 
 
 def load_targets(path: str | os.PathLike, fingerprint: str) -> dict[str, np.ndarray] | None:
@@ -400,7 +439,7 @@ def load_targets(path: str | os.PathLike, fingerprint: str) -> dict[str, np.ndar
         with np.load(p, allow_pickle=False) as z:
             if str(z["fingerprint"]) != fingerprint:
                 return None
-            return {k: z[k].astype(np.float32) for k in TARGET_KEYS}
+            return {k: z[k].astype(np.float32) for k in z.files if k in TARGET_KEYS}
     except Exception:  # noqa: BLE001 - any unreadable cache is just recomputed
         return None
 
@@ -408,20 +447,23 @@ def load_targets(path: str | os.PathLike, fingerprint: str) -> dict[str, np.ndar
 def load_or_compute_targets(encoder_path: str | os.PathLike, dataset_paths: Sequence[str | os.PathLike],
                             bank_or_store: FrameSource, samples: PolicySamples,
                             cache_path: str | os.PathLike | None = None, batch: int = 64,
-                            encoder: torch.nn.Module | None = None) -> tuple[dict[str, np.ndarray], bool]:
-    """Targets from the cache next to ``dataset_paths[0]`` when its fingerprint matches,
-    else computed with the encoder loaded from ``encoder_path`` and saved. Returns
-    ``(targets, from_cache)``. ``encoder``: an already loaded copy of that checkpoint."""
+                            encoder: torch.nn.Module | None = None, augment: "Augment | None" = None,
+                            keys: Sequence[str] = TARGET_KEYS, progress=None) -> tuple[dict[str, np.ndarray], bool]:
+    """Targets from the cache (default: next to ``dataset_paths[0]``) when its fingerprint
+    matches, else computed with the encoder loaded from ``encoder_path`` and saved. Returns
+    ``(targets, from_cache)``. ``encoder``: an already loaded copy of that checkpoint; with
+    ``augment``, put the texture pool's file in ``dataset_paths`` too."""
     from dill_cli.train.encoder import load_encoder
 
-    fp = target_fingerprint(encoder_path, dataset_paths, samples)
+    fp = target_fingerprint(encoder_path, dataset_paths, samples, augment, keys)
     path = Path(cache_path) if cache_path is not None else default_cache_path(dataset_paths[0])
     cached = load_targets(path, fp)
-    if cached is not None and len(cached["task"]) == len(samples):
+    if cached is not None and set(cached) == set(keys) and all(len(v) == len(samples) for v in cached.values()):
         return cached, True
     if encoder is None:
         encoder, _ = load_encoder(encoder_path)
-    targets = cache_targets(encoder, bank_or_store, samples, samples.chunk_len, samples.stride, batch)
+    targets = cache_targets(encoder, bank_or_store, samples, samples.chunk_len, samples.stride, batch,
+                            augment, keys, progress)
     save_targets(path, targets, fp)
     return targets, False
 
@@ -430,22 +472,51 @@ def load_or_compute_targets(encoder_path: str | os.PathLike, dataset_paths: Sequ
 
 @dataclass(frozen=True)
 class Augment:
-    """Source augmentation of the current frame (the ``base_sa`` variant).
+    """Source augmentation (SA): a fixed set of augmented versions of every sample.
 
-    Each sample's domain condition is drawn from ``default_rng([seed, step, sample])`` with
-    :func:`dill_cli.transforms.sample_condition`, so a batch is a pure function of
-    (seed, step, sample rows) and a resumed run sees the same images.
-
-    Note: the cached encoder targets are of the *un-augmented* future chunk; a variant that
-    augments and also uses ``dom`` (whose point is the current and future chunks sharing a
-    domain condition) would need the same condition applied to ``o+_t`` and online encoding.
+    Sample ``i`` has ``1 + conditions`` versions: version 0 is the plain frame, version
+    ``k >= 1`` applies the domain condition drawn from ``default_rng([seed, i, k])`` with
+    :func:`dill_cli.transforms.sample_condition`. A training step draws each sample's
+    version from ``default_rng([seed, step, i])``. A fixed, finite set (rather than a new
+    condition every step) is what lets the frozen encoder's targets of the *augmented*
+    future chunk be cached once (:func:`cache_targets` with the same ``Augment``), so the
+    current frame and its lookahead/domain targets always share one domain condition.
+    Every batch is a pure function of (seed, step, sample rows): a resumed run sees the
+    same images.
     """
 
     pool: Any  # TexturePool
     seed: int
+    conditions: int = 3
     types: tuple[str, ...] | None = None  # None: every transform type
     max_parts: int = 2
     use_views: bool = True  # allow rendered_view with the episode's other cameras
+
+    def __post_init__(self) -> None:
+        if self.conditions < 1:
+            raise ValueError(f"source augmentation needs conditions >= 1, got {self.conditions}")
+
+    def views_of(self, bank: FrameSource, episode: int, camera: str) -> list[str]:
+        """The episode's other cameras, usable by ``rendered_view``."""
+        return [v for v in _source_cameras(bank, episode) if v != camera] if self.use_views else []
+
+    def condition(self, i: int, k: int, views: Sequence[str]):
+        """Domain condition of version ``k`` of sample ``i`` (None for the plain version 0)."""
+        from dill_cli.transforms import sample_condition
+
+        if k == 0:
+            return None
+        rng = np.random.default_rng([int(self.seed), int(i), int(k)])
+        return sample_condition(rng, self.types, self.max_parts, list(views), self.pool)
+
+    def version(self, step: int, i: int) -> int:
+        """The version of sample ``i`` that training step ``step`` uses."""
+        return int(np.random.default_rng([int(self.seed), int(step), int(i)]).integers(0, 1 + self.conditions))
+
+    def describe(self) -> dict[str, Any]:
+        """Parameters that determine the versions (the texture pool is hashed as a file)."""
+        return {"seed": self.seed, "conditions": self.conditions, "types": list(self.types or []) or None,
+                "max_parts": self.max_parts, "use_views": self.use_views}
 
 
 class PolicyBatch(TypedDict, total=False):
@@ -461,6 +532,7 @@ class PolicyBatch(TypedDict, total=False):
     dom: Tensor           # (B, D_z) float32, E_dom(o+_t)
     task_current: Tensor  # (B, D_z) float32, E_task(current chunk)
     index: Tensor         # (B,) long, sample rows
+    version: Tensor       # (B,) long, augmented version of each sample (0: plain)
 
 
 def make_batch(samples: PolicySamples, idx: Sequence[int] | np.ndarray, bank: FrameSource, tokenizer,
@@ -468,39 +540,42 @@ def make_batch(samples: PolicySamples, idx: Sequence[int] | np.ndarray, bank: Fr
                augment: Augment | None = None, step: int = 0) -> PolicyBatch:
     """Materialise sample rows ``idx`` as tensors (see :class:`PolicyBatch`).
 
-    ``step`` only matters with ``augment`` (the augmentation seed is (seed, step, sample)).
+    ``targets``: :func:`cache_targets`'s (N, V, D) arrays (any subset of keys), indexed at
+    each sample's version. ``step`` only matters with ``augment`` (it picks the versions).
     """
-    from dill_cli.transforms import Chunk, apply, sample_condition
+    from dill_cli.transforms import apply
 
     idx = np.array(idx, dtype=np.int64).reshape(-1)  # a copy: reversed views have negative strides
-    images, proprio, acts, valid, texts = [], [], [], [], []
+    images, proprio, acts, valid, texts, versions = [], [], [], [], [], []
     for i in idx:
         e, c, t = samples.sample(int(i))
-        at = np.array([t])
-        rgb, seg = _frames(bank, e, c, at, with_seg=augment is not None)
-        if augment is not None:
-            views = [v for v in _source_cameras(bank, e) if v != c] if augment.use_views else []
-            rng = np.random.default_rng([int(augment.seed), int(step), int(i)])
-            eta = sample_condition(rng, augment.types, augment.max_parts, views, augment.pool)
-            chunk = Chunk(rgb=rgb, seg=seg, camera=c,
-                          views={v: _frames(bank, e, v, at, with_seg=True) for v in views})
-            rgb = apply(eta, chunk, augment.pool)
+        k = augment.version(step, int(i)) if augment is not None else 0
+        if k:
+            views = augment.views_of(bank, e, c)
+            rgb = apply(augment.condition(int(i), k, views), _chunk(bank, e, c, np.array([t]), True, views),
+                        augment.pool)
+        else:
+            rgb, _ = _frames(bank, e, c, np.array([t]))
         images.append(rgb[0])
+        versions.append(k)
         proprio.append(samples.proprio[e][t])
         a, m = samples.action_chunk(int(i))
         acts.append(stats.normalize(a))
         valid.append(m)
         texts.append(samples.instructions[e])
     ids, mask = tokenizer.encode(texts)
+    ver = np.asarray(versions, dtype=np.int64)
     out: PolicyBatch = {
         "images": torch.from_numpy(np.ascontiguousarray(np.stack(images).transpose(0, 3, 1, 2))),
         "ids": ids, "mask": mask,
         "proprio": torch.from_numpy(np.stack(proprio).astype(np.float32)),
         "actions": torch.from_numpy(np.stack(acts).astype(np.float32)),
         "action_valid": torch.from_numpy(np.stack(valid)),
-        "index": torch.from_numpy(idx),
+        "index": torch.from_numpy(idx), "version": torch.from_numpy(ver),
     }
-    if targets is not None:
-        for k in TARGET_KEYS:
-            out[k] = torch.from_numpy(np.ascontiguousarray(targets[k][idx], dtype=np.float32))
+    for key, arr in (targets or {}).items():
+        if arr.ndim != 3 or ver.max() >= arr.shape[1]:
+            raise ValueError(f"targets[{key!r}] has shape {arr.shape}: expected (N, versions, D) covering "
+                             f"version {int(ver.max())}")
+        out[key] = torch.from_numpy(np.ascontiguousarray(arr[idx, ver], dtype=np.float32))
     return out
