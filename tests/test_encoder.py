@@ -99,3 +99,27 @@ def test_pair_similarities_separate_task_and_domain_latents():
     task, domain = pair_similarities(cond + 0.01 * torch.randn(6, 4, 32), np.arange(6))
     assert domain.mean() > 0.99 and abs(task.mean()) < 0.5
     assert task.size == 6 * 6 and domain.size == 4 * 15
+
+
+def test_entangled_objective_trains_the_task_branch_only(smoke_augmented, tmp_path):
+    from dill_cli.train.encoder import load_encoder
+
+    out = smoke_augmented
+    ent = tmp_path / "entangled"
+    r = run_dill("pretrain-encoder", "--objective", "entangled", "--params", str(SMOKE),
+                 "--set", f"pretrain_encoder.data_dir={out}", "--set", f"pretrain_encoder.entangled_out_dir={ent}",
+                 "--set", f"pretrain_encoder.entangled_reports_dir={tmp_path / 'rep'}",
+                 "--set", "pretrain_encoder.steps=3", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    model, ck = load_encoder(ent / "encoder.pt")
+    assert ck["objective"] == "entangled" and set(ck["metrics"]["final"]) == {"loss", "task"}
+    assert (tmp_path / "rep" / "loss.png").exists()
+    # the domain branch never trained: it is still its seeded initialisation
+    torch.manual_seed(0)
+    from dill_cli.models.encoders import EncoderConfig, build_encoder
+
+    fresh = build_encoder(EncoderConfig(**ck["encoder_config"]))
+    dom = {k: v for k, v in model.state_dict().items() if k.startswith("domain.")}
+    assert dom and all(torch.equal(v, fresh.state_dict()[k]) for k, v in dom.items())
+    bad = run_dill("pretrain-encoder", "--objective", "nope", "--params", str(SMOKE), cwd=tmp_path)
+    assert bad.returncode == 2 and bad.stderr.strip().count("\n") == 0 and "objective" in bad.stderr

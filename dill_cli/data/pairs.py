@@ -242,6 +242,15 @@ class PairDataset:
             out.append([apply(eta, clip, self.pool) for eta in etas])
         return np.asarray(out)
 
+    def window_pair(self, i: int) -> np.ndarray:
+        """The two windows of task item ``i`` *untransformed*: (2, T, H, W, 3). The positive
+        pair of the entangled baseline encoder (same episode, same camera, nearby time),
+        which nothing pushes to discard the view, lighting or background."""
+        a = self.m.arrays
+        e, cam = int(a["task_ep"][i]), self.m.cameras[a["task_cam"][i]]
+        return np.asarray([self.bank.chunk(e, cam, int(a[k][i]), self.T, self.stride).rgb
+                           for k in ("task_start_a", "task_start_b")])
+
     def domain_item(self, i: int) -> np.ndarray:
         from dill_cli.transforms import apply
 

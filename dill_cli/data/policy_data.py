@@ -234,6 +234,12 @@ class PolicySamples:
     def episodes(self) -> list[int]:
         return sorted(self.actions)
 
+    @property
+    def proprio_dim(self) -> int:
+        """The widest proprioception of the indexed episodes (simulators differ; batches
+        zero-pad narrower ones to it)."""
+        return max(p.shape[1] if p.ndim == 2 else 0 for p in self.proprio.values())
+
     def sample(self, i: int) -> tuple[int, str, int]:
         """``(episode, camera name, t)`` of sample ``i``."""
         return int(self.ep[i]), self.cameras[int(self.cam[i])], int(self.t[i])
@@ -558,7 +564,9 @@ def make_batch(samples: PolicySamples, idx: Sequence[int] | np.ndarray, bank: Fr
             rgb, _ = _frames(bank, e, c, np.array([t]))
         images.append(rgb[0])
         versions.append(k)
-        proprio.append(samples.proprio[e][t])
+        p = np.zeros(samples.proprio_dim, np.float32)
+        p[:samples.proprio[e].shape[1]] = samples.proprio[e][t]
+        proprio.append(p)
         a, m = samples.action_chunk(int(i))
         acts.append(stats.normalize(a))
         valid.append(m)

@@ -54,6 +54,15 @@ class Tokenizer:
         vocab = sorted({w for text in instructions for w in _words(text)})
         return cls(vocab, max_len=max_len)
 
+    def extend(self, instructions: Iterable[str]) -> "Tokenizer":
+        """A tokenizer with the new words of ``instructions`` appended (sorted) after the
+        current vocabulary: every existing id keeps its meaning, so a pretrained policy can
+        be tuned on instructions with words it never saw (grow its embedding table to
+        ``vocab_size``)."""
+        known = set(self.words)
+        new = sorted({w for text in instructions for w in _words(text)} - known)
+        return Tokenizer([*self.words, *new], max_len=self.max_len)
+
     @property
     def vocab_size(self) -> int:
         """Number of ids, specials included (the embedding table size)."""

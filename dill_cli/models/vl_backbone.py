@@ -70,6 +70,19 @@ class SmallVLBackbone(nn.Module):
         # enable_nested_tensor is a no-op (and warns) with norm_first layers.
         self.encoder = nn.TransformerEncoder(layer, num_layers, norm=nn.LayerNorm(d_model), enable_nested_tensor=False)
 
+    def resize_vocab(self, vocab_size: int) -> None:
+        """Grow the word table to ``vocab_size`` ids (after ``Tokenizer.extend``): existing rows
+        are kept, new rows start like a fresh embedding (seeded by the caller's torch RNG)."""
+        old = self.word
+        if vocab_size < old.num_embeddings:
+            raise ValueError(f"cannot shrink the vocabulary from {old.num_embeddings} to {vocab_size}")
+        if vocab_size == old.num_embeddings:
+            return
+        new = nn.Embedding(vocab_size, old.embedding_dim, padding_idx=0)
+        with torch.no_grad():
+            new.weight[: old.num_embeddings] = old.weight
+        self.word = new
+
     def forward(self, images: Tensor, ids: Tensor, mask: Tensor, proprio: Tensor | None = None) -> tuple[Tensor, Tensor]:
         """images (B, 3, H, W) uint8 (or float in [0, 1]), ids/mask (B, L), proprio (B, P)
         -> tokens (B, N, d_model), valid (B, N) bool with N = H/8 * W/8 + L (+ 1)."""

@@ -3,6 +3,13 @@
     L_TDD = l_task * InfoNCE(task pairs) + l_dom * InfoNCE(domain pairs)
           + l_dis * SIGReg([z_task; z_dom])
 
+``objective="entangled"`` trains the *entangled* baseline encoder instead (the target of
+the ``entangled_la`` variant, our from-scratch stand-in for the paper's mean-pooled
+V-JEPA 2 features): the task branch alone, with a plain time-contrastive InfoNCE between
+the two *untransformed* windows of each task item (same episode and camera). Negatives
+from other episodes and cameras make it keep whatever tells clips apart, the view and
+scene appearance included; nothing asks it to drop them.
+
 Every step is a pure function of (params, step): batches come from
 :func:`~dill_cli.data.pairs.batch_indices` and SIGReg's directions from a generator
 seeded by the step, so a run resumed from its last checkpoint continues exactly as the
@@ -21,10 +28,11 @@ import numpy as np
 import torch
 
 from dill_cli.config import PretrainEncoderConfig, to_dict
-from dill_cli.errors import DataError
+from dill_cli.errors import ConfigError, DataError
 from dill_cli.losses import info_nce, sigreg
 from dill_cli.models.encoders import EncoderConfig, TaskDomainEncoder, build_encoder
 from dill_cli.train.checkpoint import load_checkpoint, save_checkpoint, warmup_cosine
+from dill_cli.train.plots import plot_history
 
 ENCODER_FILE, LAST_FILE = "encoder.pt", "last.pt"
 
@@ -83,24 +91,50 @@ def _open_data(cfg: PretrainEncoderConfig):
     return PairDataset(manifest, bank, pool, int(manifest.meta.get("max_parts", 2)))
 
 
-def _batch(ds, step: int, cfg: PretrainEncoderConfig) -> dict:
-    """The task and domain pairs of training step ``step``."""
+OBJECTIVES = ("tdd", "entangled")
+
+
+def entangled_loss(model: TaskDomainEncoder, pairs: torch.Tensor, cfg: PretrainEncoderConfig) -> dict[str, torch.Tensor]:
+    """Time-contrastive InfoNCE of the task branch on untransformed window pairs (B, 2, T, 3, H, W)."""
+    z = model.encode_task(pairs.flatten(0, 1)).unflatten(0, (len(pairs), 2))
+    l_task = info_nce(z[:, 0], z[:, 1], cfg.tau)
+    return {"loss": l_task, "task": l_task}
+
+
+def _batch(ds, step: int, cfg: PretrainEncoderConfig, objective: str = "tdd") -> dict:
+    """The pairs of training step ``step``."""
     from dill_cli.data.pairs import batch_indices, stack_pairs
 
-    ti = batch_indices(len(ds), cfg.task_batch, step, cfg.seed)
+    # the entangled encoder sees as many clips per step as L_TDD's task pairs do
+    ti = batch_indices(len(ds), cfg.task_batch * (2 if objective == "entangled" else 1), step, cfg.seed)
+    if objective == "entangled":
+        return {"pairs": torch.from_numpy(np.ascontiguousarray(
+            np.stack([ds.window_pair(int(i)) for i in ti]).transpose(0, 1, 2, 5, 3, 4)))}
     di = batch_indices(ds.num_domain_items, cfg.domain_batch, step, cfg.seed + 1)
     return {"task": stack_pairs([ds.task_item(int(i)) for i in ti]),
             "domain": stack_pairs([ds.domain_item(int(i)) for i in di])}
 
 
+def output_dirs(cfg: PretrainEncoderConfig, objective: str = "tdd") -> tuple[Path, Path]:
+    """(checkpoint dir, reports dir) of ``objective``'s encoder."""
+    if objective not in OBJECTIVES:
+        raise ConfigError(f"unknown encoder objective '{objective}' (known: {', '.join(OBJECTIVES)})")
+    if objective == "entangled":
+        return Path(cfg.entangled_out_dir), Path(cfg.entangled_reports_dir)
+    return Path(cfg.out_dir), Path(cfg.reports_dir)
+
+
 def run_pretrain_encoder(cfg: PretrainEncoderConfig, resume: bool = False,
-                         on_step: Callable[[int, dict], None] | None = None) -> dict:
-    """Train, checkpointing atomically every ``checkpoint_every`` steps; returns the metrics."""
+                         on_step: Callable[[int, dict], None] | None = None, objective: str = "tdd") -> dict:
+    """Train, checkpointing atomically every ``checkpoint_every`` steps; returns the metrics.
+
+    ``objective``: "tdd" (the Task-Domain Encoder, L_TDD) or "entangled" (the baseline
+    encoder, see the module docstring)."""
     from dill_cli.atomic import write_text_atomic
 
+    out, reports = output_dirs(cfg, objective)
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
-    out = Path(cfg.out_dir)
     ds = _open_data(cfg)
     model = build_encoder(encoder_config(cfg))
     params = [p for p in model.parameters() if p.requires_grad]
@@ -109,7 +143,7 @@ def run_pretrain_encoder(cfg: PretrainEncoderConfig, resume: bool = False,
     start, history = 0, []
     if resume and (out / LAST_FILE).exists():
         ck = load_checkpoint(out / LAST_FILE)
-        if ck.get("config") != to_dict(cfg):
+        if ck.get("config") != to_dict(cfg) or ck.get("objective", "tdd") != objective:
             raise DataError(f"{out / LAST_FILE}: was written with other parameters; run without --resume to start over")
         model.load_state_dict(ck["model"])
         opt.load_state_dict(ck["opt"])
@@ -119,16 +153,19 @@ def run_pretrain_encoder(cfg: PretrainEncoderConfig, resume: bool = False,
     def checkpoint(step: int) -> None:
         save_checkpoint(out / LAST_FILE, {"model": model.state_dict(), "opt": opt.state_dict(),
                                           "sched": sched.state_dict(), "step": step, "history": history,
-                                          "config": to_dict(cfg)})
+                                          "config": to_dict(cfg), "objective": objective})
 
     t_data = t_step = 0.0
     model.train()
     for step in range(start, cfg.steps):
         t0 = time.perf_counter()
-        batch = _batch(ds, step, cfg)
+        batch = _batch(ds, step, cfg, objective)
         t1 = time.perf_counter()
-        gen = torch.Generator().manual_seed(cfg.seed * 1_000_003 + step)
-        losses = tdd_loss(model, batch["task"], batch["domain"], cfg, gen)
+        if objective == "entangled":
+            losses = entangled_loss(model, batch["pairs"], cfg)
+        else:
+            gen = torch.Generator().manual_seed(cfg.seed * 1_000_003 + step)
+            losses = tdd_loss(model, batch["task"], batch["domain"], cfg, gen)
         opt.zero_grad(set_to_none=True)
         losses["loss"].backward()
         opt.step()
@@ -144,11 +181,11 @@ def run_pretrain_encoder(cfg: PretrainEncoderConfig, resume: bool = False,
             checkpoint(step + 1)
 
     done = cfg.steps - start
-    clips = (cfg.task_batch * 4 + cfg.domain_batch * 8)
+    clips = cfg.task_batch * 4 + (0 if objective == "entangled" else cfg.domain_batch * 8)
     tail = history[-max(1, min(20, len(history))):]
     metrics = {
-        "steps": cfg.steps, "resumed_from": start,
-        "final": {k: float(np.mean([r[k] for r in tail])) for k in ("loss", "task", "dom", "dis")},
+        "objective": objective, "steps": cfg.steps, "resumed_from": start,
+        "final": {k: float(np.mean([r[k] for r in tail])) for k in tail[-1] if k != "lr"},
         "first": history[0] if history else {},
         "clips_per_step": clips,
         "seconds_per_step": t_step / max(1, done), "data_share": t_data / max(t_step, 1e-9),
@@ -156,29 +193,12 @@ def run_pretrain_encoder(cfg: PretrainEncoderConfig, resume: bool = False,
     }
     save_checkpoint(out / ENCODER_FILE, {"kind": "task_domain_encoder", "model": model.state_dict(),
                                          "encoder_config": dataclasses.asdict(encoder_config(cfg)),
-                                         "config": to_dict(cfg), "metrics": metrics})
-    reports = Path(cfg.reports_dir)
+                                         "config": to_dict(cfg), "metrics": metrics, "objective": objective,
+                                         # the clip geometry the encoder was trained on: policy targets must match it
+                                         "chunk_len": ds.T, "frame_stride": ds.stride})
     write_text_atomic(reports / "metrics.json", json.dumps(metrics, indent=2) + "\n")
     write_text_atomic(reports / "history.json", json.dumps(history) + "\n")
-    _plot_history(history, reports / "loss.png")
+    plot_history(history, reports / "loss.png",
+                 {"task": "L_task (InfoNCE)", "dom": "L_dom (InfoNCE)", "dis": "L_dis (SIGReg)"})
     return metrics
 
-
-def _plot_history(history: list[dict], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from dill_cli.atomic import atomic_output
-
-    fig, ax = plt.subplots(1, 3, figsize=(9, 2.6), dpi=110)
-    for a, key, title in zip(ax, ("task", "dom", "dis"), ("L_task (InfoNCE)", "L_dom (InfoNCE)", "L_dis (SIGReg)")):
-        a.plot([r[key] for r in history], lw=0.8)
-        a.set_title(title, fontsize=8)
-        a.set_xlabel("step", fontsize=7)
-        a.tick_params(labelsize=6)
-    fig.tight_layout()
-    with atomic_output(path) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)

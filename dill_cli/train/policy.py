@@ -1,0 +1,275 @@
+"""``dill pretrain-policy`` and ``dill finetune``: the policy trained with L_policy.
+
+    L_policy = l_act L1(a_hat, a) + l_look InfoNCE(z_look, sg(target(o+)))
+             + l_dis SIGReg([z_curr; sg(E_dom(o+))])
+
+with the terms each variant keeps (:mod:`dill_cli.train.variants`). The frozen encoders
+run once per dataset, before the first step: their latents are cached next to the
+checkpoints (:func:`~dill_cli.data.policy_data.load_or_compute_targets`), so a DILL step
+costs a behaviour-cloning step plus two small loss terms.
+
+Pretraining reads the multi-view source collection (every recorded camera is a sample;
+SA variants see a fixed set of augmented versions of each, :class:`Augment`); finetuning
+reads one downstream split of the suite, starting from the variant's pretrained policy
+(its vocabulary grown with the split's words). Every step is a pure function of (params,
+step), so ``--resume`` after a kill continues exactly as the uninterrupted run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+
+from dill_cli.config import PolicyModelConfig, TrainPolicyConfig, to_dict
+from dill_cli.data.policy_data import ActionStats, Augment, PolicySamples, load_or_compute_targets, make_batch, \
+    sample_batch_indices
+from dill_cli.errors import ConfigError, DataError
+from dill_cli.models.policy import DillPolicy, PolicyConfig, build_policy, policy_loss
+from dill_cli.models.tokenizer import Tokenizer
+from dill_cli.train.checkpoint import load_checkpoint, save_checkpoint, warmup_cosine
+from dill_cli.train.plots import plot_history
+from dill_cli.train.policy_io import read_policy, save_policy
+from dill_cli.train.variants import Variant, get_variant
+
+__all__ = ["SPLITS", "run_pretrain_policy", "run_finetune", "run_dir", "PolicyData", "prepare_data"]
+
+SPLITS = ("confounded", "original")
+POLICY_FILE, LAST_FILE = "policy.pt", "last.pt"
+Progress = Callable[[str, int, int], None]  # (what, done, total)
+
+
+def run_dir(cfg: TrainPolicyConfig, variant: str, split: str | None) -> Path:
+    """``<out_dir>/<variant>/pretrain`` or ``<out_dir>/<variant>/<split>``."""
+    return Path(cfg.out_dir) / variant / (split or "pretrain")
+
+
+@dataclass
+class PolicyData:
+    """Everything a training step reads: sample index, frames, statistics, cached targets."""
+
+    samples: PolicySamples
+    bank: object  # FrameBank
+    stats: ActionStats
+    targets: dict[str, np.ndarray]  # "look" and/or "dom": (N, versions, D)
+    augment: Augment | None
+    resolution: int
+    cache_seconds: float
+    from_cache: bool
+
+
+def _chunk_geometry(encoder_path: str) -> tuple[int, int]:
+    """(T_v, frame stride) the encoder was trained on, so that targets are clips it knows."""
+    ck = load_checkpoint(encoder_path)
+    if "chunk_len" in ck:
+        return int(ck["chunk_len"]), int(ck["frame_stride"])
+    from dill_cli.data.pairs import Manifest
+
+    meta = Manifest.load(Path(ck["config"]["data_dir"]) / "pairs.npz").meta  # checkpoints before the field
+    return int(meta["chunk_len"]), int(meta["frame_stride"])
+
+
+def prepare_data(cfg: TrainPolicyConfig, variant: Variant, split: str | None, d_z: int, chunk: int,
+                 progress: Progress | None = None) -> PolicyData:
+    """Index the stage's dataset and load (or compute and cache) the variant's targets."""
+    from dill_cli.data.pairs import FrameBank
+    from dill_cli.data.store import EpisodeStore
+
+    data = Path(cfg.data_dir)
+    main = data / ("source.h5" if split is None else f"{split}.h5")
+    if not main.exists():
+        stage = "dill collect --split source" if split is None else f"dill collect --split {split}"
+        raise DataError(f"{main}: no such dataset (run `{stage}` first)")
+    stores = [main] + ([data / "source_views.h5"] if split is None and (data / "source_views.h5").exists() else [])
+    encoders = {}
+    if variant.needs_task_domain_encoder:
+        encoders["tdd"] = cfg.encoder
+    if variant.lookahead == "entangled":
+        encoders["entangled"] = cfg.entangled_encoder
+    for name, path in encoders.items():
+        if not Path(path).exists():
+            how = "dill pretrain-encoder" + (" --objective entangled" if name == "entangled" else "")
+            raise DataError(f"{path}: no encoder checkpoint for variant {variant.name} (run `{how}` first)")
+    geometry = {_chunk_geometry(p) for p in encoders.values()}
+    if len(geometry) > 1:
+        raise DataError(f"the encoders were trained on different clip geometries {sorted(geometry)}")
+    chunk_len, stride = geometry.pop() if geometry else (1, 1)
+
+    opened = [EpisodeStore(p) for p in stores]
+    try:
+        samples = PolicySamples.build(opened[0], chunk, chunk_len, stride, multi_view=split is None)
+        bank = FrameBank(opened, samples.episodes)
+        resolution = int(opened[0].frames(0, samples.cameras[0], 0, 1)[0].shape[1])
+    finally:
+        for s in opened:
+            s.close()
+    augment = None
+    if split is None and variant.source_augmentation:
+        from dill_cli.transforms.textures import TexturePool
+
+        pool_path = data / "textures.npz"
+        if not pool_path.exists():
+            raise DataError(f"{pool_path}: no texture pool (run `dill augment` first)")
+        augment = Augment(TexturePool.load(pool_path), seed=cfg.seed, conditions=cfg.sa_conditions,
+                          types=tuple(cfg.sa_transforms) if cfg.sa_transforms else None, max_parts=cfg.sa_max_parts)
+        stores.append(pool_path)
+
+    targets: dict[str, np.ndarray] = {}
+    t0, hits = time.perf_counter(), []
+    for name, path in encoders.items():
+        keys = ("task", "dom", "task_current") if name == "tdd" else ("task",)
+        cache = Path(cfg.out_dir) / "cache" / f"{main.stem}.{name}{'.sa' if augment else ''}.npz"
+        done = [0]
+
+        def tick(n: int, what: str = f"{name} encoder targets") -> None:
+            done[0] += n
+            if progress:
+                progress(what, done[0], len(samples))
+
+        got, hit = load_or_compute_targets(path, stores, bank, samples, cache, augment=augment, keys=keys,
+                                           progress=tick)
+        hits.append(hit)
+        if got["task"].shape[-1] != d_z:
+            raise ConfigError(f"policy d_z={d_z} but the {name} encoder's D_z is {got['task'].shape[-1]}: they must match")
+        if name == "tdd":
+            if variant.lookahead in ("task", "task_current"):
+                targets["look"] = got[variant.lookahead]
+            if variant.disentangle:
+                targets["dom"] = got["dom"]
+        else:
+            targets["look"] = got["task"]
+    return PolicyData(samples, bank, ActionStats.from_samples(samples), targets, augment, resolution,
+                      time.perf_counter() - t0, all(hits))
+
+
+def _policy_config(model_cfg: PolicyModelConfig) -> PolicyConfig:
+    return PolicyConfig(**to_dict(model_cfg))
+
+
+def _initial_model(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant: Variant, split: str | None,
+                   instructions: list[str]) -> tuple[DillPolicy, Tokenizer, dict]:
+    """The model to train: fresh for pretraining (or ``init: scratch``), else the variant's
+    pretrained policy with its vocabulary grown by the split's instructions."""
+    if model_cfg.backbone != "small":
+        raise ConfigError(f"training the {model_cfg.backbone} backbone needs its own tokenizer, "
+                          "which this release does not wire into the trainer yet (use policy.backbone=small)")
+    torch.manual_seed(cfg.seed)
+    if split is None or cfg.init == "scratch":
+        tok = Tokenizer.build(instructions, max_len=model_cfg.max_text_len)
+        return build_policy(_policy_config(model_cfg), tok.vocab_size), tok, {"init": "scratch"}
+    src = run_dir(cfg, variant.name, None) / POLICY_FILE
+    if not src.exists():
+        raise DataError(f"{src}: no pretrained policy for variant {variant.name} "
+                        f"(run `dill pretrain-policy --variant {variant.name}` first, or set finetune.init=scratch)")
+    model, tok, _, meta = read_policy(src)
+    if meta.get("variant") != variant.name:
+        raise DataError(f"{src}: holds variant {meta.get('variant')!r}, not {variant.name!r}")
+    tok = tok.extend(instructions)
+    model.backbone.resize_vocab(tok.vocab_size)
+    return model, tok, {"init": str(src)}
+
+
+def _run(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant_name: str, split: str | None,
+         resume: bool, on_step: Callable[[int, dict], None] | None, progress: Progress | None) -> dict:
+    from dill_cli.atomic import write_text_atomic
+
+    variant = get_variant(variant_name)
+    if split is not None and split not in SPLITS:
+        raise ConfigError(f"unknown split '{split}' (known: {', '.join(SPLITS)})")
+    torch.set_num_threads(cfg.threads)
+    out = run_dir(cfg, variant.name, split)
+    stage = "pretrain" if split is None else "finetune"
+    data = prepare_data(cfg, variant, split, model_cfg.d_z, model_cfg.chunk, progress)
+    model, tok, init = _initial_model(cfg, model_cfg, variant, split, sorted(set(data.samples.instructions.values())))
+    if model.cfg.chunk != data.samples.action_horizon:
+        raise DataError(f"the pretrained policy predicts chunks of {model.cfg.chunk}, policy.chunk is "
+                        f"{data.samples.action_horizon}")
+    opt = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad], lr=cfg.lr,
+                            weight_decay=cfg.weight_decay)
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: warmup_cosine(s, cfg.steps, cfg.warmup_steps))
+    identity = {"config": to_dict(cfg), "model_config": dataclasses.asdict(model.cfg), "variant": variant.name,
+                "split": split}
+    start, history = 0, []
+    if resume and (out / LAST_FILE).exists():
+        ck = load_checkpoint(out / LAST_FILE)
+        if {k: ck.get(k) for k in identity} != identity:
+            raise DataError(f"{out / LAST_FILE}: was written with other parameters; run without --resume to start over")
+        model.load_state_dict(ck["model"])
+        opt.load_state_dict(ck["opt"])
+        sched.load_state_dict(ck["sched"])
+        start, history = int(ck["step"]), ck["history"]
+
+    def checkpoint(step: int) -> None:
+        save_checkpoint(out / LAST_FILE, {"model": model.state_dict(), "opt": opt.state_dict(),
+                                          "sched": sched.state_dict(), "step": step, "history": history, **identity})
+
+    # --- the loop: batch, forward, L_policy, step -------------------------------------------------
+    t_data = t_step = 0.0
+    model.train()
+    for step in range(start, cfg.steps):
+        t0 = time.perf_counter()
+        idx = sample_batch_indices(data.samples, cfg.batch, step, cfg.seed)
+        b = make_batch(data.samples, idx, data.bank, tok, data.stats, data.targets, data.augment, step)
+        t1 = time.perf_counter()
+        out_ = model(b["images"], b["ids"], b["mask"])
+        losses = policy_loss(out_, b["actions"], b.get("look"), b.get("dom"), l_act=cfg.l_act, l_look=cfg.l_look,
+                             l_dis=cfg.l_dis, tau=cfg.tau, action_valid=b["action_valid"],
+                             sigreg_directions=cfg.sigreg_directions, sigreg_sigma=cfg.sigreg_sigma,
+                             generator=torch.Generator().manual_seed(cfg.seed * 1_000_003 + step))
+        opt.zero_grad(set_to_none=True)
+        losses["loss"].backward()
+        opt.step()
+        sched.step()
+        t2 = time.perf_counter()
+        t_data, t_step = t_data + (t1 - t0), t_step + (t2 - t0)
+        row = {k: float(v.detach()) for k, v in losses.items()}
+        row["lr"] = float(sched.get_last_lr()[0])
+        history.append(row)
+        if on_step:
+            on_step(step, row)
+        if (step + 1) % cfg.checkpoint_every == 0 or step + 1 == cfg.steps:
+            checkpoint(step + 1)
+
+    done = cfg.steps - start
+    tail = history[-max(1, min(20, len(history))):]
+    metrics = {
+        "variant": variant.name, "stage": stage, "split": split, "steps": cfg.steps, "resumed_from": start,
+        "samples": len(data.samples), "episodes": len(data.samples.episodes),
+        "augmented_versions": 1 + (data.augment.conditions if data.augment else 0),
+        "terms": sorted(k for k in tail[-1] if k not in ("loss", "lr")),
+        "first": history[0] if history else {},
+        "final": {k: float(np.mean([r[k] for r in tail])) for k in tail[-1] if k != "lr"},
+        "seconds_per_step": t_step / max(1, done), "data_share": t_data / max(t_step, 1e-9),
+        "train_seconds": t_step, "target_seconds": data.cache_seconds, "targets_from_cache": data.from_cache,
+        **init,
+    }
+    model.eval()
+    save_policy(out / POLICY_FILE, model, tok, data.stats, variant=variant.name, stage=stage, split=split,
+                resolution=data.resolution, replan_every=cfg.replan_every, extra={"metrics": metrics, **identity})
+    name = stage if split is None else split
+    reports = Path(cfg.reports_dir) / variant.name
+    write_text_atomic(reports / f"{name}.json", json.dumps(metrics, indent=2) + "\n")
+    plot_history(history, reports / f"{name}_loss.png",
+                 {"act": "L_act (L1)", "look": "L_look (InfoNCE)", "dis": "L_dis (SIGReg)"}, f"{variant.label}: {name}")
+    return metrics
+
+
+def run_pretrain_policy(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant: str, resume: bool = False,
+                        on_step: Callable[[int, dict], None] | None = None, progress: Progress | None = None) -> dict:
+    """Pretrain ``variant`` on the source collection; returns the metrics (also in
+    ``<reports_dir>/<variant>/pretrain.json``)."""
+    return _run(cfg, model_cfg, variant, None, resume, on_step, progress)
+
+
+def run_finetune(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant: str, split: str,
+                 resume: bool = False, on_step: Callable[[int, dict], None] | None = None,
+                 progress: Progress | None = None) -> dict:
+    """Tune ``variant`` on downstream ``split`` (``confounded`` or ``original``)."""
+    return _run(cfg, model_cfg, variant, split, resume, on_step, progress)
+

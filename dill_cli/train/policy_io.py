@@ -1,0 +1,129 @@
+"""Self-contained policy checkpoints and the inference-time policy object.
+
+``policy.pt`` holds everything inference needs and nothing it does not: the weights, the
+architecture (``PolicyConfig``), the instruction tokenizer, the action normalisation
+statistics, the variant, the stage and split it was trained on, and how to execute it
+(``replan_every``). The Task-Domain Encoder is *not* in it: it is a training-time target
+only (paper Sec. 3.3).
+
+:func:`load_policy` gives a :class:`LoadedPolicy`, a :class:`~dill_cli.interface.ChunkPolicy`
+(``reset()`` / ``predict_chunk(observation, instruction)`` in raw action units);
+:func:`load_controller` wraps it in :class:`~dill_cli.interface.RecedingHorizon`, the same
+``reset()`` / ``act()`` interface the scripted experts run with.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from dill_cli.data.policy_data import ActionStats
+from dill_cli.errors import DataError
+from dill_cli.interface import Observation, RecedingHorizon
+from dill_cli.models.policy import DillPolicy, PolicyConfig, build_policy
+from dill_cli.models.tokenizer import Tokenizer
+from dill_cli.train.checkpoint import load_checkpoint, save_checkpoint
+
+__all__ = ["POLICY_KIND", "save_policy", "read_policy", "load_policy", "load_controller", "LoadedPolicy"]
+
+POLICY_KIND = "dill_policy"
+
+
+def save_policy(path: str | Path, model: DillPolicy, tokenizer: Tokenizer, stats: ActionStats, *,
+                variant: str, stage: str, split: str | None, resolution: int, replan_every: int,
+                extra: dict[str, Any] | None = None) -> None:
+    """Write the self-contained checkpoint (atomically)."""
+    save_checkpoint(path, {
+        "kind": POLICY_KIND, "model": model.state_dict(), "policy_config": dataclasses.asdict(model.cfg),
+        "tokenizer": tokenizer.to_dict(), "action_stats": stats.to_dict(), "variant": variant, "stage": stage,
+        "split": split, "resolution": int(resolution), "replan_every": int(replan_every), **(extra or {}),
+    })
+
+
+def _policy_config(d: dict[str, Any]) -> PolicyConfig:
+    d = dict(d)
+    if d.get("lora_targets") is not None:
+        d["lora_targets"] = tuple(d["lora_targets"])
+    return PolicyConfig(**d)
+
+
+def read_policy(path: str | Path) -> tuple[DillPolicy, Tokenizer, ActionStats, dict[str, Any]]:
+    """(model in eval mode, tokenizer, action stats, the checkpoint's other entries)."""
+    ck = load_checkpoint(path)
+    if ck.get("kind") != POLICY_KIND:
+        raise DataError(f"{path}: not a dill policy checkpoint (kind {ck.get('kind')!r})")
+    try:
+        tokenizer = Tokenizer.from_dict(ck["tokenizer"])
+        model = build_policy(_policy_config(ck["policy_config"]), tokenizer.vocab_size)
+        model.load_state_dict(ck["model"])
+        stats = ActionStats.from_dict(ck["action_stats"])
+    except (KeyError, TypeError, ValueError, RuntimeError) as e:
+        raise DataError(f"{path}: damaged policy checkpoint ({type(e).__name__}: {str(e).splitlines()[0][:120]})") from None
+    model.eval()
+    meta = {k: v for k, v in ck.items() if k not in ("model", "tokenizer", "action_stats")}
+    return model, tokenizer, stats, meta
+
+
+class LoadedPolicy:
+    """A trained policy as a :class:`~dill_cli.interface.ChunkPolicy`.
+
+    ``predict_chunk`` reads the observation's RGB frame (``camera``, or its only frame),
+    tokenises the instruction and returns the (K_a, 7) chunk in raw action units.
+    """
+
+    def __init__(self, model: DillPolicy, tokenizer: Tokenizer, stats: ActionStats, meta: dict[str, Any],
+                 camera: str | None = None):
+        self.model, self.tokenizer, self.stats, self.meta = model, tokenizer, stats, meta
+        self.camera = camera
+        self.resolution = int(meta.get("resolution", 0))
+        self.replan_every = int(meta.get("replan_every", 1))
+        self.variant = str(meta.get("variant", ""))
+
+    def reset(self) -> None:
+        """The policy is stateless between chunks; nothing to forget."""
+
+    def _inputs(self, observation: Observation, instruction: str) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        frames = observation.frames
+        if self.camera is not None:
+            if self.camera not in frames:
+                raise DataError(f"observation has no camera {self.camera!r} (has {sorted(frames)})")
+            rgb = frames[self.camera].rgb
+        elif len(frames) == 1:
+            rgb = next(iter(frames.values())).rgb
+        else:
+            raise DataError(f"observation has {len(frames)} cameras {sorted(frames)}: say which one the policy reads")
+        if self.resolution and rgb.shape[:2] != (self.resolution, self.resolution):
+            raise DataError(f"the policy was trained on {self.resolution}x{self.resolution} images, "
+                            f"got {rgb.shape[1]}x{rgb.shape[0]}")
+        images = torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1)))[None]
+        ids, mask = self.tokenizer.encode([instruction])
+        return images, ids, mask
+
+    @torch.no_grad()
+    def predict_chunk(self, observation: Observation, instruction: str) -> np.ndarray:
+        images, ids, mask = self._inputs(observation, instruction)
+        chunk = self.model.act(images, ids, mask)[0]
+        return np.asarray(self.stats.denormalize(chunk.float()).numpy(), dtype=np.float32)
+
+    @torch.no_grad()
+    def latent(self, observation: Observation, instruction: str) -> np.ndarray:
+        """The action-conditioning latent (``[z_look; z_curr]``), for the probes."""
+        images, ids, mask = self._inputs(observation, instruction)
+        return self.model(images, ids, mask)["cond"][0].float().numpy()
+
+
+def load_policy(path: str | Path, camera: str | None = None) -> LoadedPolicy:
+    """The policy in ``path`` (a ``policy.pt``) ready for closed-loop use."""
+    model, tokenizer, stats, meta = read_policy(path)
+    return LoadedPolicy(model, tokenizer, stats, meta, camera)
+
+
+def load_controller(path: str | Path, replan_every: int | None = None, camera: str | None = None) -> RecedingHorizon:
+    """``reset()`` / ``act(observation, instruction) -> action``: the chunk executed
+    ``replan_every`` steps at a time (default: as trained), then re-planned."""
+    policy = load_policy(path, camera)
+    return RecedingHorizon(policy, replan_every or policy.replan_every)
