@@ -93,6 +93,31 @@ class CameraPose:
         return cls(**d)
 
 
+@dataclass(frozen=True)
+class Lighting:
+    """A change of a scene's lights relative to the scene's own (the default is no change).
+
+    ``intensity`` and ``colour`` multiply every light's diffuse, specular and ambient
+    colour (the camera headlight's too): ``intensity`` 0.5 halves the light, ``colour``
+    (1, 0.8, 0.6) makes it warm. ``tilt`` turns the direction of the scene's lights by
+    that many degrees about the horizontal axis at ``tilt_azimuth`` degrees (same
+    convention as :class:`CameraPose`), so the light falls in from another side.
+    """
+
+    intensity: float = 1.0
+    colour: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    tilt: float = 0.0
+    tilt_azimuth: float = 0.0
+
+    def is_identity(self) -> bool:
+        return self.intensity == 1.0 and tuple(self.colour) == (1.0, 1.0, 1.0) and self.tilt == 0.0
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["colour"] = list(self.colour)
+        return d
+
+
 @dataclass
 class StepResult:
     success: bool

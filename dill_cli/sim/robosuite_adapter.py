@@ -17,6 +17,11 @@ What this module does differently from a plain ``robosuite.make`` and why:
 * **Camera slots.** MuJoCo cannot add a camera to a compiled model, so every
   environment gets :data:`NUM_CAMERA_SLOTS` spare world cameras in its XML;
   :meth:`RobosuiteAdapter.set_camera` binds a name to a slot and moves it.
+* **In-simulator perturbations** (the robustness protocol): :meth:`RobosuiteAdapter.set_lighting`
+  rescales, tints and turns the model's lights, :meth:`RobosuiteAdapter.set_region_textures`
+  paints new pictures into the wall / floor / table textures and re-uploads them to the
+  renderer. Both restore the model's own values exactly when given nothing, so unperturbed
+  images stay byte-identical.
 
 Action convention (common 7-D action -> OSC_POSE): the arm controller is configured with
 ``input_ref_frame="world"`` and identical input and output limits, so robosuite's
@@ -37,11 +42,11 @@ import logging
 import sys
 import types
 import weakref
-from typing import Callable, Sequence
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from dill_cli.sim.base import FIRST_OBJECT_LABEL, CameraPose, Frame, SimAdapter, StepResult
+from dill_cli.sim.base import FIRST_OBJECT_LABEL, CameraPose, Frame, Lighting, SimAdapter, StepResult
 
 #: Spare world cameras added to every environment's XML (see module docstring).
 NUM_CAMERA_SLOTS = 8
@@ -57,6 +62,9 @@ _SHOWN_GROUP = 1
 
 # Label ids, shared with every simulator (dill_cli.sim.base.SEMANTIC_LABELS).
 _BACKGROUND, _FLOOR, _TABLE, _ROBOT = 0, 1, 2, 3
+#: Background regions whose textures :meth:`RobosuiteAdapter.set_region_textures` replaces,
+#: by semantic label (walls are labelled background).
+TEXTURE_REGIONS: dict[str, int] = {"wall": _BACKGROUND, "floor": _FLOOR, "table": _TABLE}
 
 
 def import_robosuite():
@@ -226,6 +234,11 @@ class FastRenderer:
         # OpenGL rows start at the bottom: flip to the usual top-down image.
         return np.ascontiguousarray(self._rgb[::-1]), np.ascontiguousarray(seg[::-1])
 
+    def upload_texture(self, texid: int) -> None:
+        """Send model texture ``texid`` to the GPU again (the context copied it at creation)."""
+        self._gl.make_current()
+        self._mj.mjr_uploadTexture(self.model, self._ctx, int(texid))
+
     def close(self) -> None:
         if self._ctx is not None:
             self._gl.make_current()
@@ -269,6 +282,12 @@ class RobosuiteAdapter(SimAdapter):
         self._setup_render_geometry(robot_render)
         self._slots: dict[str, int] = {}
         self._renderer: FastRenderer | None = None
+        # The model's own lights and textures, for exact restoration after a perturbation.
+        head = m.vis.headlight
+        self._light_defaults = {k: getattr(m, f"light_{k}").copy() for k in ("diffuse", "specular", "ambient", "dir")}
+        self._headlight_defaults = {k: np.array(getattr(head, k)) for k in ("diffuse", "specular", "ambient")}
+        self._region_tex = self._find_region_textures()
+        self._tex_backup: dict[int, np.ndarray] = {}  # originals of the textures painted over so far
         for name, pose in cameras.items():
             self.set_camera(name, pose)
 
@@ -320,6 +339,87 @@ class RobosuiteAdapter(SimAdapter):
         m.geom_group[:] = np.where(shown, _SHOWN_GROUP, _HIDDEN_GROUP)
         for i in range(m.nlight):
             m.light_castshadow[i] = 0
+
+    def _find_region_textures(self) -> dict[str, list[int]]:
+        """MuJoCo texture ids (RGB role) on the rendered geoms of each of :data:`TEXTURE_REGIONS`."""
+        m, mj = self.model, self._mj
+        role = int(mj.mjtTextureRole.mjTEXROLE_RGB)
+        shown = m.geom_group == _SHOWN_GROUP
+        out: dict[str, list[int]] = {}
+        for region, label in TEXTURE_REGIONS.items():
+            mats = {int(m.geom_matid[g]) for g in np.flatnonzero(shown & (self.geom_label == label))}
+            out[region] = sorted({int(m.mat_texid[k, role]) for k in mats if k >= 0 and m.mat_texid[k, role] >= 0})
+        return out
+
+    # --- in-simulator perturbations ---------------------------------------------------
+    def set_lighting(self, lighting: Lighting | None) -> None:
+        """Light the scene with ``lighting`` relative to the model's own lights (None: restore them)."""
+        m, head = self.model, self.model.vis.headlight
+        for k, v in self._light_defaults.items():
+            getattr(m, f"light_{k}")[:] = v
+        for k, v in self._headlight_defaults.items():
+            getattr(head, k)[:] = v
+        if lighting is None or lighting.is_identity():
+            return
+        gain = float(lighting.intensity) * np.asarray(lighting.colour, np.float64)
+        for k in ("diffuse", "specular", "ambient"):
+            getattr(m, f"light_{k}")[:] = self._light_defaults[k] * gain
+            getattr(head, k)[:] = self._headlight_defaults[k] * gain
+        if lighting.tilt:
+            # Rodrigues rotation of every light direction about a horizontal axis.
+            a, t = np.radians(lighting.tilt_azimuth), np.radians(lighting.tilt)
+            axis = np.array([np.cos(a), np.sin(a), 0.0])
+            d = self._light_defaults["dir"]
+            rot = d * np.cos(t) + np.cross(axis, d) * np.sin(t) + np.outer(d @ axis, axis) * (1 - np.cos(t))
+            m.light_dir[:] = rot / np.linalg.norm(rot, axis=1, keepdims=True)
+
+    @property
+    def region_textures(self) -> dict[str, list[int]]:
+        """Region name -> the MuJoCo texture ids that :meth:`set_region_textures` paints."""
+        return {k: list(v) for k, v in self._region_tex.items()}
+
+    def set_region_textures(self, images: Mapping[str, np.ndarray] | None) -> None:
+        """Paint ``images`` (region -> (h, w, 3) uint8 picture) into the textures of those
+        regions of :data:`TEXTURE_REGIONS`; every other region (all, for None) gets the model's
+        own texture back, byte for byte. Pictures are stretched to each texture's size (every
+        face of a cube texture gets the whole picture); changed textures are re-uploaded."""
+        images = dict(images or {})
+        unknown = sorted(set(images) - set(TEXTURE_REGIONS))
+        if unknown:
+            raise ValueError(f"unknown texture region {unknown[0]!r} (known: {', '.join(TEXTURE_REGIONS)})")
+        m = self.model
+        for region, texids in self._region_tex.items():
+            for tex in texids:
+                adr = int(m.tex_adr[tex])
+                cur = m.tex_data[adr:adr + int(m.tex_width[tex] * m.tex_height[tex] * m.tex_nchannel[tex])]
+                if region in images:
+                    self._tex_backup.setdefault(tex, cur.copy())
+                    new = self._fit_texture(np.asarray(images[region]), tex)
+                elif tex in self._tex_backup:
+                    new = self._tex_backup[tex]
+                else:
+                    continue  # never painted: still the model's own
+                if not np.array_equal(cur, new):
+                    cur[:] = new
+                    if self._renderer is not None:
+                        self._renderer.upload_texture(tex)
+
+    def _fit_texture(self, image: np.ndarray, tex: int) -> np.ndarray:
+        """``image`` as the flat data of model texture ``tex`` (its size, faces and channels)."""
+        import cv2
+
+        m = self.model
+        w, h, c = int(m.tex_width[tex]), int(m.tex_height[tex]), int(m.tex_nchannel[tex])
+        if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+            raise ValueError(f"texture images must be (h, w, 3) uint8, got {image.shape} {image.dtype}")
+        faces = h // w if m.tex_type[tex] == self._mj.mjtTexture.mjTEXTURE_CUBE and h % w == 0 else 1
+        face = cv2.resize(np.ascontiguousarray(image), (w, h // faces), interpolation=cv2.INTER_LINEAR)
+        data = np.tile(face, (faces, 1, 1))
+        if c == 4:
+            data = np.concatenate([data, np.full(data.shape[:2] + (1,), 255, np.uint8)], axis=2)
+        elif c == 1:
+            data = cv2.cvtColor(data, cv2.COLOR_RGB2GRAY)[..., None]
+        return data.reshape(-1)
 
     # --- episode ------------------------------------------------------------------------
     def reset(self, seed: int) -> None:

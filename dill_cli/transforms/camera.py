@@ -75,13 +75,19 @@ def _apply_pipeline(rgb, seg, spec: TransformSpec, ctx: ApplyContext):
 
 # ----------------------------------------------------------------------------- sensor noise
 
-def _sample_noise(rng, ctx):
-    iso = loguni(rng, 800.0, 6400.0, 1)
+def sensor_noise_params(iso: float, read_log_offset: float = 0.0) -> dict:
+    """``sensor_noise`` parameters of a camera at ``iso`` (``read_log_offset``: the read noise's
+    log-space scatter around the fit, 0 for the typical camera)."""
     # shot noise grows with the analogue gain; Brooks et al. sample log(shot) in
     # [log 1e-4, log 1.2e-2] and log(read) = 2.18 log(shot) + 1.2 + N(0, 0.26)
     shot = 1.2e-2 * (iso / 6400.0) ** 1.15
-    read = math.exp(2.18 * math.log(shot) + 1.2 + rng.normal(0.0, 0.26))
+    read = math.exp(2.18 * math.log(shot) + 1.2 + read_log_offset)
     return {"iso": iso, "shot": round(shot, 7), "read": float(f"{read:.4g}")}
+
+
+def _sample_noise(rng, ctx):
+    iso = loguni(rng, 800.0, 6400.0, 1)
+    return sensor_noise_params(iso, rng.normal(0.0, 0.26))
 
 
 def _apply_noise(rgb, seg, spec: TransformSpec, ctx: ApplyContext):

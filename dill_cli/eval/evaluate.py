@@ -1,0 +1,117 @@
+"""``dill evaluate``: run a protocol's fixed episode plan with one policy and write its metrics.
+
+Outputs under ``<evaluate.reports_dir>/<run>/``:
+
+* ``<protocol>.json`` — the metrics (see :mod:`dill_cli.eval.metrics`), the policy and params;
+* ``<protocol>_episodes.json`` — one row per episode: plan (seed, task, camera,
+  perturbation), executed task, success, steps;
+* with ``videos=N``: ``videos/<protocol>/<condition>_ep<e>_<task>.mp4`` for the first N
+  episodes of every condition and ``videos/<protocol>_contact_sheet.png``.
+
+Episodes run in ``evaluate.workers`` processes (:func:`dill_cli.parallel.ordered_map`); results
+come back in plan order, so the files do not depend on scheduling.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from pathlib import Path
+
+from dill_cli.atomic import write_text_atomic
+from dill_cli.config import EvaluateConfig, to_dict
+from dill_cli.errors import ConfigError
+from dill_cli.eval.metrics import robustness_metrics, shortcut_metrics
+from dill_cli.eval.policies import resolve_policy
+from dill_cli.eval.protocols import EpisodePlan, check_protocol, plan_episodes
+from dill_cli.eval.rollout import EpisodeJob, EpisodeResult, close_worker, run_episode
+from dill_cli.eval.videos import contact_sheet, write_video
+from dill_cli.parallel import ordered_map
+from dill_cli.sim.suite import SUITE_TASKS
+
+
+def max_steps_for(cfg: EvaluateConfig, task: int) -> int:
+    """The step budget of an episode commanding ``task``."""
+    return int(getattr(cfg.max_steps, SUITE_TASKS[task].verb))
+
+
+def _check_run_name(run: str) -> str:
+    if not run or run in (".", "..") or "/" in run or os.sep in run:
+        raise ConfigError(f"bad run name {run!r}: it names one folder under the reports directory")
+    return run
+
+
+def _episode_row(r: EpisodeResult) -> dict:
+    row = r.plan.to_dict()
+    row.update(executed=None if r.executed is None else SUITE_TASKS[r.executed].name, success=r.success,
+               steps=r.steps, seconds=round(r.seconds, 3))
+    return row
+
+
+def _video_name(plan: EpisodePlan) -> str:
+    return f"{plan.condition}_ep{plan.episode:03d}_{SUITE_TASKS[plan.task].name}.mp4"
+
+
+def write_episode_videos(results: list[EpisodeResult], videos_dir: Path, protocol: str, fps: int, scale: int) -> list[Path]:
+    """MP4s of the recorded episodes and the protocol's contact sheet; the protocol's previous
+    videos are replaced only once every new one is written."""
+    recorded = [r for r in results if r.frames is not None]
+    if not recorded:
+        return []
+    final = videos_dir / protocol
+    staging = videos_dir / f".{protocol}.tmp-{os.getpid()}"
+    shutil.rmtree(staging, ignore_errors=True)
+    staging.mkdir(parents=True)
+    try:
+        for r in recorded:
+            write_video(staging / _video_name(r.plan), r.frames, fps, scale)
+        if final.exists():
+            shutil.rmtree(final)
+        staging.rename(final)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    rows: dict[str, list] = {}
+    for r in recorded:
+        outcome = "success" if r.success else ("nothing done" if r.executed is None else f"did {SUITE_TASKS[r.executed].name}")
+        rows.setdefault(r.plan.condition, []).append((SUITE_TASKS[r.plan.task].name, outcome, r.frames))
+    contact_sheet(videos_dir / f"{protocol}_contact_sheet.png", list(rows.items()))
+    return [final / _video_name(r.plan) for r in recorded]
+
+
+def run_evaluate(cfg: EvaluateConfig, protocol: str, policy: str, run: str | None = None, videos: int = 0,
+                 progress=None) -> dict:
+    """Evaluate ``policy`` (a checkpoint path, ``expert`` or ``view-follower``) on ``protocol``;
+    returns the metrics written to ``<reports_dir>/<run>/<protocol>.json``."""
+    check_protocol(protocol)
+    if videos < 0:
+        raise ConfigError("--videos must be >= 0")
+    spec, policy_info = resolve_policy(policy, cfg)
+    run = _check_run_name(run if run is not None else spec.default_run)
+    plans = plan_episodes(protocol, cfg)
+    jobs = [EpisodeJob(p, spec, max_steps_for(cfg, p.task), p.episode < videos) for p in plans]
+    task_id = progress.add_task(protocol, total=len(jobs)) if progress else None
+    t0 = time.perf_counter()
+    results: list[EpisodeResult] = []
+    wins = 0
+    for res in ordered_map(run_episode, jobs, cfg.workers, on_exit=close_worker):
+        results.append(res)
+        wins += res.success
+        if progress:
+            progress.update(task_id, advance=1,
+                            description=f"{protocol} {res.plan.condition}  success {wins / len(results):.0%}")
+    seconds = time.perf_counter() - t0
+    metrics = shortcut_metrics(results) if protocol == "shortcut" else robustness_metrics(results)
+    out_dir = Path(cfg.reports_dir) / run
+    video_files = write_episode_videos(results, out_dir / "videos", protocol, cfg.video_fps, cfg.video_scale)
+    metrics = {
+        "protocol": protocol, "run": run, "policy": policy_info, **metrics,
+        "episodes": len(results), "seconds": seconds,
+        "seconds_per_episode": sum(r.seconds for r in results) / len(results),
+        "videos": [str(p) for p in video_files], "evaluate": to_dict(cfg),
+    }
+    write_text_atomic(out_dir / f"{protocol}_episodes.json",
+                      json.dumps([_episode_row(r) for r in results], indent=1) + "\n")
+    write_text_atomic(out_dir / f"{protocol}.json", json.dumps(metrics, indent=2, default=str) + "\n")
+    return metrics

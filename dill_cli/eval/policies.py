@@ -1,0 +1,106 @@
+"""What ``--policy`` names — a trained checkpoint, ``expert`` or ``view-follower`` — as controllers.
+
+The main process checks the argument once (:func:`resolve_policy`: a missing or bad file is
+one clear error before any worker starts); each worker process then builds its controller
+once and keeps it (:func:`controller_for`), a trained policy loaded with one torch thread
+(the worker owns one core).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from dill_cli.config import EvaluateConfig
+from dill_cli.errors import DataError, DillError
+from dill_cli.interface import RecedingHorizon
+
+SCRIPTED: tuple[str, ...] = ("expert", "view-follower")
+_POLICY_IO = "dill_cli.train.policy_io"
+
+
+@dataclass(frozen=True)
+class PolicySpec:
+    """A policy in a form that a worker process can rebuild (picklable, hashable)."""
+
+    kind: str  # "expert", "view-follower" or "checkpoint"
+    path: str | None  # the checkpoint file (kind "checkpoint")
+    replan_every: int  # actions of each chunk executed before re-planning
+    resolution: int  # the image size it is shown
+    left_range: tuple[float, float] = (10.0, 25.0)  # the view-follower's view groups
+    right_range: tuple[float, float] = (55.0, 70.0)
+    variant: str = ""  # a checkpoint's variant (its metadata), for the default run name
+
+    @property
+    def default_run(self) -> str:
+        """The run name when ``--run`` is not given: the scripted policy's name, or the checkpoint's
+        folder, prefixed with its variant (training writes ``<variant>/<split>/policy.pt``, so the
+        folder alone would give every variant of a split the same run)."""
+        if self.kind != "checkpoint":
+            return self.kind
+        folder = Path(self.path).parent.name
+        return folder if not self.variant or self.variant == folder else f"{self.variant}_{folder}"
+
+
+_LOADED: dict[str, object] = {}
+_CONTROLLERS: dict[PolicySpec, RecedingHorizon] = {}
+
+
+def load_trained(path: str):
+    """The trained policy at ``path`` (``dill_cli.train.policy_io.load_policy``), once per process."""
+    if path not in _LOADED:
+        try:
+            from dill_cli.train.policy_io import load_policy
+        except ModuleNotFoundError as e:
+            if e.name != _POLICY_IO:
+                raise
+            raise DillError(f"cannot load trained policies: {_POLICY_IO} is not available") from None
+        import torch
+
+        torch.set_num_threads(1)  # one core per worker: more threads would fight the renderer
+        _LOADED[path] = load_policy(path)
+    return _LOADED[path]
+
+
+def resolve_policy(arg: str, cfg: EvaluateConfig) -> tuple[PolicySpec, dict]:
+    """(spec, description for the metrics file) of ``--policy arg``; DataError for a missing or bad file."""
+    ranges = dict(left_range=tuple(cfg.shortcut.left_range), right_range=tuple(cfg.shortcut.right_range))
+    if arg in SCRIPTED:
+        return PolicySpec(arg, None, cfg.scripted_replan_every, cfg.resolution, **ranges), {"kind": arg}
+    path = Path(arg)
+    if not path.is_file():
+        raise DataError(f"policy file not found: {path} (or --policy {' / '.join(SCRIPTED)})")
+    policy = load_trained(str(path.resolve()))
+    replan, resolution = getattr(policy, "replan_every", None), getattr(policy, "resolution", None)
+    if resolution == 0:  # a checkpoint that does not say: the suite's image size
+        resolution = cfg.resolution
+    if not isinstance(replan, int) or replan < 1 or not isinstance(resolution, int) or resolution < 16:
+        raise DataError(f"{path}: the loaded policy reports replan_every={replan!r}, resolution={resolution!r}")
+    meta = dict(getattr(policy, "meta", {}) or {})
+    spec = PolicySpec("checkpoint", str(path.resolve()), replan, resolution, **ranges,
+                      variant=str(meta.get("variant") or ""))
+    return spec, {"kind": "checkpoint", "path": str(path), "replan_every": replan, "resolution": resolution,
+                  "meta": meta}
+
+
+def controller_for(spec: PolicySpec) -> RecedingHorizon:
+    """The step-by-step controller of ``spec``, built once per process (reset it per episode)."""
+    if spec not in _CONTROLLERS:
+        if spec.kind == "expert":
+            from dill_cli.sim.experts import SuiteExpert
+
+            policy = SuiteExpert()
+        elif spec.kind == "view-follower":
+            from dill_cli.eval.calibration import ViewFollower
+
+            policy = ViewFollower(list(spec.left_range), list(spec.right_range))
+        else:
+            policy = load_trained(spec.path)
+        _CONTROLLERS[spec] = RecedingHorizon(policy, spec.replan_every)
+    return _CONTROLLERS[spec]
+
+
+def close_policies() -> None:
+    """Forget every controller and loaded policy of this process."""
+    _CONTROLLERS.clear()
+    _LOADED.clear()

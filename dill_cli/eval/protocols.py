@@ -1,0 +1,158 @@
+"""The two evaluation protocols as fixed episode plans.
+
+A plan lists every episode of a protocol: condition, commanded task, scene seed, camera and
+perturbation. It is a pure function of the ``evaluate`` params, so every policy meets
+exactly the same initial states and perturbations, whatever it does.
+
+Seeds: the scene layout of episode ``e`` is :func:`layout_seed` of (``evaluate.seed``,
+protocol, ``e``), shared by every condition of the protocol, so the conditions are paired
+(episode ``e`` shows the same cubes and command in-distribution, at the center view and
+under the counterfactual view; or with and without a perturbation) and differences between
+conditions are not layout noise. The per-episode draws of a condition (an in-distribution
+azimuth, a perturbation) come from :func:`condition_rng` of (seed, protocol, condition,
+``e``). Tasks cycle over the ten suite tasks: episode ``e`` commands task ``e % 10``.
+
+**Shortcut diagnostic** (paper Sec. 4.1, App. B.1). Conditions ``in_dist`` (Task-L at an
+azimuth drawn from the left training range, Task-R from the right one), ``center_ood``
+(both groups at the center azimuth) and ``counter_ood`` (Task-R at the left view, Task-L
+at the right view). The *view group* of an episode is the group whose training range
+contains its azimuth (:func:`view_group`; None at the center view).
+
+**Visual robustness** (paper Sec. 4.2, App. B.3). ``original`` at the nominal view, and
+``<category>_<level>`` for each category of :data:`~dill_cli.eval.perturbations.CATEGORIES`
+and each severity level 1..S of ``evaluate.robustness.severities``.
+"""
+
+from __future__ import annotations
+
+import zlib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dill_cli.config import EvaluateConfig
+from dill_cli.errors import ConfigError
+from dill_cli.eval import perturbations as pt
+from dill_cli.sim.base import CameraPose
+from dill_cli.sim.suite import SUITE_TASKS, TASK_L, TASK_R, suite_camera
+
+PROTOCOLS: tuple[str, ...] = ("shortcut", "robustness")
+SHORTCUT_CONDITIONS: tuple[str, ...] = ("in_dist", "center_ood", "counter_ood")
+GROUPS: dict[str, tuple[int, ...]] = {"L": tuple(TASK_L), "R": tuple(TASK_R)}
+_EVAL_SALT = 0xE7A1  # keeps evaluation seeds apart from collection's SeedSequence entropy
+
+
+def group_of(task: int) -> str:
+    """``"L"`` or ``"R"``: the task group of suite task ``task``."""
+    return "L" if task in GROUPS["L"] else "R"
+
+
+def view_group(azimuth: float, left_range: list[float], right_range: list[float]) -> str | None:
+    """The task group whose training views contain ``azimuth`` (ranges inclusive), or None."""
+    if left_range[0] <= azimuth <= left_range[1]:
+        return "L"
+    if right_range[0] <= azimuth <= right_range[1]:
+        return "R"
+    return None
+
+
+def check_protocol(protocol: str) -> None:
+    if protocol not in PROTOCOLS:
+        raise ConfigError(f"unknown protocol '{protocol}' (known: {', '.join(PROTOCOLS)})")
+
+
+def layout_seed(base: int, protocol: str, episode: int) -> int:
+    """The 31-bit scene seed of episode ``episode`` of ``protocol`` (the same in every condition)."""
+    ss = np.random.SeedSequence([int(base), _EVAL_SALT, PROTOCOLS.index(protocol), int(episode)])
+    return int(ss.generate_state(1)[0] & 0x7FFFFFFF)
+
+
+def condition_rng(base: int, protocol: str, condition: str, episode: int) -> np.random.Generator:
+    """The generator of one episode's condition-specific draws (azimuth, perturbation)."""
+    return np.random.default_rng([int(base), _EVAL_SALT, PROTOCOLS.index(protocol),
+                                  zlib.crc32(condition.encode()), int(episode)])
+
+
+@dataclass(frozen=True)
+class EpisodePlan:
+    """One evaluation episode, fixed before any policy runs."""
+
+    protocol: str
+    condition: str
+    episode: int  # index within the condition
+    task: int  # commanded suite task
+    seed: int  # scene layout seed
+    camera: CameraPose
+    view_group: str | None = None  # shortcut protocol: the group tied to the view (None: none)
+    perturbation: pt.Perturbation = field(default_factory=pt.Perturbation)
+    category: str | None = None  # robustness: camera / light / bg / noise (None: original)
+    level: int = 0  # robustness: severity level, 1-based (0: original)
+    severity: float = 0.0
+
+    def to_dict(self) -> dict:
+        d = {"condition": self.condition, "episode": self.episode, "task": SUITE_TASKS[self.task].name,
+             "seed": self.seed, "camera": self.camera.to_dict()}
+        if self.protocol == "shortcut":
+            d["view_group"] = self.view_group
+        else:
+            d.update(category=self.category, level=self.level, severity=self.severity,
+                     perturbation=self.perturbation.to_dict())
+        return d
+
+
+def plan_shortcut(cfg: EvaluateConfig) -> list[EpisodePlan]:
+    """Every episode of the shortcut diagnostic, condition by condition."""
+    sc = cfg.shortcut
+    plans = []
+    for cond in SHORTCUT_CONDITIONS:
+        for e in range(sc.episodes_per_condition):
+            task = e % len(SUITE_TASKS)
+            left = group_of(task) == "L"
+            if cond == "in_dist":
+                lo, hi = sc.left_range if left else sc.right_range
+                azimuth = round(float(condition_rng(cfg.seed, "shortcut", cond, e).uniform(lo, hi)), 2)
+            elif cond == "center_ood":
+                azimuth = sc.center_azimuth
+            else:  # counter_ood: the other group's view
+                azimuth = sc.counter_right if left else sc.counter_left
+            plans.append(EpisodePlan("shortcut", cond, e, task, layout_seed(cfg.seed, "shortcut", e),
+                                     suite_camera(azimuth), view_group(azimuth, sc.left_range, sc.right_range)))
+    return plans
+
+
+def robustness_conditions(cfg: EvaluateConfig) -> list[tuple[str, str | None, int, float]]:
+    """(name, category, level, severity) of every robustness condition, Original first."""
+    out: list[tuple[str, str | None, int, float]] = [("original", None, 0, 0.0)]
+    for cat in pt.CATEGORIES:
+        for level, s in enumerate(cfg.robustness.severities, start=1):
+            out.append((f"{cat}_{level}", cat, level, float(s)))
+    return out
+
+
+def plan_robustness(cfg: EvaluateConfig) -> list[EpisodePlan]:
+    """Every episode of the robustness protocol, condition by condition."""
+    rb = cfg.robustness
+    nominal = suite_camera(rb.nominal_azimuth)
+    plans = []
+    for name, cat, level, s in robustness_conditions(cfg):
+        for e in range(rb.episodes_per_condition):
+            rng = condition_rng(cfg.seed, "robustness", name, e)
+            camera, perturbation = nominal, pt.Perturbation()
+            if cat == "camera":
+                camera = pt.camera_shift(rng, s, rb.camera, nominal)
+            elif cat == "light":
+                perturbation = pt.Perturbation(lighting=pt.light_shift(rng, s, rb.light))
+            elif cat == "bg":
+                perturbation = pt.bg_shift(rng, s, rb.bg)
+            elif cat == "noise":
+                kind = pt.noise_type_for(e, rb.noise.types, len(SUITE_TASKS))
+                perturbation = pt.Perturbation(noise=pt.noise_condition(rng, s, rb.noise, kind))
+            plans.append(EpisodePlan("robustness", name, e, e % len(SUITE_TASKS), layout_seed(cfg.seed, "robustness", e),
+                                     camera, None, perturbation, cat, level, s))
+    return plans
+
+
+def plan_episodes(protocol: str, cfg: EvaluateConfig) -> list[EpisodePlan]:
+    """The fixed episode plan of ``protocol`` (ConfigError for an unknown one)."""
+    check_protocol(protocol)
+    return plan_shortcut(cfg) if protocol == "shortcut" else plan_robustness(cfg)

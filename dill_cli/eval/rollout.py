@@ -1,0 +1,115 @@
+"""One closed-loop evaluation episode, run in a worker process.
+
+Each worker keeps one suite scene (building it costs seconds; switching task, camera,
+lights and textures costs milliseconds) and one controller per policy. An episode ends at
+the first coherent execution the detector latches (nothing can change the outcome after
+it) or after ``max_steps`` control steps.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from dill_cli.errors import DillError
+from dill_cli.eval.perturbations import Perturbation, apply_noise
+from dill_cli.eval.policies import PolicySpec, close_policies, controller_for
+from dill_cli.eval.protocols import EpisodePlan
+from dill_cli.interface import Frame, Observation
+from dill_cli.sim.base import CameraPose
+
+#: the one camera of an evaluation episode (the name the suite's datasets use)
+CAMERA = "main"
+
+
+@dataclass(frozen=True)
+class EpisodeJob:
+    plan: EpisodePlan
+    policy: PolicySpec
+    max_steps: int
+    record: bool  # keep the frames the policy saw (for videos)
+
+
+@dataclass
+class EpisodeResult:
+    plan: EpisodePlan
+    executed: int | None  # the task the detector saw executed (None: nothing coherent)
+    steps: int
+    seconds: float
+    frames: np.ndarray | None = None  # (steps + 1, H, W, 3) uint8 when recorded: every observation and the end state
+
+    @property
+    def success(self) -> bool:
+        return self.executed == self.plan.task
+
+
+_SCENE = None  # this process's SuiteEnv
+
+
+def _scene(camera: CameraPose, resolution: int):
+    global _SCENE
+    if _SCENE is None:
+        from dill_cli.sim.suite import SuiteEnv
+
+        _SCENE = SuiteEnv(0, resolution=resolution, cameras={CAMERA: camera})
+    _SCENE.configure_cameras({CAMERA: camera}, resolution)
+    return _SCENE
+
+
+@functools.lru_cache(maxsize=64)
+def _texture(seed: int, region: str, texture_id: int, size: int) -> np.ndarray:
+    from dill_cli.transforms.textures import make_texture
+
+    return make_texture(seed, region, texture_id, size)
+
+
+def _observe(env, perturbation: Perturbation, step: int, azimuth: np.ndarray) -> Observation:
+    """The policy's observation: the (noisy) camera frame, and the view azimuth for the view-follower."""
+    obs = env.observe()
+    if perturbation.noise is not None:
+        frame = obs.frames[CAMERA]
+        obs.frames[CAMERA] = Frame(rgb=apply_noise(frame.rgb, perturbation.noise, step), seg=frame.seg)
+    obs.privileged["camera_azimuth"] = azimuth
+    return obs
+
+
+def run_episode(job: EpisodeJob) -> EpisodeResult:
+    """Run one planned episode with the job's policy and report what it executed."""
+    t0 = time.perf_counter()
+    plan, pert = job.plan, job.plan.perturbation
+    env = _scene(plan.camera, job.policy.resolution)
+    env.set_task(plan.task)
+    env.set_lighting(pert.lighting)  # None restores the model's own lights and textures
+    env.set_region_textures({r: _texture(pert.texture_seed, r, i, pert.texture_size) for r, i in pert.textures})
+    controller = controller_for(job.policy)
+    controller.reset()
+    env.reset(plan.seed)
+    azimuth = np.array([plan.camera.azimuth])
+    frames, steps = [], 0
+    for step in range(job.max_steps):
+        obs = _observe(env, pert, step, azimuth)
+        if job.record:
+            frames.append(obs.frames[CAMERA].rgb)
+        try:
+            env.step(controller.act(obs, env.instruction))
+        except ValueError as e:  # a chunk of the wrong shape, NaN actions: the policy's fault
+            raise DillError(f"{plan.protocol} {plan.condition} episode {plan.episode}: {e}") from None
+        steps += 1
+        if env.executed_task() is not None:
+            break
+    if job.record:
+        frames.append(_observe(env, pert, steps, azimuth).frames[CAMERA].rgb)
+    return EpisodeResult(plan, env.executed_task(), steps, time.perf_counter() - t0,
+                         np.stack(frames) if job.record else None)
+
+
+def close_worker() -> None:
+    """Free this process's scene and policies."""
+    global _SCENE
+    if _SCENE is not None:
+        _SCENE.close()
+        _SCENE = None
+    close_policies()

@@ -1,0 +1,282 @@
+"""``dill evaluate``: statistics, fixed plans, calibration policies, perturbations, videos, CLI errors."""
+
+from __future__ import annotations
+
+import json
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np
+import pytest
+
+from conftest import SMOKE, run_dill
+from dill_cli.config import load_section
+from dill_cli.eval import perturbations as pt
+from dill_cli.eval.calibration import ViewFollower, paired_task
+from dill_cli.eval.protocols import GROUPS, plan_episodes, view_group
+from dill_cli.eval.stats import rate, wilson_interval
+from dill_cli.eval.videos import read_video
+from dill_cli.sim.base import Lighting
+
+
+def _cfg(tmp_path, *overrides):
+    return load_section("evaluate", SMOKE, [f"evaluate.reports_dir={tmp_path}", *overrides])
+
+
+# --- statistics ----------------------------------------------------------------------------------
+
+def test_wilson_interval_known_values():
+    np.testing.assert_allclose(wilson_interval(5, 10), (0.2366, 0.7634), atol=1e-4)
+    np.testing.assert_allclose(wilson_interval(0, 10), (0.0, 0.2775), atol=1e-4)
+    np.testing.assert_allclose(wilson_interval(10, 10), (0.7225, 1.0), atol=1e-4)
+    np.testing.assert_allclose(wilson_interval(81, 263), (0.2553, 0.3662), atol=1e-4)
+    assert rate(0, 0) is None
+    assert rate(3, 4)["rate"] == 0.75 and rate(3, 4)["n"] == 4
+    with pytest.raises(ValueError):
+        wilson_interval(3, 2)
+
+
+# --- plans -----------------------------------------------------------------------------------------
+
+def test_plans_are_fixed_paired_and_follow_the_protocol(tmp_path):
+    cfg = _cfg(tmp_path, "evaluate.shortcut.episodes_per_condition=12")
+    plans = plan_episodes("shortcut", cfg)
+    assert plans == plan_episodes("shortcut", cfg)  # a pure function of the params
+    by = {(p.condition, p.episode): p for p in plans}
+    for e in range(12):
+        # paired conditions: one scene and one command per episode index
+        assert len({by[c, e].seed for c in ("in_dist", "center_ood", "counter_ood")}) == 1
+        assert by["in_dist", e].task == e % 10
+        left = e % 10 in GROUPS["L"]
+        az = by["in_dist", e].camera.azimuth
+        assert (10 <= az <= 25) if left else (55 <= az <= 70)
+        assert by["in_dist", e].view_group == ("L" if left else "R")
+        assert by["center_ood", e].camera.azimuth == 40 and by["center_ood", e].view_group is None
+        assert by["counter_ood", e].camera.azimuth == (70 if left else 10)
+        assert by["counter_ood", e].view_group == ("R" if left else "L")
+    assert len({by["in_dist", e].seed for e in range(12)}) == 12
+    other = plan_episodes("shortcut", _cfg(tmp_path, "evaluate.shortcut.episodes_per_condition=12", "evaluate.seed=1"))
+    assert [p.seed for p in other] != [p.seed for p in plans]
+
+
+def test_robustness_plan_severities_and_categories(tmp_path):
+    cfg = _cfg(tmp_path, "evaluate.robustness.episodes_per_condition=10", "evaluate.robustness.severities=[0.5,1.0]")
+    plans = plan_episodes("robustness", cfg)
+    assert plans == plan_episodes("robustness", cfg)
+    conds = list(dict.fromkeys(p.condition for p in plans))
+    assert conds == ["original"] + [f"{c}_{lv}" for c in pt.CATEGORIES for lv in (1, 2)]
+    for p in plans:
+        if p.category == "camera":  # |offset| in [0.5 s, s] x the largest azimuth offset
+            assert 0.5 * p.severity * 75 - 0.01 <= abs(p.camera.azimuth - 40) <= p.severity * 75 + 0.01
+            assert p.camera.distance > 1.0
+        elif p.category == "bg":
+            assert [r for r, _ in p.perturbation.textures] == (["wall", "floor"] if p.level == 1 else ["wall", "floor", "table"])
+        elif p.category == "light":
+            assert not p.perturbation.lighting.is_identity()
+        elif p.category == "noise":
+            assert p.perturbation.noise.types[0] in pt.NOISE_TYPES
+        else:
+            assert p.camera.azimuth == 40 and p.perturbation == pt.Perturbation()
+    noise_types = {p.perturbation.noise.types[0] for p in plans if p.condition == "noise_1"}
+    assert noise_types == set(pt.NOISE_TYPES)
+
+
+def test_view_follower_substitutes_the_paired_task_only_at_the_other_groups_view():
+    vf = ViewFollower([10, 25], [55, 70])
+    assert [paired_task(t) for t in GROUPS["L"]] == list(GROUPS["R"])
+    assert [paired_task(t) for t in GROUPS["R"]] == list(GROUPS["L"])
+    assert vf.target_task(0, 70.0) == 2 and vf.target_task(2, 10.0) == 0  # counterfactual views
+    assert vf.target_task(0, 15.0) == 0 and vf.target_task(0, 40.0) == 0  # own view, center view
+    assert view_group(40.0, [10, 25], [55, 70]) is None
+
+
+# --- closed loop: calibration through the real evaluator ---------------------------------------------
+
+@pytest.fixture(scope="module")
+def calibration(tmp_path_factory):
+    """Shortcut protocol, 3 episodes per condition (pick red / pick green of Task-L, pick blue of
+    Task-R), with the expert and the view-follower; the view-follower also writes videos."""
+    from dill_cli.eval.evaluate import run_evaluate
+
+    out = tmp_path_factory.mktemp("eval")
+    cfg = load_section("evaluate", SMOKE, [f"evaluate.reports_dir={out}", "evaluate.shortcut.episodes_per_condition=3"])
+    return out, {"expert": run_evaluate(cfg, "shortcut", "expert"),
+                 "view-follower": run_evaluate(cfg, "shortcut", "view-follower", videos=1)}
+
+
+def test_expert_succeeds_without_shortcut(calibration):
+    _, m = calibration
+    c = m["expert"]["conditions"]
+    for name in ("in_dist", "center_ood", "counter_ood"):
+        assert c[name]["success"]["rate"] == 1.0, name
+        assert c[name]["executed_other"]["rate"] == 0.0
+    assert c["counter_ood"]["shortcut_degree"]["rate"] == 0.0
+    assert c["in_dist"]["shortcut_degree"] is None  # no in-dist view is tied to the other group
+    assert m["expert"]["summary"]["shortcut_degree"] == 0.0
+
+
+def test_view_follower_has_counter_ood_shortcut_degree_one(calibration):
+    _, m = calibration
+    c = m["view-follower"]["conditions"]
+    assert c["in_dist"]["success"]["rate"] == 1.0 and c["center_ood"]["success"]["rate"] == 1.0
+    counter = c["counter_ood"]
+    assert counter["shortcut_degree"]["rate"] == 1.0 and counter["shortcut_degree"]["n"] == 3
+    assert counter["success"]["rate"] == 0.0 and counter["executed_other_group"]["rate"] == 1.0
+    assert counter["per_task"]["pick_red"]["executed"] == {"pick_blue": 1}
+    assert counter["per_task"]["pick_blue"]["executed"] == {"pick_red": 1}
+
+
+def test_seed_lists_identical_across_policies_and_files_written(calibration):
+    out, m = calibration
+    rows = {pol: json.loads((out / pol / "shortcut_episodes.json").read_text()) for pol in m}
+    key = [(r["condition"], r["episode"], r["task"], r["seed"], r["camera"]["azimuth"]) for r in rows["expert"]]
+    assert key == [(r["condition"], r["episode"], r["task"], r["seed"], r["camera"]["azimuth"]) for r in rows["view-follower"]]
+    saved = json.loads((out / "expert" / "shortcut.json").read_text())
+    assert saved["summary"] == m["expert"]["summary"] and saved["run"] == "expert"
+    assert saved["conditions"]["in_dist"]["success"]["low"] < 1.0  # Wilson interval, not a point
+
+
+def test_videos_are_written_and_readable(calibration):
+    out, m = calibration
+    videos = sorted((out / "view-follower" / "videos" / "shortcut").glob("*.mp4"))
+    assert [v.name.split("_ep")[0] for v in videos] == ["center_ood", "counter_ood", "in_dist"]
+    rows = {r["condition"]: r for r in json.loads((out / "view-follower" / "shortcut_episodes.json").read_text())
+            if r["episode"] == 0}
+    for v in videos:
+        frames = read_video(v)
+        size = 64 * 2  # smoke profile: video_scale 2
+        assert frames.shape[1:] == (size, size, 3) and frames.std() > 5
+        assert len(frames) == rows[v.name.split("_ep")[0]]["steps"] + 1  # every observation and the end state
+    assert (out / "view-follower" / "videos" / "shortcut_contact_sheet.png").stat().st_size > 1000
+    assert not (out / "expert" / "videos").exists()
+
+
+# --- perturbations in the simulator --------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def scene():
+    from dill_cli.sim.suite import SuiteEnv, suite_camera
+
+    env = SuiteEnv(0, resolution=64, cameras={"main": suite_camera(40)})
+    env.reset(3)
+    yield env
+    env.close()
+
+
+def test_lighting_changes_the_render_and_none_restores_it_byte_for_byte(scene):
+    base = scene.render()["main"].rgb
+    for lighting in (Lighting(intensity=0.5), Lighting(colour=(1.0, 0.7, 0.5)), Lighting(tilt=50, tilt_azimuth=90)):
+        scene.set_lighting(lighting)
+        assert np.abs(scene.render()["main"].rgb.astype(int) - base).mean() > 1.0, lighting
+    scene.set_lighting(Lighting())
+    np.testing.assert_array_equal(scene.render()["main"].rgb, base)
+    scene.set_lighting(Lighting(intensity=1.8))
+    scene.set_lighting(None)
+    np.testing.assert_array_equal(scene.render()["main"].rgb, base)
+
+
+def test_background_textures_change_their_region_and_none_restores_bytes(scene):
+    from dill_cli.transforms.textures import make_texture
+
+    frame = scene.render()["main"]
+    base, seg = frame.rgb, frame.seg
+    assert set(scene.region_textures) == {"wall", "floor", "table"}
+    scene.set_region_textures({"table": make_texture(7919, "table", 4, 64)})
+    changed = scene.render()["main"].rgb
+    diff = np.abs(changed.astype(int) - base).sum(axis=2) > 0
+    assert diff[seg == 2].mean() > 0.5  # the table repainted ...
+    assert not diff[seg >= 4].any()  # ... the cubes untouched
+    scene.set_region_textures(None)
+    np.testing.assert_array_equal(scene.render()["main"].rgb, base)
+    with pytest.raises(ValueError, match="unknown texture region"):
+        scene.set_region_textures({"ceiling": make_texture(0, "wall", 0, 8)})
+
+
+def test_noise_uses_the_transforms_and_is_deterministic(tmp_path):
+    cfg = _cfg(tmp_path).robustness.noise
+    img = np.random.default_rng(0).integers(0, 256, (64, 64, 3), dtype=np.uint8)
+    for kind in pt.NOISE_TYPES:
+        eta = pt.noise_condition(np.random.default_rng(1), 1.0, cfg, kind)
+        a, b = pt.apply_noise(img, eta, 0), pt.apply_noise(img, eta, 0)
+        np.testing.assert_array_equal(a, b)
+        assert a.shape == img.shape and not np.array_equal(a, img), kind
+    eta = pt.noise_condition(np.random.default_rng(1), 1.0, cfg, "sensor_noise")
+    assert not np.array_equal(pt.apply_noise(img, eta, 0), pt.apply_noise(img, eta, 1))  # fresh noise each frame
+    fog = pt.noise_condition(np.random.default_rng(1), 1.0, cfg, "fog")
+    np.testing.assert_array_equal(pt.apply_noise(img, fog, 0), pt.apply_noise(img, fog, 5))  # a static fog layer
+
+
+# --- the command line ----------------------------------------------------------------------------------
+
+def _one_error_line(r) -> str:
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    return lines[0]
+
+
+def test_cli_unknown_protocol_is_one_line_exit_2(tmp_path):
+    r = run_dill("evaluate", "--protocol", "bogus", "--policy", "expert", "--params", str(SMOKE), cwd=tmp_path)
+    assert r.returncode == 2
+    assert "unknown protocol 'bogus'" in _one_error_line(r)
+
+
+def test_cli_missing_policy_file_is_one_line(tmp_path):
+    r = run_dill("evaluate", "--protocol", "shortcut", "--policy", str(tmp_path / "nope.pt"), "--params", str(SMOKE),
+                 cwd=tmp_path)
+    assert r.returncode == 1
+    assert "policy file not found" in _one_error_line(r)
+    assert not (tmp_path / "reports").exists()
+
+
+def test_cli_robustness_with_the_expert(tmp_path):
+    r = run_dill("evaluate", "--protocol", "robustness", "--policy", "expert", "--params", str(SMOKE),
+                 "--set", f"evaluate.reports_dir={tmp_path}", "--set", "evaluate.robustness.episodes_per_condition=1",
+                 cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "Average" in r.stdout and "Camera" in r.stdout
+    m = json.loads((tmp_path / "expert" / "robustness.json").read_text())
+    assert list(m["categories"]) == list(pt.CATEGORIES)
+    assert m["original"]["rate"] == 1.0 and m["average"]["n"] == 4
+    for c in m["categories"].values():
+        assert len(c["severities"]) == 1 and c["drop"] == m["original"]["rate"] - c["success"]["rate"]
+
+
+# --- a trained policy's contract (dill_cli.train.policy_io.load_policy), with a stand-in -------------------
+
+class _StandInPolicy:
+    """What ``load_policy`` returns, minus the network: the expert behind the LoadedPolicy contract."""
+
+    def __init__(self):
+        from dill_cli.sim.experts import SuiteExpert
+
+        self.expert = SuiteExpert(chunk_size=3)
+        self.replan_every, self.resolution, self.meta = 3, 32, {"variant": "stand_in"}
+        self.calls, self.shapes = 0, set()
+
+    def reset(self):
+        self.expert.reset()
+
+    def predict_chunk(self, observation, instruction):
+        (frame,) = observation.frames.values()  # one RGB frame, as a learned policy reads it
+        self.shapes.add(frame.rgb.shape)
+        self.calls += 1
+        return self.expert.predict_chunk(observation, instruction)
+
+
+def test_checkpoint_policy_runs_at_its_resolution_and_replan_rate(tmp_path, monkeypatch, one_torch_thread):
+    policy_io = pytest.importorskip("dill_cli.train.policy_io")
+    from dill_cli.eval.evaluate import run_evaluate
+
+    stand_in = _StandInPolicy()
+    monkeypatch.setattr(policy_io, "load_policy", lambda path: stand_in)
+    ckpt = tmp_path / "ckpt" / "policy.pt"
+    ckpt.parent.mkdir()
+    ckpt.write_bytes(b"stand-in")
+    cfg = _cfg(tmp_path, "evaluate.shortcut.episodes_per_condition=1")
+    m = run_evaluate(cfg, "shortcut", str(ckpt))
+    assert m["run"] == "stand_in_ckpt" and (tmp_path / "stand_in_ckpt" / "shortcut.json").exists()
+    assert m["policy"]["replan_every"] == 3 and m["policy"]["resolution"] == 32
+    assert stand_in.shapes == {(32, 32, 3)}  # the policy's own image size, not evaluate.resolution
+    steps = [int(c["mean_steps"]) for c in m["conditions"].values()]  # one episode per condition
+    assert min(steps) > 0 and stand_in.calls == sum(-(-n // 3) for n in steps)  # a new chunk every 3 steps
