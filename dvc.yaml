@@ -80,3 +80,97 @@ stages:
       metrics:
         - reports/probe/${item}.json:
             cache: false
+  pretrain-entangled:     # the entangled_la variant's target encoder (plain time-contrastive, keeps domain cues)
+    cmd: dill pretrain-encoder --objective entangled
+    deps:
+      - data/pairs.npz
+      - data/source.h5
+      - data/source_views.h5
+      - dill_cli/losses.py
+      - dill_cli/models
+      - dill_cli/train/encoder.py
+    params:
+      - pretrain_encoder
+    outs:
+      - data/encoder_entangled/encoder.pt
+      - reports/encoder_entangled/loss.png:
+          cache: false
+      - reports/encoder_entangled/history.json:
+          cache: false
+    metrics:
+      - reports/encoder_entangled/metrics.json:
+          cache: false
+  pretrain-policy:
+    foreach: ${study.variants}
+    do:
+      cmd: dill pretrain-policy --variant ${item}
+      deps:
+        - data/source.h5
+        - data/source_views.h5
+        - data/textures.npz
+        - data/encoder/encoder.pt
+        - data/encoder_entangled/encoder.pt
+        - dill_cli/losses.py
+        - dill_cli/models
+        - dill_cli/train
+        - dill_cli/data/policy_data.py
+        - dill_cli/transforms
+      params:
+        - policy
+        - pretrain_policy
+      outs:
+        - data/policy/${item}/pretrain/policy.pt
+      metrics:
+        - reports/policy/${item}/pretrain.json:
+            cache: false
+      plots:
+        - reports/policy/${item}/pretrain_loss.png:
+            cache: false
+  finetune-confounded:    # shortcut diagnostic: every variant
+    foreach: ${study.variants}
+    do:
+      cmd: dill finetune --variant ${item} --split confounded
+      deps:
+        - data/confounded.h5
+        - data/policy/${item}/pretrain/policy.pt
+        - data/encoder/encoder.pt
+        - data/encoder_entangled/encoder.pt
+        - dill_cli/losses.py
+        - dill_cli/models
+        - dill_cli/train
+        - dill_cli/data/policy_data.py
+      params:
+        - policy
+        - finetune
+      outs:
+        - data/policy/${item}/confounded/policy.pt
+      metrics:
+        - reports/policy/${item}/confounded.json:
+            cache: false
+      plots:
+        - reports/policy/${item}/confounded_loss.png:
+            cache: false
+  finetune-original:      # visual robustness: the variants of study.robustness_variants
+    foreach: ${study.robustness_variants}
+    do:
+      cmd: dill finetune --variant ${item} --split original
+      deps:
+        - data/original.h5
+        - data/policy/${item}/pretrain/policy.pt
+        - data/encoder/encoder.pt
+        - data/encoder_entangled/encoder.pt
+        - dill_cli/losses.py
+        - dill_cli/models
+        - dill_cli/train
+        - dill_cli/data/policy_data.py
+      params:
+        - policy
+        - finetune
+      outs:
+        - data/policy/${item}/original/policy.pt
+      metrics:
+        - reports/policy/${item}/original.json:
+            cache: false
+      plots:
+        - reports/policy/${item}/original_loss.png:
+            cache: false

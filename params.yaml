@@ -86,3 +86,99 @@ probe:                    # similarity diagnostics on unseen task-domain pairs
   clips_per_episode: 2
   conditions: 8
   threads: 2
+policy:                   # architecture shared by every variant (paper scale: configs/paper.yaml)
+  backbone: small         # small (CNN + token transformer, from scratch) | qwen2_5_vl (LoRA, paper extra)
+  d_model: 64
+  channels: 32
+  backbone_layers: 2
+  backbone_heads: 4
+  max_text_len: 32
+  d_z: 128                # = pretrain_encoder.model.d_z
+  num_queries: 4
+  num_heads: 4
+  head_layers: 2
+  action_hidden: 256
+  action_blocks: 2
+  chunk: 8                # K_a, actions per predicted chunk
+pretrain_policy:          # L_policy on the multi-view source collection
+  seed: 0
+  data_dir: data
+  encoder: data/encoder/encoder.pt
+  entangled_encoder: data/encoder_entangled/encoder.pt
+  out_dir: data/policy
+  reports_dir: reports/policy
+  steps: 300
+  batch: 64
+  lr: 0.001
+  weight_decay: 0.01
+  warmup_steps: 30
+  l_act: 1.0
+  l_look: 0.5
+  l_dis: 0.5
+  tau: 0.1
+  sigreg_directions: 128
+  sigreg_sigma: 1.0
+  sa_conditions: 3        # SA: augmented versions of every sample, besides the plain one
+  sa_max_parts: 2
+  sa_transforms: null     # null: every transform type
+  replan_every: 4
+  checkpoint_every: 50
+  threads: 2
+finetune:                 # the same objective on a downstream split, from the variant's pretrained policy
+  seed: 0
+  data_dir: data
+  encoder: data/encoder/encoder.pt
+  entangled_encoder: data/encoder_entangled/encoder.pt
+  out_dir: data/policy
+  reports_dir: reports/policy
+  init: pretrain
+  steps: 300
+  batch: 64
+  lr: 0.001
+  weight_decay: 0.01
+  warmup_steps: 30
+  l_act: 1.0
+  l_look: 0.5
+  l_dis: 0.5
+  tau: 0.1
+  sigreg_directions: 128
+  sigreg_sigma: 1.0
+  sa_conditions: 3
+  sa_max_parts: 2
+  sa_transforms: null
+  replan_every: 4
+  checkpoint_every: 50
+  threads: 2
+study:                    # what dvc repro trains and evaluates
+  variants: [base, base_sa, entangled_la, dill_wo_ch, dill_wo_la, dill, dill_current]  # shortcut diagnostic (confounded split)
+  robustness_variants: [base, base_sa, dill]  # visual robustness (original split)
+evaluate:                 # closed-loop rollouts in the benchmark suite (dill evaluate)
+  seed: 0                 # initial states and perturbations derive from it, never from the policy
+  workers: 2
+  resolution: 64          # scripted policies' images; a trained policy's own resolution wins
+  scripted_replan_every: 1
+  reports_dir: reports/eval
+  video_fps: 10
+  video_scale: 4
+  max_steps: {pick: 60, point: 40}   # control steps (10 Hz); the expert needs ~25 / ~12
+  shortcut:               # paper Sec. 4.1 / App. B.1; ranges = collect.confounded's
+    episodes_per_condition: 50        # x3 conditions (in_dist, center_ood, counter_ood)
+    left_range: [10, 25]
+    right_range: [55, 70]
+    center_azimuth: 40
+    counter_left: 10      # Task-R evaluated here
+    counter_right: 70     # Task-L evaluated here
+  robustness:             # paper Sec. 4.2 / App. B.3, LIBERO-Plus style, zero-shot
+    episodes_per_condition: 20        # x(1 + 4 categories x 3 severities) = 260 episodes
+    nominal_azimuth: 40   # collect.original.azimuth
+    severities: [0.33, 0.67, 1.0]
+    camera: {azimuth: 75, elevation: 10, distance_scale: 2.0, roll: 10}
+    light: {intensity: 1.0, colour: 0.5, tilt: 60}
+    bg: {regions: [wall, floor, table], texture_seed: 7919, textures_per_region: 100, texture_size: 128}
+    noise:
+      types: [sensor_noise, gaussian_blur, motion_blur, fog, jpeg]
+      iso: [400, 6400]
+      blur_sigma: [0.5, 2.0]
+      motion_length: [2, 9]
+      fog_density: [0.15, 0.6]
+      jpeg_quality: [40, 8]

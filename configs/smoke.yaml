@@ -52,3 +52,51 @@ probe:
   clips_per_episode: 2
   conditions: 3
   threads: 1
+evaluate:
+  seed: 0
+  workers: 1
+  resolution: 64
+  scripted_replan_every: 1
+  reports_dir: reports/eval
+  video_fps: 10
+  video_scale: 2
+  max_steps: {pick: 60, point: 40}
+  shortcut: {episodes_per_condition: 2, left_range: [10, 25], right_range: [55, 70], center_azimuth: 40, counter_left: 10, counter_right: 70}
+  robustness:
+    episodes_per_condition: 2
+    nominal_azimuth: 40
+    severities: [1.0]
+    camera: {azimuth: 75, elevation: 10, distance_scale: 2.0, roll: 10}
+    light: {intensity: 1.0, colour: 0.5, tilt: 60}
+    bg: {regions: [wall, floor, table], texture_seed: 7919, textures_per_region: 10, texture_size: 64}
+    noise: {types: [sensor_noise, gaussian_blur, motion_blur, fog, jpeg], iso: [400, 6400], blur_sigma: [0.5, 2.0], motion_length: [2, 9], fog_density: [0.15, 0.6], jpeg_quality: [40, 8]}
+policy: {backbone: small, d_model: 16, channels: 8, backbone_layers: 1, backbone_heads: 2, max_text_len: 16, d_z: 16, num_queries: 2, num_heads: 2, head_layers: 2, action_hidden: 32, action_blocks: 1, chunk: 4}
+pretrain_policy: &policy_train
+  seed: 0
+  data_dir: data/smoke
+  encoder: data/smoke/encoder/encoder.pt
+  entangled_encoder: data/smoke/encoder_entangled/encoder.pt
+  out_dir: data/smoke/policy
+  reports_dir: reports/policy
+  init: pretrain
+  steps: 4
+  batch: 8
+  lr: 0.001
+  weight_decay: 0.01
+  warmup_steps: 1
+  l_act: 1.0
+  l_look: 0.5
+  l_dis: 0.5
+  tau: 0.1
+  sigreg_directions: 16
+  sigreg_sigma: 1.0
+  sa_conditions: 1
+  sa_max_parts: 1
+  sa_transforms: null
+  replan_every: 2
+  checkpoint_every: 2
+  threads: 1
+finetune: *policy_train
+study:
+  variants: [base, dill]
+  robustness_variants: [dill]

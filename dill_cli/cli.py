@@ -140,35 +140,118 @@ def augment(params: Path = ParamsOpt, overrides: Optional[List[str]] = SetOpt) -
 @app.command("pretrain-encoder")
 def pretrain_encoder(
     resume: bool = typer.Option(False, "--resume", help="Continue from the last checkpoint of an interrupted run."),
+    objective: str = typer.Option("tdd", "--objective",
+                                  help="tdd: the Task-Domain Encoder (L_TDD); entangled: the baseline encoder "
+                                       "of the entangled_la variant (plain time-contrastive, keeps domain cues)."),
     params: Path = ParamsOpt,
     overrides: Optional[List[str]] = SetOpt,
 ) -> None:
-    """Train the Task-Domain Encoder with L_TDD on the mined pairs."""
+    """Train the Task-Domain Encoder with L_TDD on the mined pairs (or the entangled baseline encoder)."""
     from dill_cli.config import load_section
-    from dill_cli.train.encoder import run_pretrain_encoder
+    from dill_cli.train.encoder import output_dirs, run_pretrain_encoder
 
     cfg = load_section("pretrain_encoder", params, overrides)
+    out_dir, _ = output_dirs(cfg, objective)
     t0 = time.perf_counter()
     with progress_bar() as progress:
         task = progress.add_task("encoder", total=cfg.steps)
 
         def on_step(step: int, row: dict) -> None:
-            progress.update(task, advance=1, description=(
-                f"encoder  loss {row['loss']:.3f}  task {row['task']:.3f}  dom {row['dom']:.3f}  dis {row['dis']:.4f}"))
+            terms = "  ".join(f"{k} {v:.3f}" for k, v in row.items() if k != "lr")
+            progress.update(task, advance=1, description=f"{objective} encoder  {terms}")
 
-        if resume and (Path(cfg.out_dir) / "last.pt").exists():
+        if resume and (out_dir / "last.pt").exists():
             from dill_cli.train.checkpoint import load_checkpoint
 
-            progress.update(task, advance=int(load_checkpoint(Path(cfg.out_dir) / "last.pt").get("step", 0)))
-        m = run_pretrain_encoder(cfg, resume=resume, on_step=on_step)
-    table = Table(title=f"dill pretrain-encoder — {time.perf_counter() - t0:.0f} s, encoder in {cfg.out_dir}/encoder.pt")
+            progress.update(task, advance=int(load_checkpoint(out_dir / "last.pt").get("step", 0)))
+        m = run_pretrain_encoder(cfg, resume=resume, on_step=on_step, objective=objective)
+    table = Table(title=f"dill pretrain-encoder --objective {objective} — {time.perf_counter() - t0:.0f} s, "
+                        f"encoder in {out_dir}/encoder.pt")
     for col in ("term", "first step", "final (last 20 steps)"):
         table.add_column(col, justify="left" if col == "term" else "right")
-    for key, name in (("loss", "L_TDD"), ("task", "L_task"), ("dom", "L_dom"), ("dis", "L_dis (SIGReg)")):
-        table.add_row(name, f"{m['first'].get(key, float('nan')):.4f}", f"{m['final'][key]:.4f}")
+    names = {"loss": "L_TDD" if objective == "tdd" else "L (InfoNCE)", "task": "L_task", "dom": "L_dom",
+             "dis": "L_dis (SIGReg)"}
+    for key, name in names.items():
+        if key in m["final"]:
+            table.add_row(name, f"{m['first'].get(key, float('nan')):.4f}", f"{m['final'][key]:.4f}")
     table.caption = (f"{m['seconds_per_step']:.2f} s/step, {m['clips_per_s']:.0f} clips/s, "
                      f"data preparation {m['data_share']:.0%} of a step")
     Console().print(table)
+
+
+VariantOpt = typer.Option("dill", "--variant", help="base, base_sa, entangled_la, dill_wo_ch, dill_wo_la, dill, dill_current.")
+ResumeOpt = typer.Option(False, "--resume", help="Continue from the last checkpoint of an interrupted run.")
+
+
+def _train_policy(section: str, variant: str, split: str | None, resume: bool, params: Path,
+                  overrides: list[str] | None) -> None:
+    """The shared body of ``pretrain-policy`` and ``finetune``: progress, run, summary."""
+    from dill_cli.config import load_section
+    from dill_cli.train.variants import get_variant
+
+    v = get_variant(variant)  # user errors first: they need no torch import
+    cfg = load_section(section, params, overrides)
+    model_cfg = load_section("policy", params, overrides)
+    from dill_cli.train.policy import run_dir, run_finetune, run_pretrain_policy
+    name = "pretrain" if split is None else split
+    t0 = time.perf_counter()
+    with progress_bar() as progress:
+        tasks: dict[str, int] = {}
+
+        def on_progress(what: str, done: int, total: int) -> None:
+            if what not in tasks:
+                tasks[what] = progress.add_task(what, total=total)
+            progress.update(tasks[what], advance=done - getattr(on_progress, what, 0))
+            setattr(on_progress, what, done)
+
+        bar = progress.add_task(f"{variant} {name}", total=cfg.steps)
+        shown = [0]
+
+        def on_step(step: int, row: dict) -> None:
+            terms = "  ".join(f"{k} {row[k]:.3f}" for k in ("act", "look", "dis") if k in row)
+            # a resumed run starts past 0: the first call catches the bar up
+            progress.update(bar, advance=step + 1 - shown[0], description=f"{variant} {name}  {terms}")
+            shown[0] = step + 1
+
+        if split is None:
+            m = run_pretrain_policy(cfg, model_cfg, variant, resume, on_step, on_progress)
+        else:
+            m = run_finetune(cfg, model_cfg, variant, split, resume, on_step, on_progress)
+    out = run_dir(cfg, variant, split)
+    table = Table(title=f"dill {'pretrain-policy' if split is None else 'finetune'} --variant {variant}"
+                        f"{'' if split is None else ' --split ' + split} — {time.perf_counter() - t0:.0f} s, "
+                        f"policy in {out}/policy.pt")
+    for col in ("term", "first step", "final (last 20 steps)"):
+        table.add_column(col, justify="left" if col == "term" else "right")
+    labels = {"loss": "L_policy", "act": "L_act (L1, normalised)", "look": "L_look (InfoNCE)", "dis": "L_dis (SIGReg)"}
+    for key, label in labels.items():
+        if key in m["final"]:
+            table.add_row(label, f"{m['first'].get(key, float('nan')):.4f}", f"{m['final'][key]:.4f}")
+    sa = f", {m['augmented_versions']} versions per sample (SA)" if m["augmented_versions"] > 1 else ""
+    targets = "from cache" if m["targets_from_cache"] else f"computed in {m['target_seconds']:.0f} s"
+    table.caption = (f"{v.label}: {m['samples']} samples from {m['episodes']} episodes{sa}; "
+                     f"{m['seconds_per_step']:.2f} s/step (data {m['data_share']:.0%}); encoder targets {targets}")
+    Console().print(table)
+
+
+@app.command("pretrain-policy")
+def pretrain_policy(variant: str = VariantOpt, resume: bool = ResumeOpt, params: Path = ParamsOpt,
+                    overrides: Optional[List[str]] = SetOpt) -> None:
+    """Pretrain a policy variant on the multi-view source collection (L_policy)."""
+    _train_policy("pretrain_policy", variant, None, resume, params, overrides)
+
+
+@app.command()
+def finetune(variant: str = VariantOpt,
+             split: str = typer.Option("confounded", "--split", help="confounded (shortcut diagnostic) or original "
+                                                                      "(visual robustness)."),
+             resume: bool = ResumeOpt, params: Path = ParamsOpt, overrides: Optional[List[str]] = SetOpt) -> None:
+    """Tune a pretrained policy variant on a downstream split of the benchmark suite."""
+    from dill_cli.train.variants import SPLITS
+
+    if split not in SPLITS:
+        raise ConfigError(f"unknown split '{split}' (known: {', '.join(SPLITS)})")
+    _train_policy("finetune", variant, split, resume, params, overrides)
 
 
 @app.command()
@@ -191,6 +274,65 @@ def probe(
         table.add_column(col, justify="right")
     table.add_row(f"{r['task_pair_mean']:.3f}", f"{r['domain_pair_mean']:.3f}", f"{r['gap']:+.3f}")
     table.caption = f"histograms: {cfg.reports_dir}/{repr_}_hist.png"
+    Console().print(table)
+
+
+def _rate_cell(r: dict | None, interval: bool = True) -> str:
+    """``62% [48, 74]`` (a rate and its Wilson 95% interval, in percent), or a dash when undefined."""
+    if r is None:
+        return "—"
+    return f"{100 * r['rate']:.0f}% [{100 * r['low']:.0f}, {100 * r['high']:.0f}]" if interval else f"{100 * r['rate']:.0f}%"
+
+
+@app.command()
+def evaluate(
+    protocol: str = typer.Option(..., "--protocol", help="shortcut (task-view diagnostic) or robustness (visual shifts)."),
+    policy: str = typer.Option(..., "--policy", help="A trained policy file, or expert / view-follower (scripted calibration)."),
+    run: Optional[str] = typer.Option(None, "--run", help="Report folder name (default: <variant>_<folder> of the "
+                                                          "policy file, or expert / view-follower)."),
+    videos: int = typer.Option(0, "--videos", help="Write MP4s of the first N episodes of every condition."),
+    params: Path = ParamsOpt,
+    overrides: Optional[List[str]] = SetOpt,
+) -> None:
+    """Closed-loop rollouts in the benchmark suite: shortcut diagnostic or visual robustness."""
+    from dill_cli.config import load_section
+    from dill_cli.eval.evaluate import run_evaluate
+    from dill_cli.eval.perturbations import CATEGORIES, CATEGORY_TITLES
+    from dill_cli.eval.protocols import check_protocol
+
+    check_protocol(protocol)
+    cfg = load_section("evaluate", params, overrides)
+    with progress_bar() as progress:
+        m = run_evaluate(cfg, protocol, policy, run, videos, progress)
+    title = (f"dill evaluate --protocol {protocol} — {m['run']}: {m['episodes']} episodes, {m['seconds']:.0f} s "
+             f"({m['seconds_per_episode']:.2f} s/episode in a worker)")
+    table = Table(title=title)
+    if protocol == "shortcut":
+        for col in ("condition", "success", "shortcut", "other", "nothing", "steps"):
+            table.add_column(col, justify="left" if col == "condition" else "right", no_wrap=True)
+        for name, c in m["conditions"].items():
+            table.add_row(name, _rate_cell(c["success"]), _rate_cell(c["shortcut_degree"]),
+                          _rate_cell(c["executed_other_group"], False), _rate_cell(c["no_execution"], False),
+                          f"{c['mean_steps']:.0f}")
+        table.caption = ("shortcut: executed the view's task group, of the episodes whose view is tied to the "
+                         "other group; other: executed the other group's task; nothing: no coherent execution")
+    else:
+        levels = [str(i + 1) for i in range(len(cfg.robustness.severities))]
+        table.add_column("category", no_wrap=True)
+        table.add_column("success", justify="right", no_wrap=True)
+        table.add_column("drop", justify="right")
+        for lv, sev in zip(levels, cfg.robustness.severities):
+            table.add_column(f"s={sev:g}", justify="right")
+        table.add_row("Original", _rate_cell(m["original"]), "", *["" for _ in levels])
+        for cat in CATEGORIES:
+            c = m["categories"][cat]
+            table.add_row(CATEGORY_TITLES[cat], _rate_cell(c["success"]), f"{100 * c['drop']:.0f}",
+                          *[_rate_cell(s["success"], False) for s in c["severities"]])
+        table.add_row("Average", _rate_cell(m["average"]), f"{100 * m['summary']['average_drop']:.0f}",
+                      *["" for _ in levels])
+        table.caption = "drop: points below Original; s=...: success at each severity"
+    table.caption += f"\nmetrics: {cfg.reports_dir}/{m['run']}/{protocol}.json" + (
+        f", videos: {cfg.reports_dir}/{m['run']}/videos/" if m["videos"] else "")
     Console().print(table)
 
 

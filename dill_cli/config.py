@@ -164,6 +164,9 @@ class PretrainEncoderConfig:
     data_dir: str = "data"
     out_dir: str = "data/encoder"
     reports_dir: str = "reports/encoder"
+    #: the entangled baseline encoder (``--objective entangled``, the entangled_la variant's target)
+    entangled_out_dir: str = "data/encoder_entangled"
+    entangled_reports_dir: str = "reports/encoder_entangled"
     steps: int = 300
     task_batch: int = 16  # items: 2 task pairs each
     domain_batch: int = 8  # items: 4 domain pairs each
@@ -205,8 +208,233 @@ class ProbeConfig:
     threads: int = 2
 
 
+@dataclass
+class EvalStepsConfig:
+    """Control steps (10 Hz) before an evaluation episode ends unexecuted (the experts need ~25 / ~12)."""
+
+    pick: int = 60
+    point: int = 40
+
+
+@dataclass
+class ShortcutEvalConfig:
+    """The shortcut diagnostic (paper Sec. 4.1, App. B.1); the ranges are collect.confounded's."""
+
+    episodes_per_condition: int = 50
+    left_range: list[float] = field(default_factory=lambda: [10.0, 25.0])  # Task-L's training views
+    right_range: list[float] = field(default_factory=lambda: [55.0, 70.0])  # Task-R's training views
+    center_azimuth: float = 40.0  # center OOD: both groups here
+    counter_left: float = 10.0  # counter OOD: Task-R evaluated at this left view ...
+    counter_right: float = 70.0  # ... and Task-L at this right view
+
+
+@dataclass
+class CameraShiftConfig:
+    """Camera category: the largest offsets, reached at severity 1 (LIBERO-Plus: azimuth within
+    +-75 deg, distance x1-2, roll/tilt within +-10 deg)."""
+
+    azimuth: float = 75.0  # degrees, either side
+    elevation: float = 10.0  # degrees, up or down
+    distance_scale: float = 2.0  # camera this many times farther
+    roll: float = 10.0  # degrees, either way
+
+
+@dataclass
+class LightShiftConfig:
+    """Light category: the largest changes of the scene lights, reached at severity 1."""
+
+    intensity: float = 1.0  # brightness factor up to (1 + intensity), or its inverse
+    colour: float = 0.5  # tint strength towards a random saturated colour (0: white light)
+    tilt: float = 60.0  # light direction turned by up to this many degrees
+
+
+@dataclass
+class BackgroundShiftConfig:
+    """BG category: region textures repainted in the simulator with held-out procedural textures."""
+
+    #: severity s repaints the first round(s * len(regions)) of these (at least one)
+    regions: list[str] = field(default_factory=lambda: ["wall", "floor", "table"])
+    texture_seed: int = 7919  # not augment.seed: evaluation textures are not the training pool's
+    textures_per_region: int = 100  # texture ids drawn from 0..N-1
+    texture_size: int = 128
+
+
+@dataclass
+class NoiseShiftConfig:
+    """Noise category: sensor effects on the rendered image (``dill_cli.transforms``), one type
+    per episode; every range is [value at severity 0, value at severity 1]."""
+
+    types: list[str] = field(default_factory=lambda: ["sensor_noise", "gaussian_blur", "motion_blur", "fog", "jpeg"])
+    iso: list[float] = field(default_factory=lambda: [400.0, 6400.0])  # sensor_noise (log-interpolated)
+    blur_sigma: list[float] = field(default_factory=lambda: [0.5, 2.0])  # gaussian_blur, pixels
+    motion_length: list[float] = field(default_factory=lambda: [2.0, 9.0])  # motion_blur, pixels
+    fog_density: list[float] = field(default_factory=lambda: [0.15, 0.6])
+    jpeg_quality: list[float] = field(default_factory=lambda: [40.0, 8.0])
+
+
+@dataclass
+class RobustnessEvalConfig:
+    """The visual robustness protocol (paper Sec. 4.2, App. B.3): Original plus four categories."""
+
+    episodes_per_condition: int = 20  # per category and severity, and for Original
+    nominal_azimuth: float = 40.0  # the original split's view (collect.original.azimuth)
+    severities: list[float] = field(default_factory=lambda: [0.33, 0.67, 1.0])  # in (0, 1], 1 = the largest
+    camera: CameraShiftConfig = field(default_factory=CameraShiftConfig)
+    light: LightShiftConfig = field(default_factory=LightShiftConfig)
+    bg: BackgroundShiftConfig = field(default_factory=BackgroundShiftConfig)
+    noise: NoiseShiftConfig = field(default_factory=NoiseShiftConfig)
+
+
+@dataclass
+class EvaluateConfig:
+    """Closed-loop evaluation in the benchmark suite (``dill evaluate``)."""
+
+    seed: int = 0  # the protocols' initial states and perturbations derive from it, never from the policy
+    workers: int = 2  # worker processes (one per core)
+    resolution: int = 64  # scripted policies' image size (a trained policy's own size wins)
+    scripted_replan_every: int = 1  # the expert and the view-follower re-plan every step
+    reports_dir: str = "reports/eval"
+    video_fps: int = 10
+    video_scale: int = 4  # videos and contact sheets upscaled this many times (nearest)
+    max_steps: EvalStepsConfig = field(default_factory=EvalStepsConfig)
+    shortcut: ShortcutEvalConfig = field(default_factory=ShortcutEvalConfig)
+    robustness: RobustnessEvalConfig = field(default_factory=RobustnessEvalConfig)
+
+    def validate(self) -> None:
+        for key in ("workers", "resolution", "scripted_replan_every", "video_fps", "video_scale"):
+            _require(getattr(self, key) >= 1, f"evaluate.{key}", "must be >= 1")
+        _require(self.resolution >= 16, "evaluate.resolution", "must be >= 16")
+        _require(min(self.max_steps.pick, self.max_steps.point) >= 1, "evaluate.max_steps", "must be >= 1")
+        sc, rb = self.shortcut, self.robustness
+        _require(sc.episodes_per_condition >= 1, "evaluate.shortcut.episodes_per_condition", "must be >= 1")
+        _require(rb.episodes_per_condition >= 1, "evaluate.robustness.episodes_per_condition", "must be >= 1")
+        for key in ("left_range", "right_range"):
+            r = getattr(sc, key)
+            _require(len(r) == 2 and r[0] <= r[1], f"evaluate.shortcut.{key}", "must be [low, high] with low <= high")
+        _require(sc.left_range[1] < sc.right_range[0], "evaluate.shortcut", "left_range must lie left of right_range")
+        _require(len(rb.severities) >= 1 and all(0 < s <= 1 for s in rb.severities), "evaluate.robustness.severities",
+                 "needs at least one severity, each in (0, 1]")
+        _require(rb.camera.distance_scale >= 1, "evaluate.robustness.camera.distance_scale", "must be >= 1")
+        _require(0 <= rb.light.colour <= 1, "evaluate.robustness.light.colour", "must be in [0, 1]")
+        _require(rb.light.intensity >= 0, "evaluate.robustness.light.intensity", "must be >= 0")
+        from dill_cli.sim.robosuite_adapter import TEXTURE_REGIONS
+
+        _require(len(rb.bg.regions) >= 1 and set(rb.bg.regions) <= set(TEXTURE_REGIONS), "evaluate.robustness.bg.regions",
+                 f"must name regions among {', '.join(TEXTURE_REGIONS)}")
+        _require(rb.bg.textures_per_region >= 1 and rb.bg.texture_size >= 8, "evaluate.robustness.bg",
+                 "textures_per_region must be >= 1 and texture_size >= 8")
+        from dill_cli.eval.perturbations import NOISE_TYPES
+
+        _require(len(rb.noise.types) >= 1 and set(rb.noise.types) <= set(NOISE_TYPES), "evaluate.robustness.noise.types",
+                 f"must name types among {', '.join(NOISE_TYPES)}")
+        for key in ("iso", "blur_sigma", "motion_length", "fog_density", "jpeg_quality"):
+            _require(len(getattr(rb.noise, key)) == 2, f"evaluate.robustness.noise.{key}",
+                     "must be [at severity 0, at severity 1]")
+        _require(min(rb.noise.iso) > 0, "evaluate.robustness.noise.iso", "must be > 0")
+
+
+@dataclass
+class PolicyModelConfig:
+    """Architecture of the policy (``dill_cli.models.policy.PolicyConfig``; paper values in
+    DESIGN.md and Appendix A.4). Every variant shares it: variants differ in data and losses."""
+
+    backbone: str = "small"  # "small" (CNN + token transformer, CPU) or "qwen2_5_vl" (LoRA, paper scale)
+    d_model: int = 64
+    channels: int = 32
+    backbone_layers: int = 2
+    backbone_heads: int = 4
+    max_text_len: int = 32
+    d_z: int = 128  # must equal the encoder's D_z
+    num_queries: int = 4
+    num_heads: int = 4
+    head_layers: int = 2
+    action_hidden: int = 256
+    action_blocks: int = 2
+    chunk: int = 8  # K_a
+    qwen_model: str = "Qwen/Qwen2.5-VL-3B-Instruct"
+    qwen_image_size: int = 224
+    qwen_dtype: str = "float32"
+    local_files_only: bool = True
+    lora_rank: int = 16
+    lora_alpha: float = 32.0
+
+
+@dataclass
+class TrainPolicyConfig:
+    """One policy training stage: ``pretrain_policy`` (source collection) or ``finetune``
+    (a downstream split of the suite). The variant is chosen per run (``--variant``)."""
+
+    seed: int = 0
+    data_dir: str = "data"
+    encoder: str = "data/encoder/encoder.pt"  # the frozen Task-Domain Encoder (targets only)
+    entangled_encoder: str = "data/encoder_entangled/encoder.pt"  # entangled_la's target encoder
+    out_dir: str = "data/policy"  # checkpoints: <out_dir>/<variant>/<stage or split>/policy.pt
+    reports_dir: str = "reports/policy"
+    init: str = "pretrain"  # finetune only: "pretrain" (the variant's source-pretrained policy) or "scratch"
+    steps: int = 400
+    batch: int = 64
+    lr: float = 1e-3
+    weight_decay: float = 0.01
+    warmup_steps: int = 40
+    l_act: float = 1.0
+    l_look: float = 0.5
+    l_dis: float = 0.5
+    tau: float = 0.1
+    sigreg_directions: int = 128
+    sigreg_sigma: float = 1.0
+    sa_conditions: int = 3  # source augmentation: augmented versions per sample (plus the plain one)
+    sa_max_parts: int = 2
+    sa_transforms: list[str] | None = None  # null: every transform type
+    replan_every: int = 4  # actions of each predicted chunk executed before re-planning (inference)
+    checkpoint_every: int = 50
+    threads: int = 2
+
+    def _validate(self, section: str) -> None:
+        for key in ("steps", "batch", "checkpoint_every", "threads", "sa_conditions", "sa_max_parts", "replan_every"):
+            _require(getattr(self, key) >= 1, f"{section}.{key}", "must be >= 1")
+        _require(self.batch >= 2, f"{section}.batch", "InfoNCE needs at least two samples")
+        _require(self.lr > 0 and self.tau > 0, f"{section}.lr", "lr and tau must be > 0")
+        _require(min(self.l_act, self.l_look, self.l_dis) >= 0, f"{section}.l_act", "loss weights must be >= 0")
+        _require(self.init in ("pretrain", "scratch"), f"{section}.init", "must be 'pretrain' or 'scratch'")
+        if self.sa_transforms is not None:
+            from dill_cli.transforms import check_types
+
+            check_types(self.sa_transforms)
+
+
+@dataclass
+class PretrainPolicyConfig(TrainPolicyConfig):
+    def validate(self) -> None:
+        self._validate("pretrain_policy")
+
+
+@dataclass
+class FinetuneConfig(TrainPolicyConfig):
+    def validate(self) -> None:
+        self._validate("finetune")
+
+
+@dataclass
+class StudyConfig:
+    """What the DVC pipeline runs: the variants trained (and evaluated) by ``dvc repro``."""
+
+    variants: list[str] = field(default_factory=lambda: ["base", "base_sa", "entangled_la", "dill_wo_ch",
+                                                         "dill_wo_la", "dill", "dill_current"])
+    #: the variants also tuned on the original split and evaluated for visual robustness
+    robustness_variants: list[str] = field(default_factory=lambda: ["base", "base_sa", "dill"])
+
+    def validate(self) -> None:
+        from dill_cli.train.variants import check_variant
+
+        for v in self.variants + self.robustness_variants:
+            check_variant(v)
+
+
 SECTIONS: dict[str, type] = {"collect": CollectConfig, "augment": AugmentConfig,
-                             "pretrain_encoder": PretrainEncoderConfig, "probe": ProbeConfig}
+                             "pretrain_encoder": PretrainEncoderConfig, "probe": ProbeConfig,
+                             "evaluate": EvaluateConfig, "policy": PolicyModelConfig,
+                             "pretrain_policy": PretrainPolicyConfig, "finetune": FinetuneConfig,
+                             "study": StudyConfig}
 
 
 # --- loading -------------------------------------------------------------------------------------

@@ -57,6 +57,31 @@ def smoke_collect(tmp_path_factory):
     return out, r
 
 
+@pytest.fixture(scope="session")
+def smoke_augmented(smoke_collect):
+    """The smoke collection after `dill augment` (textures, re-rendered views, pairs)."""
+    out, _ = smoke_collect
+    if not (out / "pairs.npz").exists():
+        r = run_dill("augment", "--params", str(SMOKE), "--set", f"augment.data_dir={out}", cwd=out)
+        assert r.returncode == 0, r.stderr[-3000:]
+    return out
+
+
+@pytest.fixture(scope="session")
+def smoke_encoders(smoke_augmented):
+    """The smoke data dir with a Task-Domain Encoder (encoder/) and an entangled one (encoder_entangled/)."""
+    out = smoke_augmented
+    for objective, key in (("tdd", "out_dir"), ("entangled", "entangled_out_dir")):
+        sub = "encoder" if objective == "tdd" else "encoder_entangled"
+        if not (out / sub / "encoder.pt").exists():
+            r = run_dill("pretrain-encoder", "--objective", objective, "--params", str(SMOKE),
+                         "--set", f"pretrain_encoder.data_dir={out}", "--set", f"pretrain_encoder.{key}={out / sub}",
+                         "--set", f"pretrain_encoder.reports_dir={out / 'reports'}",
+                         "--set", f"pretrain_encoder.entangled_reports_dir={out / 'reports_entangled'}", cwd=out)
+            assert r.returncode == 0, r.stderr[-3000:]
+    return out
+
+
 @pytest.fixture(scope="module")
 def one_torch_thread():
     """Small tensors on a shared 2-core machine: one thread avoids OpenMP contention."""

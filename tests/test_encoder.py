@@ -14,15 +14,6 @@ from conftest import SMOKE, run_dill
 from dill_cli.probe.similarity import pair_similarities
 
 
-@pytest.fixture(scope="module")
-def smoke_augmented(smoke_collect):
-    out, _ = smoke_collect
-    if not (out / "pairs.npz").exists():
-        r = run_dill("augment", "--params", str(SMOKE), "--set", f"augment.data_dir={out}", cwd=out)
-        assert r.returncode == 0, r.stderr[-3000:]
-    return out
-
-
 def _train_args(out, enc_dir, *extra):
     return ("pretrain-encoder", "--params", str(SMOKE), "--set", f"pretrain_encoder.data_dir={out}",
             "--set", f"pretrain_encoder.out_dir={enc_dir}", *extra)

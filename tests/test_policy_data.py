@@ -10,7 +10,7 @@ import torch
 
 from dill_cli.data.pairs import FrameBank
 from dill_cli.data.policy_data import (GRIPPER_DIM, ActionStats, Augment, PolicySamples, cache_targets,
-                                       default_cache_path, load_or_compute_targets, make_batch,
+                                       default_cache_path, key_cache_path, load_or_compute_targets, make_batch,
                                        sample_batch_indices, target_fingerprint)
 from dill_cli.data.store import EpisodeStore, EpisodeWriter
 from dill_cli.models.encoders import EncoderConfig, build_encoder
@@ -128,7 +128,7 @@ def test_target_cache_is_reused_and_invalidated(data, tmp_path):
     with EpisodeStore(src) as store:
         s = PolicySamples.build(store, K_A, T_V, episodes=[0, 2])
         t1, hit = load_or_compute_targets(enc_path, [src], store, s)
-        assert not hit and default_cache_path(src).exists()
+        assert not hit and all(key_cache_path(default_cache_path(src), k).exists() for k in t1)
         t2, hit = load_or_compute_targets(enc_path, [src], store, s)
         assert hit and all(np.array_equal(t1[k], t2[k]) for k in t1)
         # other chunk params -> another fingerprint

@@ -48,7 +48,7 @@ from dill_cli.interface import ACTION_DIM
 __all__ = [
     "GRIPPER_DIM", "ActionStats", "PolicySamples", "Augment", "PolicyBatch", "FrameSource",
     "cache_targets", "target_fingerprint", "save_targets", "load_targets", "load_or_compute_targets",
-    "default_cache_path", "file_sha256", "make_batch", "sample_batch_indices", "TARGETS_VERSION", "TARGET_KEYS",
+    "default_cache_path", "key_cache_path", "file_sha256", "make_batch", "sample_batch_indices", "TARGETS_VERSION", "TARGET_KEYS",
 ]
 
 #: index of the gripper command in the common action (interface.ACTION_DIM layout)
@@ -422,10 +422,16 @@ def target_fingerprint(encoder_path: str | os.PathLike, dataset_paths: Sequence[
 
 
 def default_cache_path(dataset_path: str | os.PathLike) -> Path:
-    """``<dataset dir>/<dataset stem>.policy_targets.npz``: one cache per dataset file,
-    overwritten when stale (so stale caches do not pile up)."""
+    """``<dataset dir>/<dataset stem>.policy_targets``: the prefix of a dataset's cache
+    files (one per target key, overwritten when stale so stale caches do not pile up)."""
     p = Path(dataset_path)
-    return p.with_name(f"{p.stem}.policy_targets.npz")
+    return p.with_name(f"{p.stem}.policy_targets")
+
+
+def key_cache_path(prefix: str | os.PathLike, key: str) -> Path:
+    """The cache file of one target key: ``<prefix>.<key>.npz``."""
+    p = Path(prefix)
+    return p.with_name(f"{p.name}.{key}.npz")
 
 
 def save_targets(path: str | os.PathLike, targets: dict[str, np.ndarray], fingerprint: str) -> None:
@@ -455,23 +461,33 @@ def load_or_compute_targets(encoder_path: str | os.PathLike, dataset_paths: Sequ
                             cache_path: str | os.PathLike | None = None, batch: int = 64,
                             encoder: torch.nn.Module | None = None, augment: "Augment | None" = None,
                             keys: Sequence[str] = TARGET_KEYS, progress=None) -> tuple[dict[str, np.ndarray], bool]:
-    """Targets from the cache (default: next to ``dataset_paths[0]``) when its fingerprint
-    matches, else computed with the encoder loaded from ``encoder_path`` and saved. Returns
-    ``(targets, from_cache)``. ``encoder``: an already loaded copy of that checkpoint; with
-    ``augment``, put the texture pool's file in ``dataset_paths`` too."""
+    """Targets from the cache when their fingerprints match, else computed with the encoder
+    loaded from ``encoder_path`` and saved. Returns ``(targets, all_from_cache)``.
+
+    Each key has its own cache file (``key_cache_path(cache_path, key)``; the prefix
+    defaults to :func:`default_cache_path` of ``dataset_paths[0]``), so a variant computes
+    only the targets it uses, and variants that share a key share its file. ``encoder``:
+    an already loaded copy of that checkpoint; with ``augment``, put the texture pool's
+    file in ``dataset_paths`` too."""
     from dill_cli.train.encoder import load_encoder
 
-    fp = target_fingerprint(encoder_path, dataset_paths, samples, augment, keys)
-    path = Path(cache_path) if cache_path is not None else default_cache_path(dataset_paths[0])
-    cached = load_targets(path, fp)
-    if cached is not None and set(cached) == set(keys) and all(len(v) == len(samples) for v in cached.values()):
-        return cached, True
+    prefix = Path(cache_path) if cache_path is not None else default_cache_path(dataset_paths[0])
+    out: dict[str, np.ndarray] = {}
+    fps = {k: target_fingerprint(encoder_path, dataset_paths, samples, augment, [k]) for k in keys}
+    for k in keys:
+        cached = load_targets(key_cache_path(prefix, k), fps[k])
+        if cached is not None and k in cached and len(cached[k]) == len(samples):
+            out[k] = cached[k]
+    missing = [k for k in keys if k not in out]
+    if not missing:
+        return out, True
     if encoder is None:
         encoder, _ = load_encoder(encoder_path)
-    targets = cache_targets(encoder, bank_or_store, samples, samples.chunk_len, samples.stride, batch,
-                            augment, keys, progress)
-    save_targets(path, targets, fp)
-    return targets, False
+    fresh = cache_targets(encoder, bank_or_store, samples, samples.chunk_len, samples.stride, batch,
+                          augment, missing, progress)
+    for k in missing:  # computed together (one pass over the frames), saved apart
+        save_targets(key_cache_path(prefix, k), {k: fresh[k]}, fps[k])
+    return {**out, **fresh}, False
 
 
 # ----------------------------------------------------------------------------- batches

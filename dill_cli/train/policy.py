@@ -36,11 +36,10 @@ from dill_cli.models.tokenizer import Tokenizer
 from dill_cli.train.checkpoint import load_checkpoint, save_checkpoint, warmup_cosine
 from dill_cli.train.plots import plot_history
 from dill_cli.train.policy_io import read_policy, save_policy
-from dill_cli.train.variants import Variant, get_variant
+from dill_cli.train.variants import SPLITS, Variant, get_variant
 
 __all__ = ["SPLITS", "run_pretrain_policy", "run_finetune", "run_dir", "PolicyData", "prepare_data"]
 
-SPLITS = ("confounded", "original")
 POLICY_FILE, LAST_FILE = "policy.pt", "last.pt"
 Progress = Callable[[str, int, int], None]  # (what, done, total)
 
@@ -123,8 +122,12 @@ def prepare_data(cfg: TrainPolicyConfig, variant: Variant, split: str | None, d_
     targets: dict[str, np.ndarray] = {}
     t0, hits = time.perf_counter(), []
     for name, path in encoders.items():
-        keys = ("task", "dom", "task_current") if name == "tdd" else ("task",)
-        cache = Path(cfg.out_dir) / "cache" / f"{main.stem}.{name}{'.sa' if augment else ''}.npz"
+        if name == "tdd":
+            keys = tuple(k for k, need in (("task", variant.lookahead == "task"), ("dom", variant.disentangle),
+                                           ("task_current", variant.lookahead == "task_current")) if need)
+        else:
+            keys = ("task",)
+        cache = Path(cfg.out_dir) / "cache" / f"{main.stem}.{name}{'.sa' if augment else ''}"
         done = [0]
 
         def tick(n: int, what: str = f"{name} encoder targets") -> None:
@@ -135,8 +138,9 @@ def prepare_data(cfg: TrainPolicyConfig, variant: Variant, split: str | None, d_
         got, hit = load_or_compute_targets(path, stores, bank, samples, cache, augment=augment, keys=keys,
                                            progress=tick)
         hits.append(hit)
-        if got["task"].shape[-1] != d_z:
-            raise ConfigError(f"policy d_z={d_z} but the {name} encoder's D_z is {got['task'].shape[-1]}: they must match")
+        dims = {v.shape[-1] for v in got.values()}
+        if dims != {d_z}:
+            raise ConfigError(f"policy d_z={d_z} but the {name} encoder's D_z is {dims.pop()}: they must match")
         if name == "tdd":
             if variant.lookahead in ("task", "task_current"):
                 targets["look"] = got[variant.lookahead]

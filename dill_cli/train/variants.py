@@ -35,7 +35,10 @@ from dataclasses import dataclass
 
 from dill_cli.errors import ConfigError
 
-__all__ = ["Variant", "VARIANTS", "get_variant", "check_variant"]
+__all__ = ["Variant", "VARIANTS", "SPLITS", "get_variant", "check_variant"]
+
+#: downstream splits of the suite that ``dill finetune`` tunes on
+SPLITS = ("confounded", "original")
 
 
 @dataclass(frozen=True)
