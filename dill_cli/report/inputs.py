@@ -1,0 +1,156 @@
+"""The metrics files the report reads, where the stages write them, and what to run when one is missing.
+
+Layout under ``report.reports_dir`` (the stages' defaults):
+
+| file | written by |
+| --- | --- |
+| ``collect/<split>.json`` | ``dill collect --split <split>`` (``SplitSummary.to_dict``) |
+| ``augment/summary.json`` | ``dill augment`` |
+| ``encoder/metrics.json``, ``encoder_entangled/metrics.json`` | ``dill pretrain-encoder [--objective entangled]`` |
+| ``probe/{task,domain}.json`` | ``dill probe --repr task|domain`` |
+| ``probe/final_<variant>.json`` | ``dill probe --repr final ... --run <variant>`` (DVC); ``final_<variant>_<split>.json`` (the default run name) is accepted too |
+| ``policy/<variant>/{pretrain,confounded,original}.json`` | ``dill pretrain-policy`` / ``dill finetune`` |
+| ``eval/<variant>/{shortcut,robustness}.json`` | ``dill evaluate ... --run <variant>`` (DVC); ``eval/<variant>_<split>/`` (the default run name) is accepted too |
+| ``costs.json`` | ``python benchmarks/bench_policy_cost.py --json reports/costs.json`` |
+
+A missing or unreadable file is not an error: the report shows "—" in its cells, names the
+file and the command that writes it, and lists it among the warnings.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+from pathlib import Path
+from typing import Any, Iterator
+
+#: protocol -> the split its policies are tuned on
+PROTOCOL_SPLIT = {"shortcut": "confounded", "robustness": "original"}
+
+
+def dig(d: Any, *keys: Any) -> Any:
+    """``d[k1][k2]...``, or None where any level is missing (or not a mapping / list)."""
+    for k in keys:
+        if isinstance(d, dict):
+            d = d.get(k)
+        elif isinstance(d, list) and isinstance(k, int) and -len(d) <= k < len(d):
+            d = d[k]
+        else:
+            return None
+        if d is None:
+            return None
+    return d
+
+
+def number(x: Any) -> float | None:
+    """``x`` as a float when it is a (non-bool) number, else None."""
+    return float(x) if isinstance(x, (int, float)) and not isinstance(x, bool) else None
+
+
+class Inputs:
+    """Reads (and caches) the metrics files under ``root``; remembers what was missing and why."""
+
+    def __init__(self, root: str | Path):
+        self.root = Path(root)
+        self._cache: dict[Path, dict | None] = {}
+        self.used: list[Path] = []  # files read successfully, in first-read order
+        self.problems: dict[Path, str] = {}  # missing or unreadable file -> what to do
+        self._trackers: list[list[str]] = []
+
+    # --- low level ------------------------------------------------------------------------------
+    def path(self, rel: str | Path) -> Path:
+        return self.root / rel
+
+    def _miss(self, path: Path, message: str) -> None:
+        self.problems.setdefault(path, message)
+        for t in self._trackers:
+            if self.problems[path] not in t:
+                t.append(self.problems[path])
+
+    def read(self, rel: str | Path, hint: str) -> dict | None:
+        """The JSON object in ``root/rel``, or None (recorded, with ``hint``: what to run)."""
+        path = self.path(rel)
+        if path not in self._cache:
+            self._cache[path] = self._load(path, hint)
+        if self._cache[path] is None:
+            self._miss(path, self.problems.get(path) or f"`{path}` is missing: {hint}")
+        return self._cache[path]
+
+    def _load(self, path: Path, hint: str) -> dict | None:
+        if not path.is_file():
+            self.problems[path] = f"`{path}` is missing: {hint}"
+            return None
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+            self.problems[path] = f"`{path}` is unreadable ({type(e).__name__}): {hint}"
+            return None
+        if not isinstance(data, dict):
+            self.problems[path] = f"`{path}` does not hold a JSON object: {hint}"
+            return None
+        self.used.append(path)
+        return data
+
+    def first(self, rels: list[str], hint: str) -> dict | None:
+        """The first of ``rels`` that exists (the first one is the one reported when none does)."""
+        for rel in rels[1:]:
+            if self.path(rel).is_file() and not self.path(rels[0]).is_file():
+                return self.read(rel, hint)
+        return self.read(rels[0], hint)
+
+    @contextlib.contextmanager
+    def track(self) -> Iterator[list[str]]:
+        """Collect the problem messages of the files missed inside the block (for a table's notes)."""
+        notes: list[str] = []
+        self._trackers.append(notes)
+        try:
+            yield notes
+        finally:
+            self._trackers.remove(notes)
+
+    @property
+    def warnings(self) -> list[str]:
+        return list(self.problems.values())
+
+    # --- the stages' files ----------------------------------------------------------------------
+    def collect(self, split: str) -> dict | None:
+        return self.read(f"collect/{split}.json", f"run `dill collect --split {split}` (DVC stage collect@{split})")
+
+    def augment(self) -> dict | None:
+        return self.read("augment/summary.json", "run `dill augment` (DVC stage augment)")
+
+    def encoder(self, objective: str = "tdd") -> dict | None:
+        if objective == "tdd":
+            return self.read("encoder/metrics.json", "run `dill pretrain-encoder` (DVC stage pretrain-encoder)")
+        return self.read("encoder_entangled/metrics.json",
+                         "run `dill pretrain-encoder --objective entangled` (DVC stage pretrain-entangled)")
+
+    def probe(self, branch: str) -> dict | None:
+        return self.read(f"probe/{branch}.json", f"run `dill probe --repr {branch}` (DVC stage probe-encoder@{branch})")
+
+    def final_probe(self, variant: str, split: str) -> dict | None:
+        return self.first([f"probe/final_{variant}.json", f"probe/final_{variant}_{split}.json"],
+                          f"run `dill probe --repr final --policy data/policy/{variant}/{split}/policy.pt --run "
+                          f"{variant}` (DVC stage probe-final@{variant})")
+
+    def final_probe_runs(self) -> list[str]:
+        """Run names of every ``probe/final_<run>.json`` present."""
+        d = self.path("probe")
+        return sorted(p.stem[len("final_"):] for p in d.glob("final_*.json")) if d.is_dir() else []
+
+    def policy(self, variant: str, name: str) -> dict | None:
+        if name == "pretrain":
+            hint = f"run `dill pretrain-policy --variant {variant}` (DVC stage pretrain-policy@{variant})"
+        else:
+            hint = f"run `dill finetune --variant {variant} --split {name}` (DVC stage finetune-{name}@{variant})"
+        return self.read(f"policy/{variant}/{name}.json", hint)
+
+    def evaluation(self, variant: str, protocol: str) -> dict | None:
+        split = PROTOCOL_SPLIT[protocol]
+        return self.first([f"eval/{variant}/{protocol}.json", f"eval/{variant}_{split}/{protocol}.json"],
+                          f"run `dill evaluate --protocol {protocol} --policy data/policy/{variant}/{split}/policy.pt "
+                          f"--run {variant}` (DVC stage evaluate-{protocol}@{variant})")
+
+    def costs(self) -> dict | None:
+        return self.read("costs.json", "run `python benchmarks/bench_policy_cost.py --json "
+                                       f"{self.path('costs.json')}` (peak memory and inference latency)")

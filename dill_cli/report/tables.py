@@ -1,0 +1,448 @@
+"""Markdown tables: our numbers (from the metrics files) beside the paper's reference numbers.
+
+Our rates are shown as ``62% [48, 74]``: the rate and its Wilson 95% interval in percent (the
+evaluator's ``{rate, low, high, k, n}``). The paper's numbers come from
+:mod:`dill_cli.report.paper` and sit in columns headed "paper". "—" marks a number we do not
+have: the notes under each table name the missing file and the command that writes it.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Iterable, Sequence
+
+from dill_cli.eval.stats import rate as wilson_rate
+from dill_cli.report import paper
+from dill_cli.report.inputs import Inputs, dig, number
+from dill_cli.train.variants import VARIANTS
+
+DASH = "—"
+#: robustness categories as the evaluator writes them, and their titles (paper Table 1 order)
+CATEGORIES: tuple[tuple[str, str], ...] = (("camera", "Camera"), ("light", "Light"), ("bg", "BG"), ("noise", "Noise"))
+SHORTCUT_CONDITIONS: tuple[tuple[str, str], ...] = (("in_dist", "In-dist"), ("center_ood", "Center OOD"),
+                                                    ("counter_ood", "Counter OOD"))
+
+
+# --- cells ----------------------------------------------------------------------------------------
+def label(variant: str) -> str:
+    v = VARIANTS.get(variant)
+    return v.label if v else variant
+
+
+def fmt_rate(r: Any, interval: bool = True) -> str:
+    """A rate dict as ``62% [48, 74]`` (a bare number as ``62%``), else "—"."""
+    if isinstance(r, dict):
+        value = number(r.get("rate"))
+        if value is None:
+            return DASH
+        low, high = number(r.get("low")), number(r.get("high"))
+        if interval and low is not None and high is not None:
+            return f"{100 * value:.0f}% [{100 * low:.0f}, {100 * high:.0f}]"
+        return f"{100 * value:.0f}%"
+    value = number(r)
+    return DASH if value is None else f"{100 * value:.0f}%"
+
+
+def fmt_paper(x: Any, decimals: int = 0) -> str:
+    """A paper rate (a fraction) in percent, or "—"."""
+    value = number(x)
+    return DASH if value is None else f"{100 * value:.{decimals}f}%"
+
+
+def fmt_points(x: Any, decimals: int = 0) -> str:
+    """A drop (a fraction of rate) in percentage points, or "—"."""
+    value = number(x)
+    return DASH if value is None else f"{100 * value:.{decimals}f} pt"
+
+
+def fmt_float(x: Any, decimals: int = 2, signed: bool = False) -> str:
+    value = number(x)
+    if value is None:
+        return DASH
+    return f"{value:+.{decimals}f}" if signed else f"{value:.{decimals}f}"
+
+
+def fmt_seconds(x: Any) -> str:
+    s = number(x)
+    if s is None:
+        return DASH
+    if s < 120:
+        return f"{s:.1f} s"
+    if s < 7200:
+        return f"{s / 60:.1f} min"
+    return f"{s / 3600:.2f} h"
+
+
+def md_table(header: Sequence[str], rows: Iterable[Sequence[str]], align: str = "l") -> str:
+    """A GitHub markdown table; ``align`` gives each column's alignment (``l`` / ``r``), the last
+    letter repeating for the remaining columns (default: the first column left, the rest right)."""
+    def esc(cell: str) -> str:
+        return str(cell).replace("|", "\\|").replace("\n", " ")
+
+    align = align + ("r" if align == "l" else "")
+    marks = [":---" if (align[i] if i < len(align) else align[-1]) == "l" else "---:" for i in range(len(header))]
+    lines = ["| " + " | ".join(esc(h) for h in header) + " |", "| " + " | ".join(marks) + " |"]
+    lines += ["| " + " | ".join(esc(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def section(title: str, intro: str, table: str, notes: Sequence[str]) -> str:
+    parts = [f"## {title}", ""]
+    if intro:
+        parts += [intro, ""]
+    parts += [table, ""]
+    if notes:
+        parts += [f"- {n}" for n in notes] + [""]
+    return "\n".join(parts)
+
+
+def ordered_variants(*groups: Iterable[str]) -> list[str]:
+    """The union of ``groups``: the variants in :data:`VARIANTS` order, then any others."""
+    seen = {v for g in groups for v in g}
+    return [v for v in VARIANTS if v in seen] + sorted(seen - set(VARIANTS))
+
+
+# --- the shortcut diagnostic ----------------------------------------------------------------------
+def shortcut_numbers(m: dict | None) -> dict:
+    """Our rate dicts of one shortcut.json: per condition, their average, the shortcut degree."""
+    out: dict = {c: dig(m, "conditions", c, "success") for c, _ in SHORTCUT_CONDITIONS}
+    out["shortcut_degree"] = dig(m, "conditions", "counter_ood", "shortcut_degree")
+    out["counter_nothing"] = dig(m, "conditions", "counter_ood", "no_execution")
+    rates = [out[c] for c, _ in SHORTCUT_CONDITIONS]
+    out["average"] = None
+    if all(isinstance(r, dict) and number(r.get("k")) is not None and number(r.get("n")) for r in rates):
+        if len({r["n"] for r in rates}) == 1:
+            # equal episode counts (the protocol's): pooled k/n is the unweighted mean, with an interval
+            out["average"] = wilson_rate(int(sum(r["k"] for r in rates)), int(sum(r["n"] for r in rates)))
+        else:  # unequal counts: the plain mean, as the paper's Avg, without an interval
+            out["average"] = sum(r["rate"] for r in rates) / len(rates)
+    return out
+
+
+def shortcut_figure_table(inputs: Inputs, study_variants: Sequence[str]) -> str:
+    ref = paper.SHORTCUT_FIGURE
+    rows = []
+    with inputs.track() as notes:
+        for v, p in ref["rows"].items():
+            if v in study_variants:
+                ours = shortcut_numbers(inputs.evaluation(v, "shortcut"))
+                sd, ood = fmt_rate(ours["shortcut_degree"]), fmt_rate(ours["counter_ood"])
+            else:
+                sd = ood = DASH
+            rows.append([label(v), sd, fmt_paper(p["shortcut_degree"]), ood, fmt_paper(p["counter_ood"])])
+    notes = list(notes)
+    skipped = [label(v) for v in ref["rows"] if v not in study_variants]
+    if skipped:
+        notes.append(f"not in `study.variants`, so not run: {', '.join(skipped)}")
+    ext = "; ".join(f"{k}: shortcut degree {fmt_paper(x['shortcut_degree'])}, OOD success {fmt_paper(x['counter_ood'])}"
+                    for k, x in ref["external"].items())
+    notes.append(f"the paper's figure also shows external models ({ext})")
+    table = md_table(["Model", "Shortcut degree ↓ (ours)", "(paper)", "OOD success ↑ (ours)", "(paper)"], rows)
+    intro = (f"Counter-OOD compositions (Task-R at the left view, Task-L at the right view). Paper: "
+             f"`{ref['label']}` (Sec. 4.1; the numbers are printed in its TikZ source). Ours: "
+             f"`eval/<variant>/shortcut.json`, 95% Wilson intervals.")
+    return section("Shortcut diagnostic (paper Figure `fig:libero_shortcut_bar`)", intro, table, notes)
+
+
+def ablation_table(inputs: Inputs, study_variants: Sequence[str]) -> str:
+    ref = paper.ABLATION["rows"]
+    rows = []
+    with inputs.track() as notes:
+        for v in ordered_variants(study_variants, ref):
+            p = ref.get(v, {})
+            if v in study_variants:
+                o = shortcut_numbers(inputs.evaluation(v, "shortcut"))
+            else:
+                o = {}
+            row = [label(v)]
+            for key in ("in_dist", "center_ood", "counter_ood", "average", "shortcut_degree"):
+                row += [fmt_rate(o.get(key)), fmt_paper(p.get(key))]
+            row.append(fmt_rate(o.get("counter_nothing"), interval=False))
+            rows.append(row)
+    notes = list(notes)
+    skipped = [label(v) for v in ref if v not in study_variants]
+    if skipped:
+        notes.append(f"not in `study.variants`, so not run: {', '.join(skipped)}")
+    absent = [v for v in study_variants if v not in ref]
+    for v in absent:
+        rw = paper.REAL_WORLD["rows"].get(v)
+        extra = (f"; it appears only in the real-world table `{paper.REAL_WORLD['label']}` "
+                 f"(CTF {fmt_paper(rw['ctf'], 1)}, SD {fmt_paper(rw['sd'], 1)})") if rw else ""
+        notes.append(f"{label(v)} is not in the paper's ablation table{extra}")
+    notes.append("Avg: success pooled over the three conditions (equal episode counts, so their unweighted mean); "
+                 "counter nothing: counter-OOD episodes with no coherent execution (a policy that fails to act "
+                 "shows no shortcut, only incompetence)")
+    header = ["Variant"]
+    for title in ("In-dist SR ↑", "Center OOD SR ↑", "Counter OOD SR ↑", "Avg SR ↑", "Shortcut degree ↓"):
+        header += [f"{title} (ours)", "(paper)"]
+    header.append("Counter: nothing done (ours)")
+    intro = (f"Paper: `{paper.ABLATION['label']}` (App. B.2). Ours: `eval/<variant>/shortcut.json` of each variant "
+             f"tuned on the confounded split.")
+    return section("Ablation on the shortcut diagnostic (paper Table `tab:app_libero_shortcut_ablations`)",
+                   intro, md_table(header, rows), notes)
+
+
+# --- visual robustness ----------------------------------------------------------------------------
+def robustness_numbers(m: dict | None) -> dict:
+    """Our rate dicts and drops of one robustness.json."""
+    out: dict = {"original": dig(m, "original"), "average": dig(m, "average"),
+                 "drops": {"average": dig(m, "summary", "average_drop")}}
+    for cat, _ in CATEGORIES:
+        out[cat] = dig(m, "categories", cat, "success")
+        out["drops"][cat] = dig(m, "categories", cat, "drop")
+    return out
+
+
+def robustness_tables(inputs: Inputs, robustness_variants: Sequence[str]) -> str:
+    ref = paper.ROBUSTNESS["rows"]
+    cols = [("original", "Original")] + list(CATEGORIES) + [("average", "Average")]
+    success_rows, drop_rows = [], []
+    with inputs.track() as notes:
+        for v in ordered_variants(robustness_variants, ref):
+            p = ref.get(v, {})
+            o = robustness_numbers(inputs.evaluation(v, "robustness")) if v in robustness_variants else {"drops": {}}
+            row = [label(v)]
+            for key, _ in cols:
+                row += [fmt_rate(o.get(key)), fmt_paper(p.get(key), 1)]
+            success_rows.append(row)
+            drow = [label(v)]
+            for key, _ in cols[1:]:
+                drow += [fmt_points(o["drops"].get(key)), fmt_points(dig(p, "drops", key), 1)]
+            drop_rows.append(drow)
+    notes = list(notes)
+    skipped = [label(v) for v in ref if v not in robustness_variants]
+    if skipped:
+        notes.append(f"not in `study.robustness_variants`, so not run: {', '.join(skipped)}")
+    for v in robustness_variants:
+        if v not in ref:
+            notes.append(f"{label(v)}: the paper's table has no such row")
+    notes.append("Average: success over all perturbed episodes (equal counts per category, so the unweighted "
+                 "mean of the four categories, as in the paper); drops: points of success below Original")
+    header = ["Variant"]
+    for _, title in cols:
+        header += [f"{title} (ours)", "(paper)"]
+    dheader = ["Variant"]
+    for _, title in cols[1:]:
+        dheader += [f"{title} drop (ours)", "(paper)"]
+    intro = (f"Zero-shot, policies tuned on the original split. Paper: `{paper.ROBUSTNESS['label']}` "
+             f"(Sec. 4.2, LIBERO-Plus; its baseline row is Base VLA + SA). Ours: `eval/<variant>/robustness.json`.")
+    body = md_table(header, success_rows) + "\n\nDrop from Original:\n\n" + md_table(dheader, drop_rows)
+    return section("Visual robustness (paper Table `tab:liberoplus_visual_only`)", intro, body, notes)
+
+
+# --- latent diagnostics ---------------------------------------------------------------------------
+def latent_table(inputs: Inputs, final_variants: Sequence[str], split: str) -> tuple[str, list[tuple[str, str]]]:
+    """The similarity table, and (title, histogram path relative to reports_dir) of every row found."""
+    ref = paper.LATENT["rows"]
+    rows, hists = [], []
+    with inputs.track() as notes:
+        entries: list[tuple[str, dict | None, dict, str]] = [
+            ("Task encoder", inputs.probe("task"), ref["task_encoder"], "probe/task_hist.png"),
+            ("Domain encoder", inputs.probe("domain"), ref["domain_encoder"], "probe/domain_hist.png")]
+        runs_shown = set()
+        for v in ordered_variants(final_variants, ("base", "dill")):
+            m = inputs.final_probe(v, split) if v in final_variants else None
+            run = dig(m, "run") or v
+            runs_shown.update({run, v, f"{v}_{split}"})
+            entries.append((f"{label(v)} final latent", m, ref.get(v, {}), f"probe/final_{run}_hist.png"))
+        for run in inputs.final_probe_runs():
+            if run not in runs_shown:
+                entries.append((f"final latent, run `{run}`", inputs.read(f"probe/final_{run}.json",
+                                                                                "rerun `dill probe --repr final`"), {},
+                                f"probe/final_{run}_hist.png"))
+        for title, m, p, hist in entries:
+            gap_paper = fmt_float(p.get("gap"), signed=True)
+            if p.get("gap_derived"):
+                gap_paper += " (derived)"
+            rows.append([title, fmt_float(dig(m, "task_pair_mean")), fmt_float(p.get("task_pair")),
+                         fmt_float(dig(m, "domain_pair_mean")), fmt_float(p.get("domain_pair")),
+                         fmt_float(dig(m, "gap"), signed=True), gap_paper,
+                         fmt_float(dig(m, "similarity_centered", "gap"), signed=True),
+                         DASH if m is None else f"{dig(m, 'task_pairs') or DASH}/{dig(m, 'domain_pairs') or DASH}"])
+            if m is not None:
+                hists.append((title, hist))
+    notes = list(notes)
+    skipped = [label(v) for v in ("base", "dill") if v not in final_variants]
+    if skipped:
+        notes.append(f"not among the final-latent probes run (`study.probe_variants`): {', '.join(skipped)}")
+    notes.append("gap = task-pair minus domain-pair mean cosine similarity (> 0: task-centric); mean-centred: the "
+                 "same after removing the set's mean latent (final latents only)")
+    notes.append("paper: the encoder rows are from the text of Sec. 4.3 (their gaps derived here), the final-latent "
+                 "rows from `tab:app_final_latent_similarity_summary` (App. C.2)")
+    header = ["Representation", "Task-pair sim ↑ (ours)", "(paper)", "Domain-pair sim (ours)", "(paper)",
+              "Gap Δ_task (ours)", "(paper)", "Gap, mean-centred (ours)", "Pairs task/domain (ours)"]
+    intro = (f"Unseen task-domain pairs. Ours: `probe/task.json`, `probe/domain.json` (held-out source clips) and "
+             f"`probe/final_<variant>.json` (the {split}-split policy's action-conditioning latent [z_look; z_curr] on held-out "
+             f"suite scenes).")
+    return section("Latent similarity diagnostics (paper Sec. 4.3 and `tab:app_final_latent_similarity_summary`)",
+                   intro, md_table(header, rows), notes), hists
+
+
+def linear_probe_table(inputs: Inputs, final_variants: Sequence[str], split: str) -> str:
+    ref = paper.LINEAR_PROBES
+    rows = []
+    factors = ("viewpoint", "lighting", "noise")
+    with inputs.track() as notes:
+        for v in ordered_variants(final_variants, ref["mean_accuracy"]):
+            m = inputs.final_probe(v, split) if v in final_variants else None
+            row = [label(v)]
+            for f in factors:
+                p = dig(m, "linear_probes", f)
+                row.append(DASH if p is None else f"{fmt_rate(p.get('accuracy'))} (chance {fmt_rate(p.get('chance'))})")
+            mean = dig(m, "linear_probe_mean")
+            row += [fmt_rate(dig(mean, "accuracy")), fmt_paper(ref["mean_accuracy"].get(v), 1),
+                    fmt_rate(dig(mean, "chance")), fmt_paper(ref["chance"] if v in ref["mean_accuracy"] else None, 1),
+                    fmt_points(dig(mean, "above_chance"))]
+            rows.append(row)
+    notes = list(notes)
+    skipped = [label(v) for v in ref["mean_accuracy"] if v not in final_variants]
+    if skipped:
+        notes.append(f"not among the final-latent probes run (`study.probe_variants`): {', '.join(skipped)}")
+    notes.append("a logistic regression fit on Task-L scenes' latents, tested on Task-R scenes' and the reverse; "
+                 "chance: the test set's majority class; lower accuracy = less linearly accessible domain information")
+    notes.append(f"paper: `{ref['label']}` (App. C.3, text) gives only the mean over the three probes and one chance "
+                 "reference")
+    header = ["Final latent of", "Viewpoint (ours)", "Lighting (ours)", "Noise (ours)", "Mean acc (ours)",
+              "(paper)", "Chance (ours)", "(paper)", "Above chance (ours)"]
+    intro = f"Cross-task linear probes of domain labels. Ours: `probe/final_<variant>.json` ({split}-split policies)."
+    return section("Linear probes of domain information (paper App. C.3)", intro, md_table(header, rows), notes)
+
+
+# --- costs ----------------------------------------------------------------------------------------
+def _tuning_seconds(m: dict | None) -> float | None:
+    train, target = number(dig(m, "train_seconds")), number(dig(m, "target_seconds"))
+    if train is None:
+        return None
+    return train + (target or 0.0)
+
+
+def _ratio(a: float | None, b: float | None) -> str:
+    return DASH if a is None or b is None or b <= 0 else f"{a / b:.2f}"
+
+
+def cost_table(inputs: Inputs) -> str:
+    ref = paper.COSTS
+    rows = []
+    with inputs.track() as notes:
+        base, dill = inputs.policy("base", "confounded"), inputs.policy("dill", "confounded")
+        tb, td = _tuning_seconds(base), _tuning_seconds(dill)
+        rows.append(["Downstream tuning wall time (paper: cost × Base VLA)", fmt_seconds(tb), fmt_seconds(td), _ratio(td, tb),
+                     f"{ref['tuning_cost_ratio']['base']:.2f}", f"{ref['tuning_cost_ratio']['dill']:.2f}",
+                     _ratio(ref["tuning_cost_ratio"]["dill"], ref["tuning_cost_ratio"]["base"])])
+        costs = inputs.costs()
+        runs = dig(costs, "runs") or {}
+        wb, wd = number(dig(runs, "base", "wall_s")), number(dig(runs, "dill", "wall_s"))
+        if costs is not None:
+            rows.append(["  same, benchmark (fresh process, empty target cache)", fmt_seconds(wb), fmt_seconds(wd),
+                         _ratio(wd, wb), "", "", ""])
+        mb, md_ = number(dig(runs, "base", "peak_rss_mb")), number(dig(runs, "dill", "peak_rss_mb"))
+        mem = (lambda x: DASH if x is None else f"{x / 1024:.2f} GB" if x >= 1024 else f"{x:.0f} MB")
+        rows.append(["Peak training memory", mem(mb), mem(md_), _ratio(md_, mb), f"{ref['peak_memory_gb']['base']} GB",
+                     f"{ref['peak_memory_gb']['dill']} GB",
+                     _ratio(ref["peak_memory_gb"]["dill"], ref["peak_memory_gb"]["base"])])
+        lb, ld = number(dig(costs, "latency_ms", "base")), number(dig(costs, "latency_ms", "dill"))
+        chunk = dig(costs, "chunk")
+        per = f" per {chunk}-action chunk" if chunk else ""
+        lat = (lambda x: DASH if x is None else f"{x:.2f} ms{per}")
+        rows.append(["Inference latency", lat(lb), lat(ld), _ratio(ld, lb),
+                     f"{ref['latency_ms']['base']} ms per {ref['latency_chunk']}-action chunk",
+                     f"{ref['latency_ms']['dill']} ms per {ref['latency_chunk']}-action chunk",
+                     _ratio(ref["latency_ms"]["dill"], ref["latency_ms"]["base"])])
+    notes = list(notes)
+    cached = [label(v) for v, m in (("base", base), ("dill", dill)) if dig(m, "targets_from_cache")]
+    notes.append("tuning cost: `train_seconds + target_seconds` of `policy/{base,dill}/confounded.json` (the "
+                 "training loop plus computing the frozen encoder's targets over the split)"
+                 + (f"; targets came from the cache for {', '.join(cached)}, so their cost is not included"
+                    if cached else ""))
+    notes.append("peak memory (max RSS of the tuning process) and latency (median `predict_chunk`) are recorded by no "
+                 "stage; they come from `costs.json`, written by `benchmarks/bench_policy_cost.py --json`")
+    notes.append(f"paper: encoder pretraining costs {ref['encoder_pretraining']} (not in the table)")
+    header = ["Metric", "Base VLA (ours)", "DILL (ours)", "DILL / Base (ours)", "Base VLA (paper)", "DILL (paper)",
+              "DILL / Base (paper)"]
+    intro = f"Paper: `{ref['label']}` (App. A.6)."
+    return section("Training and inference costs (paper Table `tab:app_computational_cost`)", intro,
+                   md_table(header, rows), notes)
+
+
+# --- wall time per stage --------------------------------------------------------------------------
+def _encoder_seconds(m: dict | None) -> float | None:
+    sps, steps = number(dig(m, "seconds_per_step")), number(dig(m, "steps"))
+    if sps is None or steps is None:
+        return None
+    return sps * (steps - (number(dig(m, "resumed_from")) or 0))
+
+
+def stage_tables(inputs: Inputs, study_variants: Sequence[str], robustness_variants: Sequence[str],
+                 final_variants: Sequence[str], split: str) -> tuple[str, float]:
+    """The wall-time tables and the sum of every recorded stage time (seconds)."""
+    total = 0.0
+    rows = []
+
+    def add(stage: str, seconds: float | None, what: str, source: str) -> None:
+        nonlocal total
+        if seconds is not None:
+            total += seconds
+        rows.append([stage, fmt_seconds(seconds), what, f"`{source}`"])
+
+    with inputs.track() as notes:
+        for s in ("source", "confounded", "original"):
+            m = inputs.collect(s)
+            what = DASH if m is None else (f"{dig(m, 'episodes')} episodes ({dig(m, 'attempts')} attempts), "
+                                           f"{dig(m, 'frames')} frames")
+            add(f"collect@{s}", number(dig(m, "seconds")), what, f"collect/{s}.json")
+        m = inputs.augment()
+        parts = [number(dig(m, k)) for k in ("textures_seconds", "views_seconds", "pairs_seconds")]
+        secs = sum(p for p in parts if p is not None) if m is not None and any(p is not None for p in parts) else None
+        what = DASH if m is None else (f"textures {fmt_seconds(parts[0])}, views {fmt_seconds(parts[1])} "
+                                       f"({dig(m, 'view_frames') or 0} frames), pairs {fmt_seconds(parts[2])}")
+        add("augment", secs, what, "augment/summary.json")
+        for stage, objective, source in (("pretrain-encoder", "tdd", "encoder/metrics.json"),
+                                         ("pretrain-entangled", "entangled", "encoder_entangled/metrics.json")):
+            m = inputs.encoder(objective)
+            what = DASH if m is None else (f"training loop: {dig(m, 'steps')} steps x "
+                                           f"{fmt_float(dig(m, 'seconds_per_step'), 3)} s")
+            add(stage, _encoder_seconds(m), what, source)
+        for branch in ("task", "domain"):
+            m = inputs.probe(branch)
+            add(f"probe-encoder@{branch}", None, "wall time not recorded" if m is not None else DASH,
+                f"probe/{branch}.json")
+    shared = md_table(["Stage", "Wall time", "What", "Metrics file"], rows, align="lrl")
+
+    prow = []
+    with inputs.track() as vnotes:
+        for v in ordered_variants(study_variants, robustness_variants, final_variants):
+            row = [label(v)]
+            for name, members in (("pretrain", set(study_variants) | set(robustness_variants)),
+                                  ("confounded", study_variants), ("original", robustness_variants)):
+                if v in members:
+                    secs = _tuning_seconds(inputs.policy(v, name))
+                    total += secs or 0.0
+                    row.append(fmt_seconds(secs))
+                else:
+                    row.append("")
+            for protocol, members in (("shortcut", study_variants), ("robustness", robustness_variants)):
+                if v in members:
+                    secs = number(dig(inputs.evaluation(v, protocol), "seconds"))
+                    total += secs or 0.0
+                    row.append(fmt_seconds(secs))
+                else:
+                    row.append("")
+            if v in final_variants:
+                secs = number(dig(inputs.final_probe(v, split), "seconds", "total"))
+                total += secs or 0.0
+                row.append(fmt_seconds(secs))
+            else:
+                row.append("")
+            prow.append(row)
+    per_variant = md_table(["Variant", "pretrain-policy", "finetune (confounded)", "finetune (original)",
+                            "evaluate shortcut", "evaluate robustness", "probe --repr final"], prow)
+    all_notes = []
+    if notes or vnotes:
+        all_notes.append(f"—: the stage's metrics file is missing ({len(set(notes) | set(vnotes))} file(s); each is "
+                         "listed with the command that writes it under Missing inputs)")
+    all_notes.append("policy stages: `train_seconds + target_seconds` (training loop and encoder targets); "
+                     "evaluate: wall time of the rollouts; encoders: the training loop; blank: not part of the "
+                     "study for that variant")
+    all_notes.append(f"sum of every recorded stage time: {fmt_seconds(total)}")
+    body = shared + "\n\nPer variant:\n\n" + per_variant
+    return section("Wall time per stage", "From the metrics files each stage writes (no stage is timed here).",
+                   body, all_notes), total

@@ -1,0 +1,419 @@
+"""``dill report``: tables beside the paper's numbers, missing inputs, figures, the CLI.
+
+The fake reports tree is written in the exact structures of the real writers: evaluation
+metrics by :mod:`dill_cli.eval.metrics` on synthetic episode results of the real protocol
+plans, probe reports by :mod:`dill_cli.probe.similarity` / :mod:`dill_cli.probe.linear`,
+collection summaries by ``SplitSummary.to_dict``; the policy / encoder / augment files with the
+keys their writers use.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import SMOKE, run_dill
+from dill_cli.config import ReportConfig, StudyConfig, load_section, to_dict
+from dill_cli.errors import ConfigError
+from dill_cli.eval.metrics import robustness_metrics, shortcut_metrics
+from dill_cli.eval.protocols import GROUPS, plan_robustness, plan_shortcut
+from dill_cli.eval.rollout import EpisodeResult
+from dill_cli.eval.stats import rate
+from dill_cli.report import paper
+from dill_cli.report.run import run_report
+
+EPISODES = 10  # per shortcut condition
+ROB_EPISODES = 10  # per robustness condition (one severity in the smoke profile)
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+# per variant: (in-dist, center, counter) successes and counter-OOD shortcut executions, of EPISODES
+SHORTCUT = {"base": ((7, 2, 0), 7), "base_sa": ((8, 1, 0), 6), "entangled_la": ((8, 2, 1), 6),
+            "dill_wo_ch": ((6, 4, 4), 1), "dill_wo_la": ((5, 6, 6), 0), "dill": ((7, 6, 6), 1)}
+# per variant: successes of ROB_EPISODES in original, camera, light, bg, noise
+ROBUST = {"base_sa": (8, 4, 6, 5, 1), "dill": (8, 7, 7, 7, 5)}
+# per variant: train_seconds of the confounded tuning (target_seconds 5 each)
+TUNE = {"base": 40.0, "dill": 52.0}
+
+
+def _eval_cfg(tmp_path):
+    return load_section("evaluate", SMOKE, [f"evaluate.reports_dir={tmp_path}",
+                                            f"evaluate.shortcut.episodes_per_condition={EPISODES}",
+                                            f"evaluate.robustness.episodes_per_condition={ROB_EPISODES}"])
+
+
+def _write(path: Path, data: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data, indent=2, default=str) + "\n")
+
+
+def _eval_file(cfg, protocol: str, run: str, metrics: dict, n: int) -> dict:
+    """The wrapper ``run_evaluate`` puts around the metrics."""
+    return {"protocol": protocol, "run": run, "policy": {"kind": "checkpoint"}, **metrics, "episodes": n,
+            "seconds": 40.0 + n, "seconds_per_episode": 0.5, "videos": [], "evaluate": to_dict(cfg)}
+
+
+def shortcut_results(cfg, successes: tuple[int, int, int], shortcuts: int) -> list[EpisodeResult]:
+    """Episode results of the real shortcut plan: the first k episodes of each condition succeed, then
+    (counter OOD) ``shortcuts`` episodes execute a task of the view's group, the rest nothing."""
+    ks = dict(zip(("in_dist", "center_ood", "counter_ood"), successes))
+    out = []
+    for p in plan_shortcut(cfg):
+        k = ks[p.condition]
+        if p.episode < k:
+            executed = p.task
+        elif p.condition == "counter_ood" and p.episode < k + shortcuts:
+            executed = GROUPS[p.view_group][0]
+        else:
+            executed = None
+        out.append(EpisodeResult(p, executed, steps=10, seconds=0.5))
+    return out
+
+
+def robustness_results(cfg, successes: tuple[int, ...]) -> list[EpisodeResult]:
+    ks = dict(zip((None, "camera", "light", "bg", "noise"), successes))
+    return [EpisodeResult(p, p.task if p.episode < ks[p.category] else None, steps=10, seconds=0.5)
+            for p in plan_robustness(cfg)]
+
+
+def _final_probe(run: str, variant: str, task_mean: float, domain_mean: float, separable: bool) -> dict:
+    """A final-probe report built like ``run_probe_final``'s, from the real similarity and probe helpers."""
+    from dill_cli.probe.linear import cross_task_probe, mean_probe
+    from dill_cli.probe.similarity import similarity_report
+
+    rng = np.random.default_rng(0)
+    task = np.full(60, task_mean) + rng.normal(0, 0.01, 60)
+    task += task_mean - task.mean()
+    domain = np.full(80, domain_mean) + rng.normal(0, 0.01, 80)
+    domain += domain_mean - domain.mean()
+    report = similarity_report(task, domain)
+    groups = np.array(["L"] * 40 + ["R"] * 40)
+    probes = {}
+    for name, classes in (("viewpoint", 4), ("lighting", 2), ("noise", 2)):
+        y = np.arange(80) % classes
+        x = rng.normal(size=(80, 6)) + (3.0 * y[:, None] if separable else 0.0)
+        probes[name] = cross_task_probe(x, y, groups, cs=[1.0])
+        probes[name]["classes"] = [str(c) for c in range(classes)]
+    report.update(repr="final", run=run, policy={"path": f"data/policy/{variant}/confounded/policy.pt",
+                                                 "variant": variant, "stage": "finetune", "split": "confounded"},
+                  latent_dim=12, scenes=4, items=8, conditions=2,
+                  similarity_centered=similarity_report(task - 0.1, domain - 0.3),
+                  linear_probes=probes, linear_probe_mean=mean_probe(probes.values()),
+                  seconds={"total": 61.5})
+    return report
+
+
+def _policy_file(variant: str, name: str, train: float, target: float) -> dict:
+    """The keys ``dill_cli.train.policy._train`` writes."""
+    return {"variant": variant, "stage": "pretrain" if name == "pretrain" else "finetune",
+            "split": None if name == "pretrain" else name, "steps": 20, "resumed_from": 0, "samples": 100,
+            "episodes": 10, "augmented_versions": 1, "terms": ["act"], "first": {"act": 1.0, "loss": 1.0},
+            "final": {"act": 0.5, "loss": 0.5}, "seconds_per_step": train / 20, "data_share": 0.1,
+            "train_seconds": train, "target_seconds": target, "targets_from_cache": False,
+            "world_size": 1, "device": "cpu"}
+
+
+def build_tree(root: Path, study: StudyConfig) -> Path:
+    """A complete reports tree for ``study`` under ``root`` (the report's ``reports_dir``)."""
+    from dill_cli.data.collect import SplitSummary
+    from dill_cli.probe.similarity import plot_histograms, similarity_report
+
+    cfg = _eval_cfg(root / "eval")
+    for v in study.variants:
+        (successes, shortcuts) = SHORTCUT.get(v, ((5, 5, 5), 0))
+        res = shortcut_results(cfg, successes, shortcuts)
+        _write(root / "eval" / v / "shortcut.json", _eval_file(cfg, "shortcut", v, shortcut_metrics(res), len(res)))
+        _write(root / "policy" / v / "confounded.json", _policy_file(v, "confounded", TUNE.get(v, 30.0), 5.0))
+    for v in study.robustness_variants:
+        res = robustness_results(cfg, ROBUST.get(v, (5, 5, 5, 5, 5)))
+        _write(root / "eval" / v / "robustness.json",
+               _eval_file(cfg, "robustness", v, robustness_metrics(res), len(res)))
+        _write(root / "policy" / v / "original.json", _policy_file(v, "original", 20.0, 4.0))
+    for v in set(study.variants) | set(study.robustness_variants):
+        _write(root / "policy" / v / "pretrain.json", _policy_file(v, "pretrain", 60.0, 10.0))
+    for split, secs in (("source", 543.6), ("confounded", 118.2), ("original", 140.0)):
+        _write(root / "collect" / f"{split}.json",
+               SplitSummary(split, f"data/{split}.h5", 48, 50, 7404, 1000, secs).to_dict())
+    _write(root / "augment" / "summary.json", {"textures": 850, "textures_seconds": 0.94, "view_frames": 1851,
+                                               "views_seconds": 275.43, "task_items": 2048, "domain_items": 2048,
+                                               "train_episodes": 42, "holdout_episodes": 6, "transform_types": 25,
+                                               "pairs_seconds": 1.86, "clips_per_s": 458.4})
+    for sub, sps in (("encoder", 0.5), ("encoder_entangled", 0.25)):
+        _write(root / sub / "metrics.json", {"steps": 600, "resumed_from": 0, "final": {"loss": 1.0},
+                                            "first": {"loss": 5.0}, "clips_per_step": 128, "seconds_per_step": sps,
+                                            "data_share": 0.2, "clips_per_s": 200.0})
+    rng = np.random.default_rng(1)
+    for branch, (t, d) in (("task", (0.7153, 0.1241)), ("domain", (0.0312, 0.5234))):
+        task, domain = np.full(336, t), np.full(480, d)
+        r = similarity_report(task, domain)
+        r.update(repr=branch, clips=12, conditions=8, held_out_episodes=[4, 11])
+        _write(root / "probe" / f"{branch}.json", r)
+        plot_histograms(task + rng.normal(0, 0.05, 336), domain, f"{branch} encoder", root / "probe" / f"{branch}_hist.png")
+    # the DVC stage probe-final@<variant> names its run after the variant
+    _write(root / "probe" / "final_base.json", _final_probe("base", "base", 0.61, 0.77, True))
+    _write(root / "probe" / "final_dill.json", _final_probe("dill", "dill", 0.83, 0.36, False))
+    plot_histograms(np.full(60, 0.83), np.full(80, 0.36), "final latent, dill", root / "probe" / "final_dill_hist.png")
+    _write(root / "costs.json", {"split": "confounded", "steps": None, "chunk": 8, "reps": 400, "latency_threads": 1,
+                                 "runs": {"base": {"wall_s": 50.0, "peak_rss_mb": 800.0},
+                                          "dill": {"wall_s": 60.0, "peak_rss_mb": 880.0}},
+                                 "latency_ms": {"base": 3.2, "dill": 3.3}, "ratios": {}, "goals": {}})
+    return root
+
+
+def _cfg(tmp_path: Path, reports: Path) -> ReportConfig:
+    return ReportConfig(reports_dir=str(reports), out=str(tmp_path / "out" / "results.md"),
+                        figures_dir=str(tmp_path / "out" / "figures"))
+
+
+def _row(md: str, first_cell: str, after: str = "") -> str:
+    """The markdown table row starting with ``| first_cell |`` (after the line containing ``after``)."""
+    text = md[md.index(after):] if after else md
+    for line in text.splitlines():
+        if line.startswith(f"| {first_cell} |"):
+            return line
+    raise AssertionError(f"no row {first_cell!r}")
+
+
+def _cells(row: str) -> list[str]:
+    return [c.strip() for c in row.strip().strip("|").split("|")]
+
+
+STUDY = StudyConfig()  # every variant: base, base_sa, entangled_la, dill_wo_ch, dill_wo_la, dill, dill_current
+
+
+@pytest.fixture(scope="module")
+def full(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("report")
+    reports = build_tree(tmp / "reports", STUDY)
+    cfg = _cfg(tmp, reports)
+    return cfg, run_report(cfg, STUDY)
+
+
+# --- the tables -----------------------------------------------------------------------------------
+
+def test_complete_tree_has_no_warnings_and_writes_everything(full):
+    cfg, r = full
+    assert r["warnings"] == []
+    text = Path(cfg.out).read_text()
+    assert text == r["markdown"] and "—" not in _row(text, "DILL", "## Ablation")
+    assert "None: every metrics file the report reads was found." in text
+    assert len(r["inputs"]) > 30
+
+
+def test_shortcut_tables_show_our_rates_with_intervals_beside_the_papers(full):
+    _, r = full
+    md = r["markdown"]
+    # the paper's figure: DILL shortcut degree 0.05, OOD success 0.58
+    row = _cells(_row(md, "DILL", "## Shortcut diagnostic"))
+    # counter OOD: 6 of 10 succeed; of the 10 (all eligible for the shortcut degree) 1 executed the view's group
+    sd, ood = rate(1, EPISODES), rate(6, EPISODES)
+    assert row == ["DILL", f"{100 * sd['rate']:.0f}% [{100 * sd['low']:.0f}, {100 * sd['high']:.0f}]", "5%",
+                   "60% [31, 83]", "58%"]
+    assert ood["rate"] == 0.6
+    base = _cells(_row(md, "Base VLA", "## Shortcut diagnostic"))
+    assert base[1].startswith("70% [") and base[2] == "73%" and base[3].startswith("0% [0, ") and base[4] == "0%"
+    # the ablation: in-dist / center / counter / avg / shortcut degree, ours then paper's
+    abl = _cells(_row(md, "DILL w/o LA", "## Ablation"))
+    avg = rate(5 + 6 + 6, 3 * EPISODES)
+    assert abl[1:11] == ["50% [24, 76]", "50%", "60% [31, 83]", "62%", "60% [31, 83]", "62%",
+                         f"57% [{100 * avg['low']:.0f}, {100 * avg['high']:.0f}]", "58%", "0% [0, 28]", "3%"]
+    assert abl[11] == "40%"  # counter OOD: 4 of 10 episodes executed nothing
+    cur = _cells(_row(md, "DILL-Current", "## Ablation"))
+    assert cur[1] == "50% [24, 76]" and cur[2] == "—"  # ours, and no paper row
+    assert "tab:real_world_main" in md and "83.3%" in md
+
+
+def test_robustness_table_categories_drops_and_paper_rows(full):
+    _, r = full
+    md = r["markdown"]
+    dill = _cells(_row(md, "DILL", "## Visual robustness"))
+    # Original 8/10, Camera 7/10 ... Average (7+7+7+5)/40
+    assert dill[1:3] == ["80% [49, 94]", "81.6%"]
+    assert dill[3:5] == ["70% [40, 89]", "68.4%"]
+    assert dill[9:11] == ["50% [24, 76]", "68.7%"]
+    avg = rate(26, 4 * ROB_EPISODES)
+    assert dill[11] == f"65% [{100 * avg['low']:.0f}, {100 * avg['high']:.0f}]" and dill[12] == "69.1%"
+    sa = _cells(_row(md, "Base VLA + SA", "## Visual robustness"))
+    assert sa[1:3] == ["80% [49, 94]", "82.0%"] and sa[9:11] == ["10% [2, 40]", "6.3%"]
+    drops = _cells(_row(md, "DILL", "Drop from Original"))
+    assert drops[1:3] == ["10 pt", "13.2 pt"]  # 80% - 70%
+    assert drops[9:11] == ["15 pt", "12.5 pt"]  # 80% - 65%
+    base = _cells(_row(md, "Base VLA", "## Visual robustness"))
+    assert base[1].startswith("50% [") and base[2] == "—"  # the paper has no plain Base VLA row
+
+
+def test_latent_and_linear_probe_tables(full):
+    _, r = full
+    md = r["markdown"]
+    task = _cells(_row(md, "Task encoder", "## Latent"))
+    assert task[1:8] == ["0.72", "0.88", "0.12", "0.35", "+0.59", "+0.53 (derived)", "—"]
+    base = _cells(_row(md, "Base VLA final latent", "## Latent"))
+    assert base[1:7] == ["0.61", "0.52", "0.77", "0.70", "-0.16", "-0.18"]
+    assert base[7] == "+0.04"  # mean-centred: (0.61 - 0.1) - (0.77 - 0.3)
+    dill = _cells(_row(md, "DILL final latent", "## Latent"))
+    assert dill[1:7] == ["0.83", "0.94", "0.36", "0.55", "+0.47", "+0.39"]
+    probes = _cells(_row(md, "Base VLA", "## Linear probes"))
+    assert probes[1].startswith("100% (chance ") and probes[4] == "100%" and probes[5] == "64.4%"
+    assert probes[7] == "21.7%"
+    dprobes = _cells(_row(md, "DILL", "## Linear probes"))
+    assert dprobes[5] == "25.4%" and dprobes[4] != "—"
+
+
+def test_cost_and_wall_time_tables(full):
+    _, r = full
+    md = r["markdown"]
+    tuning = _cells(_row(md, "Downstream tuning wall time (paper: cost × Base VLA)"))
+    # train + target seconds of policy/{base,dill}/confounded.json: 40 + 5 and 52 + 5
+    assert tuning[1:] == ["45.0 s", "57.0 s", "1.27", "1.00", "1.42", "1.42"]
+    mem = _cells(_row(md, "Peak training memory"))
+    assert mem[1:] == ["800 MB", "880 MB", "1.10", "20.9 GB", "22.4 GB", "1.07"]
+    lat = _cells(_row(md, "Inference latency"))
+    assert lat[1:4] == ["3.20 ms per 8-action chunk", "3.30 ms per 8-action chunk", "1.03"]
+    assert lat[4] == "69.9 ms per 30-action chunk"
+    assert _cells(_row(md, "collect@source", "## Wall time"))[1] == "9.1 min"
+    assert _cells(_row(md, "pretrain-encoder", "## Wall time"))[1] == "5.0 min"  # 600 x 0.5 s
+    per = _cells(_row(md, "DILL", "Per variant:"))
+    # evaluate: 40 s + 1 s per episode (30 shortcut, 5 x 10 robustness episodes)
+    assert per[1:] == ["70.0 s", "57.0 s", "24.0 s", "70.0 s", "90.0 s", "61.5 s"]
+    assert _cells(_row(md, "Entangled LA", "Per variant:"))[3] == ""  # not a robustness variant
+
+
+def test_paper_reference_numbers_are_consistent():
+    """The transcription: averages, drops and gaps agree with the rows they summarise."""
+    for v, row in paper.ABLATION["rows"].items():
+        mean = (row["in_dist"] + row["center_ood"] + row["counter_ood"]) / 3
+        assert abs(mean - row["average"]) <= 0.005 + 1e-9, v
+    for v, row in paper.SHORTCUT_FIGURE["rows"].items():
+        assert row["shortcut_degree"] == paper.ABLATION["rows"][v]["shortcut_degree"]
+        assert row["counter_ood"] == paper.ABLATION["rows"][v]["counter_ood"]
+    for v, row in paper.ROBUSTNESS["rows"].items():
+        cats = ("camera", "light", "bg", "noise")
+        assert abs(np.mean([row[c] for c in cats]) - row["average"]) < 0.0006, v
+        for c in cats + ("average",):
+            assert abs(row["original"] - row[c] - row["drops"][c]) < 0.0011, (v, c)
+    for v, row in paper.LATENT["rows"].items():
+        assert abs(row["task_pair"] - row["domain_pair"] - row["gap"]) < 1e-9, v
+
+
+# --- figures --------------------------------------------------------------------------------------
+
+def test_figures_are_valid_pngs_and_linked(full):
+    import matplotlib.image
+
+    cfg, r = full
+    names = sorted(Path(p).name for p in r["figures"])
+    assert names == ["robustness.png", "shortcut.png", "shortcut_conditions.png"]
+    for p in r["figures"]:
+        data = Path(p).read_bytes()
+        assert data[:8] == PNG_MAGIC
+        img = matplotlib.image.imread(p)
+        assert img.ndim == 3 and img.shape[0] > 100 and img.shape[1] > 100
+    here = Path(cfg.out).parent
+    links = [line[line.index("](") + 2:-1] for line in r["markdown"].splitlines() if line.startswith("![")]
+    assert len(links) == 3 + 2 + 1  # our figures, the encoder histograms, DILL's final-latent histograms
+    assert "Base VLA final latent: histogram" in r["markdown"]  # not in this tree: said so, not linked
+    for link in links:
+        assert (here / link).is_file(), link
+    assert not list(here.glob(".*tmp*"))  # atomic writes leave no temporary files
+
+
+def test_report_is_deterministic(full):
+    cfg, r = full
+    before = {p: Path(p).read_bytes() for p in r["figures"]}
+    r2 = run_report(cfg, STUDY)
+    assert r2["markdown"] == r["markdown"] == Path(cfg.out).read_text()
+    assert {p: Path(p).read_bytes() for p in r2["figures"]} == before
+
+
+# --- missing inputs -------------------------------------------------------------------------------
+
+def test_missing_and_corrupt_inputs_become_dashes_and_warnings(tmp_path):
+    reports = build_tree(tmp_path / "reports", STUDY)
+    (reports / "eval" / "base_sa" / "shortcut.json").unlink()
+    (reports / "costs.json").unlink()
+    (reports / "probe" / "final_base.json").write_text("{ not json")
+    cfg = _cfg(tmp_path, reports)
+    r = run_report(cfg, STUDY)
+    md = Path(cfg.out).read_text()
+    sa = _cells(_row(md, "Base VLA + SA", "## Ablation"))
+    assert sa[1] == "—" and sa[2] == "82%"  # ours missing, the paper's still there
+    assert _cells(_row(md, "Peak training memory"))[1:3] == ["—", "—"]
+    assert _cells(_row(md, "Base VLA final latent", "## Latent"))[1:3] == ["—", "0.52"]
+    w = "\n".join(r["warnings"])
+    assert len(r["warnings"]) == 3
+    assert f"`{reports / 'eval' / 'base_sa' / 'shortcut.json'}` is missing" in w
+    assert "dill evaluate --protocol shortcut --policy data/policy/base_sa/confounded/policy.pt --run base_sa" in w
+    assert "bench_policy_cost.py --json" in w
+    assert "final_base.json` is unreadable" in w and "probe-final@base" in w
+    # the note under the table says which stage to run; the list at the end repeats every warning
+    abl = md[md.index("## Ablation"):md.index("## Visual robustness")]
+    assert "evaluate-shortcut@base_sa" in abl
+    tail = md[md.index("## Missing inputs"):]
+    assert all(x in tail for x in r["warnings"])
+
+
+def test_empty_reports_dir_still_writes_the_report(tmp_path):
+    cfg = _cfg(tmp_path, tmp_path / "nothing")
+    r = run_report(cfg, StudyConfig(variants=["base", "dill"], robustness_variants=["dill"], probe_variants=["dill"]))
+    md = Path(cfg.out).read_text()
+    assert _cells(_row(md, "DILL", "## Ablation"))[1:3] == ["—", "66%"]
+    assert _cells(_row(md, "DILL w/o LA", "## Ablation"))[1:3] == ["—", "50%"]
+    assert "not in `study.variants`, so not run" in md
+    assert _cells(_row(md, "Base VLA final latent", "## Latent"))[1:3] == ["—", "0.52"]  # not probed: no warning
+    assert not any("final_base" in w for w in r["warnings"])
+    assert len(r["warnings"]) > 10 and all("missing" in w for w in r["warnings"])
+    for p in r["figures"]:
+        assert Path(p).read_bytes()[:8] == PNG_MAGIC
+
+
+def test_default_run_names_are_accepted(tmp_path):
+    """``dill evaluate`` without --run writes eval/<variant>_<split>/; the probe without --run final_<variant>_<split>."""
+    study = StudyConfig(variants=["dill"], robustness_variants=["dill"], probe_variants=["dill"])
+    reports = build_tree(tmp_path / "reports", study)
+    (reports / "eval" / "dill").rename(reports / "eval" / "dill_confounded")
+    (reports / "probe" / "final_dill.json").rename(reports / "probe" / "final_dill_confounded.json")
+    r = run_report(_cfg(tmp_path, reports), study)
+    md = r["markdown"]
+    assert _cells(_row(md, "DILL", "## Ablation"))[1] == "70% [40, 89]"
+    assert _cells(_row(md, "DILL final latent", "## Latent"))[1] == "0.83"
+    assert "final_dill" not in "".join(r["warnings"])
+    assert any("eval/dill/robustness.json` is missing" in w for w in r["warnings"])  # not the shortcut one
+    assert not any("shortcut.json" in w for w in r["warnings"])
+
+
+# --- config and CLI -------------------------------------------------------------------------------
+
+def test_report_section_validation(tmp_path):
+    assert load_section("report", SMOKE).out == "reports/results.md"
+    with pytest.raises(ConfigError, match="report.colour"):
+        load_section("report", SMOKE, ["report.colour=1"])
+    with pytest.raises(ConfigError, match="unknown variant"):
+        load_section("report", SMOKE, ["report.final_probe_variants=[nope]"])
+    with pytest.raises(ConfigError, match="final_probe_split"):
+        load_section("report", SMOKE, ["report.final_probe_split=source"])
+
+
+def test_cli_writes_results_md_and_lists_what_is_missing(tmp_path):
+    study = StudyConfig(variants=["base", "dill"], robustness_variants=["dill"])
+    reports = build_tree(tmp_path / "reports", study)
+    (reports / "eval" / "dill" / "robustness.json").unlink()
+    r = run_dill("report", "--params", str(SMOKE), "--set", f"report.reports_dir={reports}",
+                 "--set", f"report.out={tmp_path / 'site' / 'results.md'}",
+                 "--set", f"report.figures_dir={tmp_path / 'site' / 'figures'}", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    md = (tmp_path / "site" / "results.md").read_text()
+    assert _cells(_row(md, "DILL", "## Ablation"))[1] == "70% [40, 89]"
+    assert "1 input(s) missing" in r.stderr and "evaluate-robustness@dill" in r.stderr
+    assert "dill report" in r.stdout and "figure" in r.stdout
+    assert sorted(p.name for p in (tmp_path / "site" / "figures").iterdir()) == \
+        ["robustness.png", "shortcut.png", "shortcut_conditions.png"]
+    bad = run_dill("report", "--params", str(SMOKE), "--set", "report.nope=1", cwd=tmp_path)
+    assert bad.returncode == 2 and "report.nope" in bad.stderr and "Traceback" not in bad.stderr
+    (tmp_path / "a_file").write_text("")
+    unwritable = run_dill("report", "--params", str(SMOKE), "--set", f"report.reports_dir={reports}",
+                          "--set", f"report.out={tmp_path / 'a_file' / 'results.md'}",
+                          "--set", f"report.figures_dir={tmp_path / 'a_file' / 'figures'}", cwd=tmp_path)
+    assert unwritable.returncode == 1 and "cannot write the report" in unwritable.stderr
+    assert "Traceback" not in unwritable.stderr
