@@ -5,6 +5,7 @@ collect:
   workers: 1
   max_retries: 5
   out_dir: data/smoke
+  sim_backend: cpu
   source:
     tasks: [maniskill/PickCube-v1, robosuite/Lift]
     episodes_per_task: 2
@@ -52,6 +53,9 @@ probe:
   clips_per_episode: 2
   conditions: 3
   threads: 1
+  policy: data/smoke/policy/dill/confounded/policy.pt
+  final: {scenes: 4, expert_steps: [0], batch: 32, conditions: 2, view_bins: [10, 40, 70], views_per_bin: 1,
+          lights: [nominal, dim], noises: [clean, gaussian_blur]}
 evaluate:
   seed: 0
   workers: 1
@@ -70,7 +74,7 @@ evaluate:
     light: {intensity: 1.0, colour: 0.5, tilt: 60}
     bg: {regions: [wall, floor, table], texture_seed: 7919, textures_per_region: 10, texture_size: 64}
     noise: {types: [sensor_noise, gaussian_blur, motion_blur, fog, jpeg], iso: [400, 6400], blur_sigma: [0.5, 2.0], motion_length: [2, 9], fog_density: [0.15, 0.6], jpeg_quality: [40, 8]}
-policy: {backbone: small, d_model: 16, channels: 8, backbone_layers: 1, backbone_heads: 2, max_text_len: 16, d_z: 16, num_queries: 2, num_heads: 2, head_layers: 2, action_hidden: 32, action_blocks: 1, chunk: 4}
+policy: {backbone: small, d_model: 16, channels: 8, backbone_layers: 1, backbone_heads: 2, max_text_len: 16, proprio_dim: 8, d_z: 16, num_queries: 2, num_heads: 2, head_layers: 2, action_hidden: 32, action_blocks: 1, chunk: 4}
 pretrain_policy: &policy_train
   seed: 0
   data_dir: data/smoke
@@ -100,3 +104,10 @@ finetune: *policy_train
 study:
   variants: [base, dill]
   robustness_variants: [dill]
+  probe_variants: [dill]
+report:
+  reports_dir: reports
+  out: reports/results.md
+  figures_dir: reports/figures
+  final_probe_variants: null
+  final_probe_split: confounded

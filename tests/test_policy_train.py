@@ -78,12 +78,14 @@ def test_checkpoint_round_trip_gives_identical_actions(trained, smoke_encoders, 
     with EpisodeStore(smoke_encoders / "confounded.h5") as store:
         info = store.infos[0]
         rgb, seg = store.frames(0, info.cameras[0], 3, 4)
-    obs = Observation({info.cameras[0]: Frame(rgb[0], seg[0])}, np.zeros(3, np.float32))
+        proprio = store.arrays(0)[1][3]
+    obs = Observation({info.cameras[0]: Frame(rgb[0], seg[0])}, proprio)
     policy = load_policy(path)
     a1 = policy.predict_chunk(obs, info.instruction)
     with torch.no_grad():
         ids, mask = tok.encode([info.instruction])
-        direct = stats.denormalize(model(torch.from_numpy(rgb.transpose(0, 3, 1, 2).copy()), ids, mask)["actions"])
+        direct = stats.denormalize(model(torch.from_numpy(rgb.transpose(0, 3, 1, 2).copy()), ids, mask,
+                                         torch.from_numpy(proprio[None, :8].astype(np.float32)))["actions"])
     assert a1.shape == (4, 7) and a1.dtype == np.float32
     np.testing.assert_array_equal(a1, direct[0].numpy())
     from dill_cli.train.policy_io import save_policy

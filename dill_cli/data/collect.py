@@ -25,7 +25,7 @@ from typing import Iterable
 import numpy as np
 
 from dill_cli.config import CollectConfig, to_dict
-from dill_cli.errors import DillError
+from dill_cli.errors import ConfigError, DillError
 from dill_cli.parallel import ordered_map
 from dill_cli.sim.recording import EpisodeRecord
 from dill_cli.sim.registry import cached_source, close_cached_sources
@@ -46,6 +46,7 @@ class Job:
     resolution: int
     base_seed: int
     max_retries: int
+    render_backend: str = "cpu"  # ManiSkill rendering: "cpu" or "gpu" (resolve_sim_backend)
 
 
 @dataclass
@@ -67,9 +68,30 @@ def _view_rng(base: int, split: str, task_pos: int, episode: int) -> np.random.G
     return np.random.default_rng([base, _SPLIT_IDS[split], task_pos, episode, 1_000_003])
 
 
+def resolve_sim_backend(name: str) -> str:
+    """``collect.sim_backend`` -> "cpu" or "gpu": auto is gpu when CUDA is available; gpu
+    without CUDA is a ConfigError. What "gpu" moves to the GPU: docs/scaling.md (ManiSkill
+    rendering only; physics and the motion planners stay on the CPU, one env per worker)."""
+    if name not in ("auto", "cpu", "gpu"):
+        raise ConfigError(f"bad value for 'collect.sim_backend': {name!r} (known: auto, cpu, gpu)")
+    if name == "cpu":
+        return "cpu"
+    import torch
+
+    if torch.cuda.is_available():
+        return "gpu"
+    if name == "gpu":
+        raise ConfigError("collect.sim_backend=gpu: the gpu backend needs CUDA, and torch sees no CUDA device "
+                          "here; use collect.sim_backend=cpu (or auto)")
+    return "cpu"
+
+
 def plan_jobs(cfg: CollectConfig, split: str) -> list[Job]:
     """Every episode job of ``split``, task-major (so a worker keeps one simulator scene)."""
     common = dict(resolution=cfg.resolution, base_seed=cfg.seed, max_retries=cfg.max_retries)
+    backend = resolve_sim_backend(cfg.sim_backend)
+    if backend != "cpu":
+        common["render_backend"] = backend
     jobs: list[Job] = []
     if split == "source":
         az = tuple(float(a) for a in cfg.source.azimuths)
@@ -103,7 +125,7 @@ def plan_jobs(cfg: CollectConfig, split: str) -> list[Job]:
 def run_job(job: Job) -> JobResult:
     """Generate one stored-quality episode, retrying failed expert runs with new seeds."""
     t0 = time.perf_counter()
-    source = cached_source(job.source)
+    source = cached_source(job.source, job.render_backend)
     cameras = {n: source.camera_pose(a, elevation=job.elevation) for n, a in zip(job.camera_names, job.azimuths)}
     failed: list[int] = []
     for attempt in range(job.max_retries + 1):
@@ -149,7 +171,11 @@ def collect_split(cfg: CollectConfig, split: str, progress=None) -> SplitSummary
     for name in sorted({j.source for j in jobs}):
         check_source(name)
     path = Path(cfg.out_dir) / f"{split}.h5"
-    meta = {"split": split, "collect": to_dict(cfg)}
+    # the CPU path records the collect parameters as it always did; a GPU-rendered store says so
+    recorded = {k: v for k, v in to_dict(cfg).items() if k != "sim_backend"}
+    meta = {"split": split, "collect": recorded}
+    if any(j.render_backend != "cpu" for j in jobs):
+        meta["render_backend"] = "gpu"
     task_id = progress.add_task(f"{split}", total=len(jobs)) if progress else None
     t0 = time.perf_counter()
     summary = SplitSummary(split, str(path), 0, 0, 0, 0, 0.0)

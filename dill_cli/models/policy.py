@@ -20,6 +20,7 @@ target is not given.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -207,6 +208,7 @@ def policy_loss(
     sigreg_directions: int = 256,
     sigreg_sigma: float = 1.0,
     generator: torch.Generator | None = None,
+    gather: Callable[[Tensor], Tensor] | None = None,
 ) -> dict[str, Tensor]:
     """L_policy and its terms (paper Eq. 8-10 / Appendix A.3).
 
@@ -220,6 +222,9 @@ def policy_loss(
         action_valid: optional (B, K_a) mask of real (not padded) action steps.
         sigreg_directions, sigreg_sigma, generator: SIGReg's M, sigma and direction RNG
             (pass a seeded generator: directions are then resampled every call).
+        gather: data-parallel training (``dill_cli.train.distributed.Dist.gather``):
+            concatenates every rank's rows, so that InfoNCE's negatives and SIGReg's
+            statistics are the global batch's; the per-sample L1 term stays local.
 
     Returns:
         ``loss`` (the weighted sum) and the unweighted terms present: ``act``, ``look``,
@@ -231,6 +236,7 @@ def policy_loss(
     """
     terms: dict[str, Tensor] = {}
     total = None
+    g = gather if gather is not None else (lambda x: x)
 
     def add(name: str, weight: float, value: Tensor) -> None:
         nonlocal total
@@ -242,12 +248,12 @@ def policy_loss(
     if l_look and target_task_latent is not None:
         if out.get("z_look") is None:
             raise ValueError("a lookahead target was given but the policy has no Lookahead Predictor (use_lookahead)")
-        add("look", l_look, info_nce(out["z_look"], target_task_latent.detach(), tau))
+        add("look", l_look, info_nce(g(out["z_look"]), g(target_task_latent.detach()), tau))
     if l_dis and target_domain_latent is not None:
         if out.get("z_curr") is None:
             raise ValueError("a domain latent was given but the policy has no Current Representation Head")
         z_curr = out["z_curr"]
-        u = torch.cat([z_curr, target_domain_latent.detach().to(z_curr.dtype)], dim=1)
+        u = g(torch.cat([z_curr, target_domain_latent.detach().to(z_curr.dtype)], dim=1))
         add("dis", l_dis, sigreg(u, num_directions=sigreg_directions, sigma=sigreg_sigma, generator=generator))
     if total is None:
         raise ValueError("policy_loss has no term to compute: every weight is 0 or every target missing")

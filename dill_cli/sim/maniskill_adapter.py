@@ -85,10 +85,13 @@ def sapien_camera_pose(pose: CameraPose) -> sapien.Pose:
     return sapien.Pose(p=gl[:3, 3].astype(np.float32), q=np.array([w, x, y, z], dtype=np.float32))
 
 
-def make_env(task_id: str, control_mode: str, obs_mode: str = "none", **kwargs) -> gym.Env:
-    """A single CPU-simulated, CPU-rendered ManiSkill env with an effectively unlimited horizon."""
+def make_env(task_id: str, control_mode: str, obs_mode: str = "none", render_backend: str = "cpu",
+             **kwargs) -> gym.Env:
+    """A single CPU-simulated ManiSkill env with an effectively unlimited horizon, rendered on
+    the CPU (``render_backend="cpu"``, lavapipe) or by SAPIEN on the CUDA device ("gpu")."""
     return gym.make(task_id, obs_mode=obs_mode, control_mode=control_mode, sim_backend="cpu",
-                    render_backend="cpu", num_envs=1, render_mode=None, max_episode_steps=1_000_000, **kwargs)
+                    render_backend=render_backend, num_envs=1, render_mode=None, max_episode_steps=1_000_000,
+                    **kwargs)
 
 
 class ManiSkillAdapter(SimAdapter):
@@ -101,13 +104,13 @@ class ManiSkillAdapter(SimAdapter):
     simulator = "maniskill"
 
     def __init__(self, task_id: str, instruction: str, resolution: int, cameras: dict[str, CameraPose],
-                 control_mode: str = EE_CONTROL_MODE, substeps: int = 1):
+                 control_mode: str = EE_CONTROL_MODE, substeps: int = 1, render_backend: str = "cpu"):
         super().__init__(task_id, instruction, resolution, {})
         if substeps < 1:
             raise ValueError("substeps must be >= 1")
         self.control_mode = control_mode
         self.substeps = int(substeps)
-        self.env = make_env(task_id, control_mode)
+        self.env = make_env(task_id, control_mode, render_backend=render_backend)
         self.env.reset(seed=0)  # builds the scene so that ids, links and poses exist
         self._u = self.env.unwrapped
         self._scene = self._u.scene

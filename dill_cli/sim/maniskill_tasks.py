@@ -122,10 +122,11 @@ class ManiSkillSource:
 
     simulator = "maniskill"
 
-    def __init__(self, task: str):
+    def __init__(self, task: str, render_backend: str = "cpu"):
         if task not in SPECS:
             raise ValueError(f"unknown ManiSkill task '{task}' (known: {', '.join(TASKS)})")
         self.task_id = task
+        self.render_backend = render_backend  # "cpu" (lavapipe) or "gpu" (SAPIEN on CUDA); physics: CPU
         self.spec = SPECS[task]
         self.instruction = self.spec.instruction
         self._adapter: ManiSkillAdapter | None = None  # built lazily: the first render compiles shaders
@@ -133,7 +134,8 @@ class ManiSkillSource:
     @property
     def adapter(self) -> ManiSkillAdapter:
         if self._adapter is None:
-            self._adapter = ManiSkillAdapter(self.task_id, self.instruction, 64, {}, control_mode="pd_joint_pos")
+            self._adapter = ManiSkillAdapter(self.task_id, self.instruction, 64, {}, control_mode="pd_joint_pos",
+                                             render_backend=self.render_backend)
         return self._adapter
 
     def _solver(self) -> Callable:
@@ -203,6 +205,7 @@ class ManiSkillSource:
             self._adapter = None
 
 
-def make_source(task: str) -> ManiSkillSource:
-    """The episode source for ManiSkill task ``task`` (one of :data:`TASKS`)."""
-    return ManiSkillSource(task)
+def make_source(task: str, render_backend: str = "cpu") -> ManiSkillSource:
+    """The episode source for ManiSkill task ``task`` (one of :data:`TASKS`), rendered with
+    ``render_backend`` ("cpu" or "gpu"; the planners always simulate on the CPU)."""
+    return ManiSkillSource(task, render_backend)

@@ -45,23 +45,28 @@ def check_source(name: str) -> None:
         raise UnknownSourceError(f"unknown {family} task '{task}' (known: {', '.join(tasks)})")
 
 
-def make_source(name: str) -> EpisodeSource:
-    """Build the episode source ``<family>/<task>``."""
+def make_source(name: str, render_backend: str = "cpu") -> EpisodeSource:
+    """Build the episode source ``<family>/<task>``. ``render_backend="gpu"`` renders the
+    ManiSkill family with SAPIEN on the CUDA device; MuJoCo (robosuite, the suite) renders
+    through ``MUJOCO_GL`` whatever the setting."""
     check_source(name)
     family, task = split_name(name)
+    if render_backend != "cpu" and family == "maniskill":
+        return _module(family).make_source(task, render_backend=render_backend)
     return _module(family).make_source(task)
 
 
-_CACHE: dict[str, EpisodeSource] = {}
+_CACHE: dict[object, EpisodeSource] = {}
 
 
-def cached_source(name: str) -> EpisodeSource:
+def cached_source(name: str, render_backend: str = "cpu") -> EpisodeSource:
     """One live simulator scene per process: switching to another task closes the previous one
     (each scene holds hundreds of MB and a renderer)."""
-    if name not in _CACHE:
+    key = name if render_backend == "cpu" else (name, render_backend)
+    if key not in _CACHE:
         close_cached_sources()
-        _CACHE[name] = make_source(name)
-    return _CACHE[name]
+        _CACHE[key] = make_source(name, render_backend)
+    return _CACHE[key]
 
 
 def close_cached_sources() -> None:

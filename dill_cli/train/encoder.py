@@ -14,6 +14,11 @@ Every step is a pure function of (params, step): batches come from
 :func:`~dill_cli.data.pairs.batch_indices` and SIGReg's directions from a generator
 seeded by the step, so a run resumed from its last checkpoint continues exactly as the
 uninterrupted run would have.
+
+Under ``torchrun`` the step is data-parallel (:mod:`dill_cli.train.distributed`): each rank
+materialises its contiguous slice of the step's global batch and runs the encoder passes
+on it (:class:`_Objective`, wrapped in DDP); the losses are computed on the latents gathered
+from every rank, so every term equals the single-process value on the global batch.
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ from dill_cli.errors import ConfigError, DataError
 from dill_cli.losses import info_nce, sigreg
 from dill_cli.models.encoders import EncoderConfig, TaskDomainEncoder, build_encoder
 from dill_cli.train.checkpoint import load_checkpoint, save_checkpoint, warmup_cosine
+from dill_cli.train.distributed import Dist, distributed, to_device
 from dill_cli.train.plots import plot_history
 
 ENCODER_FILE, LAST_FILE = "encoder.pt", "last.pt"
@@ -52,23 +58,49 @@ def load_encoder(path: str | Path) -> tuple[TaskDomainEncoder, dict]:
     return model, ck
 
 
-def tdd_loss(model: TaskDomainEncoder, task: torch.Tensor, domain: torch.Tensor, cfg: PretrainEncoderConfig,
-             generator: torch.Generator) -> dict[str, torch.Tensor]:
-    """The three terms of L_TDD and their weighted sum on one collated batch.
+def tdd_embeddings(model: TaskDomainEncoder, task: torch.Tensor, domain: torch.Tensor) -> dict[str, torch.Tensor]:
+    """The encoder passes of one L_TDD step (the half of :func:`tdd_loss` that DDP wraps).
 
     ``task``: (2B, 2, T, 3, H, W) task-positive pairs; ``domain``: (4B, 2, ...) domain pairs.
+    Returns ``zt`` (2B, 2, D), ``zd`` (4B, 2, D), and the other branch on the anchors:
+    ``dom_of_task`` = E_dom(task anchors), ``task_of_dom`` = E_task(domain anchors).
+    """
+    return {"zt": model.encode_task(task.flatten(0, 1)).unflatten(0, (len(task), 2)),
+            "zd": model.encode_domain(domain.flatten(0, 1)).unflatten(0, (len(domain), 2)),
+            "dom_of_task": model.encode_domain(task[:, 0]),
+            "task_of_dom": model.encode_task(domain[:, 0])}
+
+
+def _same(x: torch.Tensor) -> torch.Tensor:
+    return x
+
+
+def tdd_terms(emb: dict[str, torch.Tensor], cfg: PretrainEncoderConfig, generator: torch.Generator,
+              gather: Callable[[torch.Tensor], torch.Tensor] = _same) -> dict[str, torch.Tensor]:
+    """The three terms of L_TDD and their weighted sum, in float32, from :func:`tdd_embeddings`.
+
+    ``gather`` (DDP: :meth:`~dill_cli.train.distributed.Dist.gather`) concatenates every
+    rank's rows, so that InfoNCE's negatives and SIGReg's statistics are the global batch's.
     SIGReg sees u = [z_task; z_dom] of the same clips: the anchors of both kinds of pair.
     """
-    zt = model.encode_task(task.flatten(0, 1)).unflatten(0, (len(task), 2))
-    zd = model.encode_domain(domain.flatten(0, 1)).unflatten(0, (len(domain), 2))
+    zt, zd = gather(emb["zt"].float()), gather(emb["zd"].float())
     l_task = info_nce(zt[:, 0], zt[:, 1], cfg.tau)
     l_dom = info_nce(zd[:, 0], zd[:, 1], cfg.tau)
     # the other branch on the anchors, so that every u_i pairs two latents of one clip
-    u = torch.cat([torch.cat([zt[:, 0], model.encode_domain(task[:, 0])], 1),
-                   torch.cat([model.encode_task(domain[:, 0]), zd[:, 0]], 1)], 0)
+    u = torch.cat([torch.cat([zt[:, 0], gather(emb["dom_of_task"].float())], 1),
+                   torch.cat([gather(emb["task_of_dom"].float()), zd[:, 0]], 1)], 0)
     l_dis = sigreg(u, num_directions=cfg.sigreg_directions, sigma=cfg.sigreg_sigma, generator=generator)
     total = cfg.l_task * l_task + cfg.l_dom * l_dom + cfg.l_dis * l_dis
     return {"loss": total, "task": l_task, "dom": l_dom, "dis": l_dis}
+
+
+def tdd_loss(model: TaskDomainEncoder, task: torch.Tensor, domain: torch.Tensor, cfg: PretrainEncoderConfig,
+             generator: torch.Generator) -> dict[str, torch.Tensor]:
+    """The three terms of L_TDD and their weighted sum on one collated batch (one process).
+
+    ``task``: (2B, 2, T, 3, H, W) task-positive pairs; ``domain``: (4B, 2, ...) domain pairs.
+    """
+    return tdd_terms(tdd_embeddings(model, task, domain), cfg, generator)
 
 
 def _open_data(cfg: PretrainEncoderConfig):
@@ -94,23 +126,58 @@ def _open_data(cfg: PretrainEncoderConfig):
 OBJECTIVES = ("tdd", "entangled")
 
 
-def entangled_loss(model: TaskDomainEncoder, pairs: torch.Tensor, cfg: PretrainEncoderConfig) -> dict[str, torch.Tensor]:
-    """Time-contrastive InfoNCE of the task branch on untransformed window pairs (B, 2, T, 3, H, W)."""
-    z = model.encode_task(pairs.flatten(0, 1)).unflatten(0, (len(pairs), 2))
+def entangled_embeddings(model: TaskDomainEncoder, pairs: torch.Tensor) -> dict[str, torch.Tensor]:
+    """Task-branch latents (B, 2, D) of untransformed window pairs (B, 2, T, 3, H, W)."""
+    return {"z": model.encode_task(pairs.flatten(0, 1)).unflatten(0, (len(pairs), 2))}
+
+
+def entangled_terms(emb: dict[str, torch.Tensor], cfg: PretrainEncoderConfig,
+                    gather: Callable[[torch.Tensor], torch.Tensor] = _same) -> dict[str, torch.Tensor]:
+    """Time-contrastive InfoNCE (float32) of :func:`entangled_embeddings`, over the global batch."""
+    z = gather(emb["z"].float())
     l_task = info_nce(z[:, 0], z[:, 1], cfg.tau)
     return {"loss": l_task, "task": l_task}
 
 
-def _batch(ds, step: int, cfg: PretrainEncoderConfig, objective: str = "tdd") -> dict:
-    """The pairs of training step ``step``."""
+def entangled_loss(model: TaskDomainEncoder, pairs: torch.Tensor, cfg: PretrainEncoderConfig) -> dict[str, torch.Tensor]:
+    """Time-contrastive InfoNCE of the task branch on untransformed window pairs (B, 2, T, 3, H, W)."""
+    return entangled_terms(entangled_embeddings(model, pairs), cfg)
+
+
+class _Objective(torch.nn.Module):
+    """One step's encoder passes as a single module call: DDP hooks ``forward``, so the
+    passes of ``encode_task`` / ``encode_domain`` must run inside it to be synchronised."""
+
+    def __init__(self, model: TaskDomainEncoder, objective: str):
+        super().__init__()
+        self.model, self.objective = model, objective
+
+    def forward(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        if self.objective == "entangled":
+            return entangled_embeddings(self.model, batch["pairs"])
+        return tdd_embeddings(self.model, batch["task"], batch["domain"])
+
+
+def _global_batches(cfg: PretrainEncoderConfig, objective: str) -> dict[str, int]:
+    """Items per step of each kind (summed over the ranks), keyed by their parameter."""
+    if objective == "entangled":
+        return {"pretrain_encoder.task_batch": 2 * cfg.task_batch}
+    return {"pretrain_encoder.task_batch": cfg.task_batch, "pretrain_encoder.domain_batch": cfg.domain_batch}
+
+
+def _batch(ds, step: int, cfg: PretrainEncoderConfig, objective: str = "tdd",
+           shard: Callable[[np.ndarray], np.ndarray] | None = None) -> dict:
+    """The pairs of training step ``step``; with ``shard`` (DDP), only this rank's slice of
+    the global batch is materialised."""
     from dill_cli.data.pairs import batch_indices, stack_pairs
 
+    shard = shard or (lambda idx: idx)
     # the entangled encoder sees as many clips per step as L_TDD's task pairs do
-    ti = batch_indices(len(ds), cfg.task_batch * (2 if objective == "entangled" else 1), step, cfg.seed)
+    ti = shard(batch_indices(len(ds), cfg.task_batch * (2 if objective == "entangled" else 1), step, cfg.seed))
     if objective == "entangled":
         return {"pairs": torch.from_numpy(np.ascontiguousarray(
             np.stack([ds.window_pair(int(i)) for i in ti]).transpose(0, 1, 2, 5, 3, 4)))}
-    di = batch_indices(ds.num_domain_items, cfg.domain_batch, step, cfg.seed + 1)
+    di = shard(batch_indices(ds.num_domain_items, cfg.domain_batch, step, cfg.seed + 1))
     return {"task": stack_pairs([ds.task_item(int(i)) for i in ti]),
             "domain": stack_pairs([ds.domain_item(int(i)) for i in di])}
 
@@ -125,18 +192,30 @@ def output_dirs(cfg: PretrainEncoderConfig, objective: str = "tdd") -> tuple[Pat
 
 
 def run_pretrain_encoder(cfg: PretrainEncoderConfig, resume: bool = False,
-                         on_step: Callable[[int, dict], None] | None = None, objective: str = "tdd") -> dict:
+                         on_step: Callable[[int, dict], None] | None = None, objective: str = "tdd",
+                         device: str = "auto") -> dict:
     """Train, checkpointing atomically every ``checkpoint_every`` steps; returns the metrics.
 
     ``objective``: "tdd" (the Task-Domain Encoder, L_TDD) or "entangled" (the baseline
-    encoder, see the module docstring)."""
+    encoder, see the module docstring). ``device``: auto | cpu | cuda. Under torchrun the
+    run is data-parallel (:mod:`dill_cli.train.distributed`): the same losses as one
+    process on the same global batch; rank 0 alone writes files and calls ``on_step``."""
+    output_dirs(cfg, objective)  # an unknown objective fails before anything starts
+    with distributed(device) as dist:
+        return _train(cfg, resume, on_step, objective, dist)
+
+
+def _train(cfg: PretrainEncoderConfig, resume: bool, on_step: Callable[[int, dict], None] | None, objective: str,
+           dist: Dist) -> dict:
     from dill_cli.atomic import write_text_atomic
 
     out, reports = output_dirs(cfg, objective)
+    for key, size in _global_batches(cfg, objective).items():
+        dist.check_divisible(size, key)
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     ds = _open_data(cfg)
-    model = build_encoder(encoder_config(cfg))
+    model = build_encoder(encoder_config(cfg)).to(dist.device)
     params = [p for p in model.parameters() if p.requires_grad]
     opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: warmup_cosine(s, cfg.steps, cfg.warmup_steps))
@@ -149,33 +228,40 @@ def run_pretrain_encoder(cfg: PretrainEncoderConfig, resume: bool = False,
         opt.load_state_dict(ck["opt"])
         sched.load_state_dict(ck["sched"])
         start, history = int(ck["step"]), ck["history"]
+    # the entangled objective never runs the domain branch: DDP must not wait for its gradients
+    net = dist.wrap(_Objective(model, objective), find_unused_parameters=objective == "entangled")
 
     def checkpoint(step: int) -> None:
-        save_checkpoint(out / LAST_FILE, {"model": model.state_dict(), "opt": opt.state_dict(),
-                                          "sched": sched.state_dict(), "step": step, "history": history,
-                                          "config": to_dict(cfg), "objective": objective})
+        if dist.is_main:
+            save_checkpoint(out / LAST_FILE, {"model": model.state_dict(), "opt": opt.state_dict(),
+                                              "sched": sched.state_dict(), "step": step, "history": history,
+                                              "config": to_dict(cfg), "objective": objective})
+        dist.barrier()
 
     t_data = t_step = 0.0
     model.train()
     for step in range(start, cfg.steps):
         t0 = time.perf_counter()
-        batch = _batch(ds, step, cfg, objective)
+        batch = to_device(_batch(ds, step, cfg, objective, dist.shard), dist.device)
         t1 = time.perf_counter()
+        with dist.autocast():
+            emb = net(batch)
+        # losses in float32, on the global batch (gathered; see Dist.gather for the gradients)
         if objective == "entangled":
-            losses = entangled_loss(model, batch["pairs"], cfg)
+            losses = entangled_terms(emb, cfg, dist.gather)
         else:
             gen = torch.Generator().manual_seed(cfg.seed * 1_000_003 + step)
-            losses = tdd_loss(model, batch["task"], batch["domain"], cfg, gen)
+            losses = tdd_terms(emb, cfg, gen, dist.gather)
         opt.zero_grad(set_to_none=True)
         losses["loss"].backward()
         opt.step()
         sched.step()
         t2 = time.perf_counter()
         t_data, t_step = t_data + (t1 - t0), t_step + (t2 - t0)
-        row = {k: float(v.detach()) for k, v in losses.items()}
+        row = dist.mean(losses)
         row["lr"] = float(sched.get_last_lr()[0])
         history.append(row)
-        if on_step:
+        if on_step and dist.is_main:
             on_step(step, row)
         if (step + 1) % cfg.checkpoint_every == 0 or step + 1 == cfg.steps:
             checkpoint(step + 1)
@@ -190,15 +276,17 @@ def run_pretrain_encoder(cfg: PretrainEncoderConfig, resume: bool = False,
         "clips_per_step": clips,
         "seconds_per_step": t_step / max(1, done), "data_share": t_data / max(t_step, 1e-9),
         "clips_per_s": clips * done / max(t_step, 1e-9),
+        "world_size": dist.world_size, "device": dist.device.type,
     }
-    save_checkpoint(out / ENCODER_FILE, {"kind": "task_domain_encoder", "model": model.state_dict(),
-                                         "encoder_config": dataclasses.asdict(encoder_config(cfg)),
-                                         "config": to_dict(cfg), "metrics": metrics, "objective": objective,
-                                         # the clip geometry the encoder was trained on: policy targets must match it
-                                         "chunk_len": ds.T, "frame_stride": ds.stride})
-    write_text_atomic(reports / "metrics.json", json.dumps(metrics, indent=2) + "\n")
-    write_text_atomic(reports / "history.json", json.dumps(history) + "\n")
-    plot_history(history, reports / "loss.png",
-                 {"task": "L_task (InfoNCE)", "dom": "L_dom (InfoNCE)", "dis": "L_dis (SIGReg)"})
+    if dist.is_main:
+        save_checkpoint(out / ENCODER_FILE, {"kind": "task_domain_encoder", "model": model.state_dict(),
+                                             "encoder_config": dataclasses.asdict(encoder_config(cfg)),
+                                             "config": to_dict(cfg), "metrics": metrics, "objective": objective,
+                                             # the clip geometry the encoder was trained on: policy targets match it
+                                             "chunk_len": ds.T, "frame_stride": ds.stride})
+        write_text_atomic(reports / "metrics.json", json.dumps(metrics, indent=2) + "\n")
+        write_text_atomic(reports / "history.json", json.dumps(history) + "\n")
+        plot_history(history, reports / "loss.png",
+                     {"task": "L_task (InfoNCE)", "dom": "L_dom (InfoNCE)", "dis": "L_dis (SIGReg)"})
+    dist.barrier()
     return metrics
-

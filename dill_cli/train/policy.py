@@ -13,6 +13,12 @@ SA variants see a fixed set of augmented versions of each, :class:`Augment`); fi
 reads one downstream split of the suite, starting from the variant's pretrained policy
 (its vocabulary grown with the split's words). Every step is a pure function of (params,
 step), so ``--resume`` after a kill continues exactly as the uninterrupted run.
+
+Under ``torchrun`` the step is data-parallel (:mod:`dill_cli.train.distributed`): rank 0
+computes and caches the targets while the others wait (then load the cache); each rank
+materialises its contiguous slice of the step's global batch; L_look's InfoNCE and L_dis's
+SIGReg are computed on the latents gathered from every rank (the global batch's losses),
+L_act on the local slice (DDP's gradient average makes it the global mean).
 """
 
 from __future__ import annotations
@@ -34,6 +40,7 @@ from dill_cli.errors import ConfigError, DataError
 from dill_cli.models.policy import DillPolicy, PolicyConfig, build_policy, policy_loss
 from dill_cli.models.tokenizer import Tokenizer
 from dill_cli.train.checkpoint import load_checkpoint, save_checkpoint, warmup_cosine
+from dill_cli.train.distributed import Dist, distributed, to_device
 from dill_cli.train.plots import plot_history
 from dill_cli.train.policy_io import read_policy, save_policy
 from dill_cli.train.variants import SPLITS, Variant, get_variant
@@ -74,9 +81,42 @@ def _chunk_geometry(encoder_path: str) -> tuple[int, int]:
     return int(meta["chunk_len"]), int(meta["frame_stride"])
 
 
+class _DeviceEncoder:
+    """The frozen encoder of ``path`` on an accelerator, as :func:`cache_targets` uses it:
+    loaded on first use (a cache hit never loads it), CPU clips in, float32 CPU latents
+    out, bf16 autocast on CUDA. The CPU path does not use it (the encoder runs as loaded)."""
+
+    def __init__(self, path: str, device: torch.device):
+        self.path, self.device, self.training, self._model = path, device, False, None
+
+    def eval(self) -> "_DeviceEncoder":
+        self.training = False
+        return self
+
+    def train(self, mode: bool = True) -> "_DeviceEncoder":
+        self.training = mode
+        return self
+
+    def _encode(self, branch: str, clips: torch.Tensor) -> torch.Tensor:
+        if self._model is None:
+            from dill_cli.train.encoder import load_encoder
+
+            self._model = load_encoder(self.path)[0].to(self.device)
+        with torch.no_grad(), Dist(device=self.device).autocast():
+            z = getattr(self._model, branch)(clips.to(self.device, non_blocking=True))
+        return z.float().cpu()
+
+    def encode_task(self, clips: torch.Tensor) -> torch.Tensor:
+        return self._encode("encode_task", clips)
+
+    def encode_domain(self, clips: torch.Tensor) -> torch.Tensor:
+        return self._encode("encode_domain", clips)
+
+
 def prepare_data(cfg: TrainPolicyConfig, variant: Variant, split: str | None, d_z: int, chunk: int,
-                 progress: Progress | None = None) -> PolicyData:
-    """Index the stage's dataset and load (or compute and cache) the variant's targets."""
+                 progress: Progress | None = None, device: torch.device | None = None) -> PolicyData:
+    """Index the stage's dataset and load (or compute and cache) the variant's targets
+    (with the frozen encoder on ``device``; default: the CPU)."""
     from dill_cli.data.pairs import FrameBank
     from dill_cli.data.store import EpisodeStore
 
@@ -135,8 +175,9 @@ def prepare_data(cfg: TrainPolicyConfig, variant: Variant, split: str | None, d_
             if progress:
                 progress(what, done[0], len(samples))
 
+        on_device = {} if device is None or device.type == "cpu" else {"encoder": _DeviceEncoder(path, device)}
         got, hit = load_or_compute_targets(path, stores, bank, samples, cache, augment=augment, keys=keys,
-                                           progress=tick)
+                                           progress=tick, **on_device)
         hits.append(hit)
         dims = {v.shape[-1] for v in got.values()}
         if dims != {d_z}:
@@ -156,16 +197,24 @@ def _policy_config(model_cfg: PolicyModelConfig) -> PolicyConfig:
     return PolicyConfig(**to_dict(model_cfg))
 
 
+def _new_tokenizer(model_cfg: PolicyModelConfig, instructions: list[str]):
+    """The small backbone's word vocabulary of the instructions, or the Qwen2.5-VL tokenizer
+    (from ``policy.qwen_model``, offline when ``policy.local_files_only``)."""
+    if model_cfg.backbone == "small":
+        return Tokenizer.build(instructions, max_len=model_cfg.max_text_len)
+    from dill_cli.models.hf_tokenizer import HFTokenizer
+
+    return HFTokenizer.load(model_cfg.qwen_model, max_len=model_cfg.max_text_len,
+                            local_files_only=model_cfg.local_files_only)
+
+
 def _initial_model(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant: Variant, split: str | None,
                    instructions: list[str]) -> tuple[DillPolicy, Tokenizer, dict]:
     """The model to train: fresh for pretraining (or ``init: scratch``), else the variant's
     pretrained policy with its vocabulary grown by the split's instructions."""
-    if model_cfg.backbone != "small":
-        raise ConfigError(f"training the {model_cfg.backbone} backbone needs its own tokenizer, "
-                          "which this release does not wire into the trainer yet (use policy.backbone=small)")
     torch.manual_seed(cfg.seed)
     if split is None or cfg.init == "scratch":
-        tok = Tokenizer.build(instructions, max_len=model_cfg.max_text_len)
+        tok = _new_tokenizer(model_cfg, instructions)
         return build_policy(_policy_config(model_cfg), tok.vocab_size), tok, {"init": "scratch"}
     src = run_dir(cfg, variant.name, None) / POLICY_FILE
     if not src.exists():
@@ -174,26 +223,41 @@ def _initial_model(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant
     model, tok, _, meta = read_policy(src)
     if meta.get("variant") != variant.name:
         raise DataError(f"{src}: holds variant {meta.get('variant')!r}, not {variant.name!r}")
-    tok = tok.extend(instructions)
-    model.backbone.resize_vocab(tok.vocab_size)
+    if isinstance(tok, Tokenizer):  # a sub-word tokenizer (Qwen's) has a fixed vocabulary: nothing to grow
+        tok = tok.extend(instructions)
+        model.backbone.resize_vocab(tok.vocab_size)
     return model, tok, {"init": str(src)}
 
 
 def _run(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant_name: str, split: str | None,
-         resume: bool, on_step: Callable[[int, dict], None] | None, progress: Progress | None) -> dict:
-    from dill_cli.atomic import write_text_atomic
-
+         resume: bool, on_step: Callable[[int, dict], None] | None, progress: Progress | None,
+         device: str = "auto") -> dict:
     variant = get_variant(variant_name)
     if split is not None and split not in SPLITS:
         raise ConfigError(f"unknown split '{split}' (known: {', '.join(SPLITS)})")
+    with distributed(device) as dist:
+        return _train(cfg, model_cfg, variant, split, resume, on_step, progress, dist)
+
+
+def _train(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant: Variant, split: str | None,
+           resume: bool, on_step: Callable[[int, dict], None] | None, progress: Progress | None, dist: Dist) -> dict:
+    from dill_cli.atomic import write_text_atomic
+
+    stage = "pretrain" if split is None else "finetune"
+    dist.check_divisible(cfg.batch, f"{'pretrain_policy' if split is None else 'finetune'}.batch")
     torch.set_num_threads(cfg.threads)
     out = run_dir(cfg, variant.name, split)
-    stage = "pretrain" if split is None else "finetune"
-    data = prepare_data(cfg, variant, split, model_cfg.d_z, model_cfg.chunk, progress)
+    with dist.main_first():  # rank 0 computes and caches the targets; the others then load them
+        data = prepare_data(cfg, variant, split, model_cfg.d_z, model_cfg.chunk, progress if dist.is_main else None,
+                            dist.device)
     model, tok, init = _initial_model(cfg, model_cfg, variant, split, sorted(set(data.samples.instructions.values())))
+    p_dim = model.cfg.proprio_dim
+    if p_dim > data.samples.proprio_dim:
+        raise ConfigError(f"policy.proprio_dim={p_dim} but the dataset's proprioception has {data.samples.proprio_dim} dims")
     if model.cfg.chunk != data.samples.action_horizon:
         raise DataError(f"the pretrained policy predicts chunks of {model.cfg.chunk}, policy.chunk is "
                         f"{data.samples.action_horizon}")
+    model.to(dist.device)
     opt = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad], lr=cfg.lr,
                             weight_decay=cfg.weight_decay)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: warmup_cosine(s, cfg.steps, cfg.warmup_steps))
@@ -208,34 +272,42 @@ def _run(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant_name: str
         opt.load_state_dict(ck["opt"])
         sched.load_state_dict(ck["sched"])
         start, history = int(ck["step"]), ck["history"]
+    net = dist.wrap(model)
 
     def checkpoint(step: int) -> None:
-        save_checkpoint(out / LAST_FILE, {"model": model.state_dict(), "opt": opt.state_dict(),
-                                          "sched": sched.state_dict(), "step": step, "history": history, **identity})
+        if dist.is_main:
+            save_checkpoint(out / LAST_FILE, {"model": model.state_dict(), "opt": opt.state_dict(),
+                                              "sched": sched.state_dict(), "step": step, "history": history,
+                                              **identity})
+        dist.barrier()
 
-    # --- the loop: batch, forward, L_policy, step -------------------------------------------------
+    # --- the loop: batch (this rank's slice), forward, L_policy, step -----------------------------
     t_data = t_step = 0.0
     model.train()
     for step in range(start, cfg.steps):
         t0 = time.perf_counter()
-        idx = sample_batch_indices(data.samples, cfg.batch, step, cfg.seed)
-        b = make_batch(data.samples, idx, data.bank, tok, data.stats, data.targets, data.augment, step)
+        idx = dist.shard(sample_batch_indices(data.samples, cfg.batch, step, cfg.seed))
+        b = to_device(make_batch(data.samples, idx, data.bank, tok, data.stats, data.targets, data.augment, step),
+                      dist.device)
         t1 = time.perf_counter()
-        out_ = model(b["images"], b["ids"], b["mask"])
+        with dist.autocast():
+            out_ = net(b["images"], b["ids"], b["mask"], b["proprio"][:, :p_dim] if p_dim else None)
+        out_ = {k: v.float() if torch.is_tensor(v) else v for k, v in out_.items()}  # losses in float32
         losses = policy_loss(out_, b["actions"], b.get("look"), b.get("dom"), l_act=cfg.l_act, l_look=cfg.l_look,
                              l_dis=cfg.l_dis, tau=cfg.tau, action_valid=b["action_valid"],
                              sigreg_directions=cfg.sigreg_directions, sigreg_sigma=cfg.sigreg_sigma,
-                             generator=torch.Generator().manual_seed(cfg.seed * 1_000_003 + step))
+                             generator=torch.Generator().manual_seed(cfg.seed * 1_000_003 + step),
+                             gather=dist.gather)
         opt.zero_grad(set_to_none=True)
         losses["loss"].backward()
         opt.step()
         sched.step()
         t2 = time.perf_counter()
         t_data, t_step = t_data + (t1 - t0), t_step + (t2 - t0)
-        row = {k: float(v.detach()) for k, v in losses.items()}
+        row = dist.mean(losses)
         row["lr"] = float(sched.get_last_lr()[0])
         history.append(row)
-        if on_step:
+        if on_step and dist.is_main:
             on_step(step, row)
         if (step + 1) % cfg.checkpoint_every == 0 or step + 1 == cfg.steps:
             checkpoint(step + 1)
@@ -251,29 +323,36 @@ def _run(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant_name: str
         "final": {k: float(np.mean([r[k] for r in tail])) for k in tail[-1] if k != "lr"},
         "seconds_per_step": t_step / max(1, done), "data_share": t_data / max(t_step, 1e-9),
         "train_seconds": t_step, "target_seconds": data.cache_seconds, "targets_from_cache": data.from_cache,
+        "world_size": dist.world_size, "device": dist.device.type,
         **init,
     }
     model.eval()
-    save_policy(out / POLICY_FILE, model, tok, data.stats, variant=variant.name, stage=stage, split=split,
-                resolution=data.resolution, replan_every=cfg.replan_every, extra={"metrics": metrics, **identity})
-    name = stage if split is None else split
-    reports = Path(cfg.reports_dir) / variant.name
-    write_text_atomic(reports / f"{name}.json", json.dumps(metrics, indent=2) + "\n")
-    plot_history(history, reports / f"{name}_loss.png",
-                 {"act": "L_act (L1)", "look": "L_look (InfoNCE)", "dis": "L_dis (SIGReg)"}, f"{variant.label}: {name}")
+    if dist.is_main:
+        save_policy(out / POLICY_FILE, model, tok, data.stats, variant=variant.name, stage=stage, split=split,
+                    resolution=data.resolution, replan_every=cfg.replan_every, extra={"metrics": metrics, **identity})
+        name = stage if split is None else split
+        reports = Path(cfg.reports_dir) / variant.name
+        write_text_atomic(reports / f"{name}.json", json.dumps(metrics, indent=2) + "\n")
+        plot_history(history, reports / f"{name}_loss.png",
+                     {"act": "L_act (L1)", "look": "L_look (InfoNCE)", "dis": "L_dis (SIGReg)"},
+                     f"{variant.label}: {name}")
+    dist.barrier()
     return metrics
 
 
 def run_pretrain_policy(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant: str, resume: bool = False,
-                        on_step: Callable[[int, dict], None] | None = None, progress: Progress | None = None) -> dict:
+                        on_step: Callable[[int, dict], None] | None = None, progress: Progress | None = None,
+                        device: str = "auto") -> dict:
     """Pretrain ``variant`` on the source collection; returns the metrics (also in
-    ``<reports_dir>/<variant>/pretrain.json``)."""
-    return _run(cfg, model_cfg, variant, None, resume, on_step, progress)
+    ``<reports_dir>/<variant>/pretrain.json``). ``device``: auto | cpu | cuda; under
+    torchrun, data-parallel (rank 0 writes the files and calls ``on_step``)."""
+    return _run(cfg, model_cfg, variant, None, resume, on_step, progress, device)
 
 
 def run_finetune(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant: str, split: str,
                  resume: bool = False, on_step: Callable[[int, dict], None] | None = None,
-                 progress: Progress | None = None) -> dict:
-    """Tune ``variant`` on downstream ``split`` (``confounded`` or ``original``)."""
-    return _run(cfg, model_cfg, variant, split, resume, on_step, progress)
+                 progress: Progress | None = None, device: str = "auto") -> dict:
+    """Tune ``variant`` on downstream ``split`` (``confounded`` or ``original``); see
+    :func:`run_pretrain_policy` for ``device`` and DDP."""
+    return _run(cfg, model_cfg, variant, split, resume, on_step, progress, device)
 

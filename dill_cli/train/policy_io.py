@@ -57,7 +57,9 @@ def read_policy(path: str | Path) -> tuple[DillPolicy, Tokenizer, ActionStats, d
     if ck.get("kind") != POLICY_KIND:
         raise DataError(f"{path}: not a dill policy checkpoint (kind {ck.get('kind')!r})")
     try:
-        tokenizer = Tokenizer.from_dict(ck["tokenizer"])
+        from dill_cli.models.hf_tokenizer import tokenizer_from_dict
+
+        tokenizer = tokenizer_from_dict(ck["tokenizer"])
         model = build_policy(_policy_config(ck["policy_config"]), tokenizer.vocab_size)
         model.load_state_dict(ck["model"])
         stats = ActionStats.from_dict(ck["action_stats"])
@@ -76,8 +78,11 @@ class LoadedPolicy:
     """
 
     def __init__(self, model: DillPolicy, tokenizer: Tokenizer, stats: ActionStats, meta: dict[str, Any],
-                 camera: str | None = None):
-        self.model, self.tokenizer, self.stats, self.meta = model, tokenizer, stats, meta
+                 camera: str | None = None, device: torch.device | str = "cpu"):
+        from dill_cli.train.distributed import resolve_device
+
+        self.device = resolve_device(device)
+        self.model, self.tokenizer, self.stats, self.meta = model.to(self.device), tokenizer, stats, meta
         self.camera = camera
         self.resolution = int(meta.get("resolution", 0))
         self.replan_every = int(meta.get("replan_every", 1))
@@ -86,7 +91,8 @@ class LoadedPolicy:
     def reset(self) -> None:
         """The policy is stateless between chunks; nothing to forget."""
 
-    def _inputs(self, observation: Observation, instruction: str) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def _inputs(self, observation: Observation, instruction: str) -> tuple[torch.Tensor, ...]:
+        """(images, ids, mask[, proprio]) of one observation, on the policy's device."""
         frames = observation.frames
         if self.camera is not None:
             if self.camera not in frames:
@@ -101,25 +107,33 @@ class LoadedPolicy:
                             f"got {rgb.shape[1]}x{rgb.shape[0]}")
         images = torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1)))[None]
         ids, mask = self.tokenizer.encode([instruction])
-        return images, ids, mask
+        inputs = [images, ids, mask]
+        p_dim = self.model.cfg.proprio_dim
+        if p_dim:
+            p = np.asarray(observation.proprio, dtype=np.float32).reshape(-1)
+            if len(p) < p_dim:
+                raise DataError(f"the policy reads {p_dim} proprioception dims, the observation has {len(p)}")
+            inputs.append(torch.from_numpy(p[:p_dim].copy())[None])
+        if self.device.type != "cpu":
+            inputs = [t.to(self.device) for t in inputs]
+        return tuple(inputs)
 
     @torch.no_grad()
     def predict_chunk(self, observation: Observation, instruction: str) -> np.ndarray:
-        images, ids, mask = self._inputs(observation, instruction)
-        chunk = self.model.act(images, ids, mask)[0]
-        return np.asarray(self.stats.denormalize(chunk.float()).numpy(), dtype=np.float32)
+        chunk = self.model.act(*self._inputs(observation, instruction))[0]
+        return np.asarray(self.stats.denormalize(chunk.float().cpu()).numpy(), dtype=np.float32)
 
     @torch.no_grad()
     def latent(self, observation: Observation, instruction: str) -> np.ndarray:
         """The action-conditioning latent (``[z_look; z_curr]``), for the probes."""
-        images, ids, mask = self._inputs(observation, instruction)
-        return self.model(images, ids, mask)["cond"][0].float().numpy()
+        return self.model(*self._inputs(observation, instruction))["cond"][0].float().cpu().numpy()
 
 
-def load_policy(path: str | Path, camera: str | None = None) -> LoadedPolicy:
-    """The policy in ``path`` (a ``policy.pt``) ready for closed-loop use."""
+def load_policy(path: str | Path, camera: str | None = None, device: torch.device | str = "cpu") -> LoadedPolicy:
+    """The policy in ``path`` (a ``policy.pt``) ready for closed-loop use, on ``device``
+    (cpu, the default; cuda; or auto = cuda if available). Inference runs in float32."""
     model, tokenizer, stats, meta = read_policy(path)
-    return LoadedPolicy(model, tokenizer, stats, meta, camera)
+    return LoadedPolicy(model, tokenizer, stats, meta, camera, device)
 
 
 def load_controller(path: str | Path, replan_every: int | None = None, camera: str | None = None) -> RecedingHorizon:
