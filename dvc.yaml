@@ -71,9 +71,13 @@ stages:
       deps:
         - data/encoder/encoder.pt
         - data/pairs.npz
-        - dill_cli/probe
+        - dill_cli/probe/similarity.py
       params:
-        - probe
+        - probe.seed
+        - probe.data_dir
+        - probe.encoder
+        - probe.clips_per_episode
+        - probe.conditions
       outs:
         - reports/probe/${item}_hist.png:
             cache: false
@@ -173,4 +177,76 @@ stages:
             cache: false
       plots:
         - reports/policy/${item}/original_loss.png:
+            cache: false
+  evaluate-shortcut:      # closed-loop shortcut diagnostic of every variant tuned on the confounded split
+    foreach: ${study.variants}
+    do:
+      cmd: dill evaluate --protocol shortcut --policy data/policy/${item}/confounded/policy.pt --run ${item}
+      deps:
+        - data/policy/${item}/confounded/policy.pt
+        - dill_cli/eval
+        - dill_cli/sim
+      params:
+        - evaluate.seed
+        - evaluate.max_steps
+        - evaluate.shortcut
+      metrics:
+        - reports/eval/${item}/shortcut.json:
+            cache: false
+  evaluate-robustness:    # zero-shot visual robustness of the variants tuned on the original split
+    foreach: ${study.robustness_variants}
+    do:
+      cmd: dill evaluate --protocol robustness --policy data/policy/${item}/original/policy.pt --run ${item}
+      deps:
+        - data/policy/${item}/original/policy.pt
+        - dill_cli/eval
+        - dill_cli/sim
+      params:
+        - evaluate.seed
+        - evaluate.max_steps
+        - evaluate.robustness
+      metrics:
+        - reports/eval/${item}/robustness.json:
+            cache: false
+  report:                 # reports/results.md and figures: every table beside the paper's numbers
+    cmd: dill report
+    deps:                 # the other stages' metrics, by directory (whatever variants the study runs)
+      - reports/collect
+      - reports/augment
+      - reports/encoder
+      - reports/encoder_entangled
+      - reports/probe
+      - reports/policy
+      - reports/eval
+      - dill_cli/report
+    params:
+      - report
+      - study
+    outs:
+      - reports/results.md:
+          cache: false
+      - reports/figures/shortcut.png:
+          cache: false
+      - reports/figures/shortcut_conditions.png:
+          cache: false
+      - reports/figures/robustness.png:
+          cache: false
+  probe-final:            # similarity + linear probes of the action-conditioning latent
+    foreach: ${study.probe_variants}
+    do:
+      cmd: dill probe --repr final --policy data/policy/${item}/confounded/policy.pt --run ${item}
+      deps:
+        - data/policy/${item}/confounded/policy.pt
+        - data/confounded.h5
+        - data/original.h5
+        - dill_cli/probe
+        - dill_cli/eval/perturbations.py
+      params:
+        - probe.seed
+        - probe.final
+      outs:
+        - reports/probe/final_${item}_hist.png:
+            cache: false
+      metrics:
+        - reports/probe/final_${item}.json:
             cache: false

@@ -6,6 +6,7 @@ collect:
   workers: 2              # worker processes (one per core)
   max_retries: 5          # failed expert episodes are retried with a new seed, never stored
   out_dir: data
+  sim_backend: cpu        # cpu | gpu | auto (gpu if CUDA): ManiSkill rendering, see docs/scaling.md
   source:                 # multi-view source collection for encoder/policy pretraining
     tasks:
       - maniskill/PickCube-v1
@@ -86,6 +87,22 @@ probe:                    # similarity diagnostics on unseen task-domain pairs
   clips_per_episode: 2
   conditions: 8
   threads: 2
+  policy: data/policy/dill/confounded/policy.pt   # --repr final's default --policy
+  final:                  # --repr final: the policy's action-conditioning latent on held-out suite scenes (~1 min)
+    scenes: 20            # fresh layout seeds; Task-L and Task-R tasks alternately
+    expert_steps: [0, 10] # observations after this many scripted-expert steps (0: reset state)
+    batch: 64
+    conditions: 8         # similarity: camera + lights + background (simulator) + one image transform each
+    azimuth_range: [10, 70]
+    severity_range: [0.33, 1.0]
+    texture_seed: 4241    # background textures unseen in training and evaluation
+    image_types: null     # null: every transform type not done in the simulator
+    view_bins: [10, 25, 40, 55, 70]   # viewpoint probe: azimuth bins
+    views_per_bin: 2
+    nominal_azimuth: 40   # camera of the lighting and noise probes
+    lights: [nominal, dim, bright_warm, side_cool]        # of nominal, dim, bright_warm, side_cool, red_tint
+    noises: [clean, sensor_noise, gaussian_blur, motion_blur]  # of clean, sensor_noise, gaussian_blur, motion_blur, fog, jpeg
+    probe_cs: [0.01, 0.1, 1, 10, 100]  # logistic regression inverse L2 strengths, chosen by 3-fold CV
 policy:                   # architecture shared by every variant (paper scale: configs/paper.yaml)
   backbone: small         # small (CNN + token transformer, from scratch) | qwen2_5_vl (LoRA, paper extra)
   d_model: 64
@@ -93,6 +110,7 @@ policy:                   # architecture shared by every variant (paper scale: c
   backbone_layers: 2
   backbone_heads: 4
   max_text_len: 32
+  proprio_dim: 8          # end-effector position + quaternion + gripper opening (0: images and words only)
   d_z: 128                # = pretrain_encoder.model.d_z
   num_queries: 4
   num_heads: 4
@@ -109,14 +127,14 @@ pretrain_policy:          # L_policy on the multi-view source collection
   reports_dir: reports/policy
   steps: 300
   batch: 64
-  lr: 0.001
+  lr: 0.0003              # 1e-3 stalls: the policy could not even overfit 200 samples (L_act ~3 after 400 steps)
   weight_decay: 0.01
   warmup_steps: 30
   l_act: 1.0
   l_look: 0.5
   l_dis: 0.5
   tau: 0.1
-  sigreg_directions: 128
+  sigreg_directions: 64    # M random directions per step (resampled every step)
   sigreg_sigma: 1.0
   sa_conditions: 3        # SA: augmented versions of every sample, besides the plain one
   sa_max_parts: 2
@@ -132,16 +150,16 @@ finetune:                 # the same objective on a downstream split, from the v
   out_dir: data/policy
   reports_dir: reports/policy
   init: pretrain
-  steps: 300
+  steps: 1000            # confounded split, lr 3e-4, from scratch: L_act (normalised) 2.9 at step 300, 1.5 at 900, ~1.0 by 1200
   batch: 64
-  lr: 0.001
+  lr: 0.0003              # 1e-3 stalls: the policy could not even overfit 200 samples (L_act ~3 after 400 steps)
   weight_decay: 0.01
   warmup_steps: 30
   l_act: 1.0
   l_look: 0.5
   l_dis: 0.5
   tau: 0.1
-  sigreg_directions: 128
+  sigreg_directions: 64    # M random directions per step (resampled every step)
   sigreg_sigma: 1.0
   sa_conditions: 3
   sa_max_parts: 2
@@ -152,6 +170,7 @@ finetune:                 # the same objective on a downstream split, from the v
 study:                    # what dvc repro trains and evaluates
   variants: [base, base_sa, entangled_la, dill_wo_ch, dill_wo_la, dill, dill_current]  # shortcut diagnostic (confounded split)
   robustness_variants: [base, base_sa, dill]  # visual robustness (original split)
+  probe_variants: [base, dill]                # final-latent diagnostics (confounded split)
 evaluate:                 # closed-loop rollouts in the benchmark suite (dill evaluate)
   seed: 0                 # initial states and perturbations derive from it, never from the policy
   workers: 2
@@ -182,3 +201,9 @@ evaluate:                 # closed-loop rollouts in the benchmark suite (dill ev
       motion_length: [2, 9]
       fog_density: [0.15, 0.6]
       jpeg_quality: [40, 8]
+report:                   # dill report: reports/results.md + reports/figures/*.png, ours beside the paper's numbers
+  reports_dir: reports    # the stages' metrics (collect/ augment/ encoder/ probe/ policy/ eval/ costs.json)
+  out: reports/results.md
+  figures_dir: reports/figures
+  final_probe_variants: null          # final-latent probes listed (null: study.probe_variants)
+  final_probe_split: confounded       # the split those policies were tuned on

@@ -10,7 +10,10 @@ Prints the three ratios DILL / base against the goals:
     peak memory (max RSS)        <= 1.10   (paper: 22.4 / 20.9 GB = 1.07)
     inference latency per chunk  <= 1.05   (paper: 70.2 / 69.9 ms = 1.004)
 
-    python benchmarks/bench_policy_cost.py [--split confounded] [--steps N] [--data data]
+    python benchmarks/bench_policy_cost.py [--split confounded] [--steps N] [--data data] [--json reports/costs.json]
+
+``--json PATH`` also writes the measurements (per-variant wall time and peak RSS, latencies,
+ratios) to PATH, where ``dill report`` reads them for its costs table.
 
 Needs ``dill collect`` and ``dill pretrain-encoder`` outputs in ``--data``. Policies start
 from scratch (``finetune.init=scratch``): the cost of a step does not depend on the init.
@@ -62,7 +65,8 @@ def _latency(paths: dict[str, Path], store_path: Path, reps: int, threads: int) 
         for e in range(min(8, len(store))):
             info = store.infos[e]
             rgb, seg = store.frames(e, info.cameras[0], 0, 1)
-            obs.append((Observation({info.cameras[0]: Frame(rgb[0], seg[0])}, np.zeros(1, np.float32)),
+            proprio = store.arrays(e)[1][0]
+            obs.append((Observation({info.cameras[0]: Frame(rgb[0], seg[0])}, proprio.astype(np.float32)),
                         info.instruction))
     times: dict[str, list[float]] = {v: [] for v in policies}
     for v, p in policies.items():  # warm-up
@@ -85,7 +89,10 @@ def main() -> None:
     ap.add_argument("--params", default="params.yaml")
     ap.add_argument("--steps", type=int, default=None, help="finetune steps (default: params)")
     ap.add_argument("--reps", type=int, default=400, help="inference repetitions per policy")
+    ap.add_argument("--repeats", type=int, default=2, help="tuning runs per variant, in ABBA order (medians)")
     ap.add_argument("--latency-threads", type=int, default=1, help="torch threads for inference (eval workers use 1)")
+    ap.add_argument("--json", default=None, metavar="PATH",
+                    help="also write the measurements as JSON (dill report reads reports/costs.json)")
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--out", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -100,17 +107,24 @@ def main() -> None:
         if args.child:
             _child(args.child, args.split, out, args.params, sets)
             return
-        runs = {}
-        for variant in ("base", "dill"):  # separate processes: peak memory is per process
+        trials: dict[str, list[dict]] = {"base": [], "dill": []}
+        # ABBA order over --repeats rounds: slow drifts of a shared machine hit both variants alike
+        order = [v for r in range(args.repeats) for v in (("base", "dill") if r % 2 == 0 else ("dill", "base"))]
+        for variant in order:  # separate processes: peak memory is per process
+            import shutil
+
+            shutil.rmtree(Path(out) / "policy" / "cache", ignore_errors=True)  # every trial pays for its targets
             cmd = [sys.executable, __file__, "--child", variant, "--out", out, "--split", args.split,
                    "--data", args.data, "--params", args.params] + (["--steps", str(args.steps)] if args.steps else [])
             r = subprocess.run(cmd, capture_output=True, text=True)
             if r.returncode != 0:
                 sys.exit(f"{variant} tuning failed:\n{r.stderr[-3000:]}")
-            runs[variant] = json.loads(r.stdout.strip().splitlines()[-1])
-            print(f"{variant:5s} tuned in {runs[variant]['wall_s']:.1f} s "
-                  f"(targets {runs[variant]['target_s']:.1f} s, {runs[variant]['s_per_step']:.3f} s/step, "
-                  f"terms {'+'.join(runs[variant]['terms'])}), peak RSS {runs[variant]['peak_rss_mb']:.0f} MB")
+            t = json.loads(r.stdout.strip().splitlines()[-1])
+            trials[variant].append(t)
+            print(f"{variant:5s} tuned in {t['wall_s']:.1f} s (targets {t['target_s']:.1f} s, {t['s_per_step']:.3f} s/step, "
+                  f"terms {'+'.join(t['terms'])}), peak RSS {t['peak_rss_mb']:.0f} MB")
+        runs = {v: {k: statistics.median(x[k] for x in ts) if isinstance(ts[0][k], float) else ts[0][k]
+                    for k in ts[0]} for v, ts in trials.items()}
         lat = _latency({v: Path(out) / "policy" / v / args.split / "policy.pt" for v in runs},
                        Path(args.data) / f"{args.split}.h5", args.reps, args.latency_threads)
         for v, ms in lat.items():
@@ -121,6 +135,16 @@ def main() -> None:
     print("\nDILL / base (goal):")
     for k, r in ratios.items():
         print(f"  {k:18s} {r:.3f}  (<= {GOALS[k]:.2f}: {'met' if r <= GOALS[k] else 'NOT met'})")
+    if args.json:
+        from dill_cli.atomic import write_text_atomic
+        from dill_cli.config import load_section
+
+        chunk = load_section("policy", args.params).chunk
+        write_text_atomic(args.json, json.dumps({
+            "split": args.split, "steps": args.steps, "chunk": chunk, "reps": args.reps,
+            "latency_threads": args.latency_threads, "runs": runs, "latency_ms": lat, "ratios": ratios,
+            "goals": GOALS}, indent=2) + "\n")
+        print(f"written {args.json}")
 
 
 if __name__ == "__main__":

@@ -71,8 +71,27 @@ class LineProgress:
                           highlight=False)
 
 
+class _SilentProgress(LineProgress):
+    """No output: the progress of a non-zero torchrun rank (rank 0 reports for the run)."""
+
+    def update(self, task_id: int, advance: int = 0, description: str | None = None) -> None:
+        pass
+
+
+def _main_rank() -> bool:
+    """False in the non-zero ranks of a torchrun launch (read from its RANK variable, so the
+    CLI needs no torch import): they train silently and print no summary."""
+    return int(os.environ.get("RANK", "0") or 0) == 0
+
+
+DeviceOpt = typer.Option("auto", "--device", help="auto (cuda if available, else cpu), cpu or cuda (bf16 autocast). "
+                                                  "Under torchrun each process takes the GPU of its LOCAL_RANK.")
+
+
 def progress_bar() -> Progress | LineProgress:
-    """A live bar on a terminal, progress lines elsewhere."""
+    """A live bar on a terminal, progress lines elsewhere (nothing on non-zero torchrun ranks)."""
+    if not _main_rank():
+        return _SilentProgress()
     if not console.is_terminal:
         return LineProgress()
     return Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
@@ -143,10 +162,13 @@ def pretrain_encoder(
     objective: str = typer.Option("tdd", "--objective",
                                   help="tdd: the Task-Domain Encoder (L_TDD); entangled: the baseline encoder "
                                        "of the entangled_la variant (plain time-contrastive, keeps domain cues)."),
+    device: str = DeviceOpt,
     params: Path = ParamsOpt,
     overrides: Optional[List[str]] = SetOpt,
 ) -> None:
-    """Train the Task-Domain Encoder with L_TDD on the mined pairs (or the entangled baseline encoder)."""
+    """Train the Task-Domain Encoder with L_TDD on the mined pairs (or the entangled baseline encoder).
+
+    Data-parallel on N GPUs or processes: torchrun --nproc-per-node=N -m dill_cli.cli pretrain-encoder ..."""
     from dill_cli.config import load_section
     from dill_cli.train.encoder import output_dirs, run_pretrain_encoder
 
@@ -164,7 +186,9 @@ def pretrain_encoder(
             from dill_cli.train.checkpoint import load_checkpoint
 
             progress.update(task, advance=int(load_checkpoint(out_dir / "last.pt").get("step", 0)))
-        m = run_pretrain_encoder(cfg, resume=resume, on_step=on_step, objective=objective)
+        m = run_pretrain_encoder(cfg, resume=resume, on_step=on_step, objective=objective, device=device)
+    if not _main_rank():
+        return
     table = Table(title=f"dill pretrain-encoder --objective {objective} — {time.perf_counter() - t0:.0f} s, "
                         f"encoder in {out_dir}/encoder.pt")
     for col in ("term", "first step", "final (last 20 steps)"):
@@ -184,7 +208,7 @@ ResumeOpt = typer.Option(False, "--resume", help="Continue from the last checkpo
 
 
 def _train_policy(section: str, variant: str, split: str | None, resume: bool, params: Path,
-                  overrides: list[str] | None) -> None:
+                  overrides: list[str] | None, device: str = "auto") -> None:
     """The shared body of ``pretrain-policy`` and ``finetune``: progress, run, summary."""
     from dill_cli.config import load_section
     from dill_cli.train.variants import get_variant
@@ -214,9 +238,11 @@ def _train_policy(section: str, variant: str, split: str | None, resume: bool, p
             shown[0] = step + 1
 
         if split is None:
-            m = run_pretrain_policy(cfg, model_cfg, variant, resume, on_step, on_progress)
+            m = run_pretrain_policy(cfg, model_cfg, variant, resume, on_step, on_progress, device)
         else:
-            m = run_finetune(cfg, model_cfg, variant, split, resume, on_step, on_progress)
+            m = run_finetune(cfg, model_cfg, variant, split, resume, on_step, on_progress, device)
+    if not _main_rank():
+        return
     out = run_dir(cfg, variant, split)
     table = Table(title=f"dill {'pretrain-policy' if split is None else 'finetune'} --variant {variant}"
                         f"{'' if split is None else ' --split ' + split} — {time.perf_counter() - t0:.0f} s, "
@@ -235,38 +261,53 @@ def _train_policy(section: str, variant: str, split: str | None, resume: bool, p
 
 
 @app.command("pretrain-policy")
-def pretrain_policy(variant: str = VariantOpt, resume: bool = ResumeOpt, params: Path = ParamsOpt,
-                    overrides: Optional[List[str]] = SetOpt) -> None:
-    """Pretrain a policy variant on the multi-view source collection (L_policy)."""
-    _train_policy("pretrain_policy", variant, None, resume, params, overrides)
+def pretrain_policy(variant: str = VariantOpt, resume: bool = ResumeOpt, device: str = DeviceOpt,
+                    params: Path = ParamsOpt, overrides: Optional[List[str]] = SetOpt) -> None:
+    """Pretrain a policy variant on the multi-view source collection (L_policy).
+
+    Data-parallel on N GPUs or processes: torchrun --nproc-per-node=N -m dill_cli.cli pretrain-policy ..."""
+    _train_policy("pretrain_policy", variant, None, resume, params, overrides, device)
 
 
 @app.command()
 def finetune(variant: str = VariantOpt,
              split: str = typer.Option("confounded", "--split", help="confounded (shortcut diagnostic) or original "
                                                                       "(visual robustness)."),
-             resume: bool = ResumeOpt, params: Path = ParamsOpt, overrides: Optional[List[str]] = SetOpt) -> None:
-    """Tune a pretrained policy variant on a downstream split of the benchmark suite."""
+             resume: bool = ResumeOpt, device: str = DeviceOpt, params: Path = ParamsOpt,
+             overrides: Optional[List[str]] = SetOpt) -> None:
+    """Tune a pretrained policy variant on a downstream split of the benchmark suite.
+
+    Data-parallel on N GPUs or processes: torchrun --nproc-per-node=N -m dill_cli.cli finetune ..."""
     from dill_cli.train.variants import SPLITS
 
     if split not in SPLITS:
         raise ConfigError(f"unknown split '{split}' (known: {', '.join(SPLITS)})")
-    _train_policy("finetune", variant, split, resume, params, overrides)
+    _train_policy("finetune", variant, split, resume, params, overrides, device)
 
 
 @app.command()
 def probe(
-    repr_: str = typer.Option("task", "--repr", help="Which latent: task or domain (encoder branches)."),
+    repr_: str = typer.Option("task", "--repr", help="Which latent: task or domain (encoder branches), or final "
+                                                     "(a policy's action-conditioning latent)."),
+    policy: Optional[str] = typer.Option(None, "--policy", help="--repr final: the policy file (default: probe.policy)."),
+    run: Optional[str] = typer.Option(None, "--run", help="--repr final: report name (default: <variant>_<split> "
+                                                          "of the policy)."),
     params: Path = ParamsOpt,
     overrides: Optional[List[str]] = SetOpt,
 ) -> None:
-    """Pairwise similarity diagnostics of a latent on unseen task-domain pairs."""
+    """Pairwise similarity diagnostics of a latent on unseen task-domain pairs (and, for --repr final,
+    cross-task linear probes of domain information)."""
     from dill_cli.config import load_section
     from dill_cli.probe.similarity import run_probe_encoder
 
-    if repr_ not in ("task", "domain"):
-        raise ConfigError(f"unknown representation '{repr_}' (known: task, domain)")
+    if repr_ not in ("task", "domain", "final"):
+        raise ConfigError(f"unknown representation '{repr_}' (known: task, domain, final)")
+    if repr_ != "final" and (policy is not None or run is not None):
+        raise ConfigError("--policy and --run apply to --repr final only")
     cfg = load_section("probe", params, overrides)
+    if repr_ == "final":
+        _probe_final(cfg, policy or cfg.policy, run)
+        return
     with progress_bar() as progress:
         r = run_probe_encoder(cfg, repr_, progress)
     table = Table(title=f"dill probe --repr {repr_} — {r['clips']} held-out clips x {r['conditions']} unseen conditions")
@@ -275,6 +316,39 @@ def probe(
     table.add_row(f"{r['task_pair_mean']:.3f}", f"{r['domain_pair_mean']:.3f}", f"{r['gap']:+.3f}")
     table.caption = f"histograms: {cfg.reports_dir}/{repr_}_hist.png"
     Console().print(table)
+
+
+def _probe_final(cfg, policy: str, run: str | None) -> None:
+    """``dill probe --repr final``: run it and print the similarity and linear-probe tables."""
+    from dill_cli.probe.final import run_probe_final
+
+    with progress_bar() as progress:
+        r = run_probe_final(cfg, policy, run, progress)
+    pol = r["policy"]
+    trained = ", ".join(str(x) for x in (pol["variant"], pol["stage"], pol["split"]) if x)
+    sim = Table(title=f"dill probe --repr final — {r['run']} ({trained}): {r['items']} items of {r['scenes']} "
+                      f"held-out scenes x {r['conditions']} unseen conditions, {r['seconds']['total']:.0f} s")
+    for col in ("latent", "task-pair sim", "domain-pair sim", "gap", "pairs (task/domain)"):
+        sim.add_column(col, justify="left" if col == "latent" else "right")
+    for label, s in ((f"\\[z_look; z_curr] ({r['latent_dim']}-d)", r), ("  mean-centred", r["similarity_centered"])):
+        sim.add_row(label, f"{s['task_pair_mean']:.3f}", f"{s['domain_pair_mean']:.3f}", f"{s['gap']:+.3f}",
+                    f"{s['task_pairs']}/{s['domain_pairs']}")
+    sim.caption = ("conditions: camera azimuth, lights, background (simulator) + an image transform; "
+                   "gap = task - domain, > 0: task-centric")
+    Console().print(sim)
+    lin = Table(title="cross-task linear probes of domain labels (lower accuracy = less domain information)")
+    for col in ("label", "classes", "L -> R", "R -> L", "accuracy", "chance", "above chance"):
+        lin.add_column(col, justify="left" if col == "label" else "right", no_wrap=True)
+    for name, p in r["linear_probes"].items():
+        lin.add_row(name, str(p["num_classes"]), f"{p['L_to_R']['accuracy']:.1%}", f"{p['R_to_L']['accuracy']:.1%}",
+                    f"{p['accuracy']:.1%}", f"{p['chance']:.1%}", f"{100 * p['above_chance']:+.1f} pt")
+    m = r["linear_probe_mean"]
+    lin.add_row("mean", "", "", "", f"{m['accuracy']:.1%}", f"{m['chance']:.1%}", f"{100 * m['above_chance']:+.1f} pt")
+    classes = "; ".join(f"{name}: {', '.join(p['classes'])}" for name, p in r["linear_probes"].items())
+    lin.caption = (f"logistic regression fit on Task-L scenes, tested on Task-R (L -> R) and the reverse; chance: "
+                   f"the test set's majority class\n{classes}\nmetrics: {cfg.reports_dir}/final_{r['run']}.json, "
+                   f"histograms: {cfg.reports_dir}/final_{r['run']}_hist.png")
+    Console().print(lin)
 
 
 def _rate_cell(r: dict | None, interval: bool = True) -> str:
@@ -334,6 +408,92 @@ def evaluate(
     table.caption += f"\nmetrics: {cfg.reports_dir}/{m['run']}/{protocol}.json" + (
         f", videos: {cfg.reports_dir}/{m['run']}/videos/" if m["videos"] else "")
     Console().print(table)
+
+
+@app.command("import")
+def import_(
+    fmt: str = typer.Argument(..., metavar="FORMAT", help="maniskill, robomimic or lerobot."),
+    path: Path = typer.Argument(..., help="ManiSkill .h5 (its .json beside it), robomimic .hdf5, or a LeRobot v3 directory."),
+    out: Path = typer.Option(Path("data/imported.h5"), "--out", help="Episode store to write."),
+    instruction: Optional[str] = typer.Option(None, "--instruction", help="Instruction for every episode (default: "
+                                                                          "the source's task text or task name)."),
+    camera: Optional[List[str]] = typer.Option(None, "--camera", help="Keep only this camera (repeatable; default all)."),
+    action_map: Optional[str] = typer.Option(None, "--action-map", help="as-is (7-D only, default), ee-delta (from "
+                                             "end-effector poses), or 7 SCALE*COLUMN terms, e.g. 0.05*0,...,6."),
+    filter_key: Optional[str] = typer.Option(None, "--filter-key", help="robomimic: only the demos in mask/KEY."),
+    flip_vertical: bool = typer.Option(False, "--flip-vertical", help="Flip images upside down (robosuite's OpenGL "
+                                                                      "convention stores them so)."),
+) -> None:
+    """Import an external dataset (ManiSkill3, robomimic/MimicGen, LeRobot v3) into an episode store."""
+    from dill_cli.data.importers import ImportOptions, parse_action_map, run_import
+
+    opts = ImportOptions(instruction=instruction, cameras=tuple(camera or ()), action_map=parse_action_map(action_map),
+                         filter_key=filter_key, flip_vertical=flip_vertical)
+    with progress_bar() as progress:
+        s = run_import(fmt, path, out, opts, progress)
+    table = Table(title=f"dill import {fmt} — {s.seconds:.1f} s, written {s.out}")
+    for col in ("episodes", "frames", "cameras", "action dim", "seconds"):
+        table.add_column(col, justify="right")
+    cams = ", ".join(f"{c} {h}x{w}" for c, (h, w) in s.cameras.items())
+    table.add_row(str(s.episodes), str(s.frames), cams, f"{s.source_action_dim} -> 7 ({opts.action_map.spec})",
+                  f"{s.seconds:.1f}")
+    if s.skipped:
+        table.caption = f"{s.skipped} empty source episode(s) skipped"
+    Console().print(table)
+
+
+@app.command("export")
+def export(
+    fmt: str = typer.Argument(..., metavar="FORMAT", help="lerobot (LeRobotDataset v3.0)."),
+    store: Path = typer.Argument(..., help="Episode store to export."),
+    out_dir: Path = typer.Argument(..., help="Dataset directory to write."),
+    fps: int = typer.Option(20, "--fps", help="Frames per second written to meta/info.json (dill's control rate)."),
+    force: bool = typer.Option(False, "--force", help="Replace OUT_DIR if it exists."),
+) -> None:
+    """Export an episode store as a LeRobotDataset v3.0 directory (PNG image columns)."""
+    from dill_cli.data.lerobot import export_lerobot
+
+    if fmt != "lerobot":
+        raise ConfigError(f"unknown export format '{fmt}' (known: lerobot)")
+    with progress_bar() as progress:
+        s = export_lerobot(store, out_dir, fps, force, progress)
+    table = Table(title=f"dill export {fmt} — {s.seconds:.1f} s, written {s.out}/")
+    for col in ("episodes", "frames", "tasks", "cameras", "data files", "size", "seconds"):
+        table.add_column(col, justify="right")
+    cams = ", ".join(f"{c} {h}x{w}" for c, (h, w) in s.cameras.items())
+    table.add_row(str(s.episodes), str(s.frames), str(s.tasks), cams, str(s.data_files), _human_bytes(s.bytes),
+                  f"{s.seconds:.1f}")
+    Console().print(table)
+
+
+@app.command()
+def report(params: Path = ParamsOpt, overrides: Optional[List[str]] = SetOpt) -> None:
+    """Write reports/results.md and reports/figures/*.png: paper-style tables, ours beside the paper's numbers.
+
+    Reads the metrics files of the other stages; a missing one leaves its cells as "—" and is listed
+    at the end (the report is written anyway)."""
+    from dill_cli.config import load_section
+    from dill_cli.report.run import run_report
+
+    cfg = load_section("report", params, overrides)
+    study = load_section("study", params, overrides)
+    t0 = time.perf_counter()
+    r = run_report(cfg, study)
+    table = Table(title=f"dill report — {time.perf_counter() - t0:.1f} s, {len(r['inputs'])} metrics files read")
+    table.add_column("written", overflow="fold")
+    table.add_column("what")
+    table.add_row(r["out"], "tables: shortcut diagnostic, ablation, visual robustness, latent similarity, linear "
+                            "probes, costs, wall time per stage")
+    for f in r["figures"]:
+        table.add_row(f, "figure")
+    Console().print(table)
+    if r["warnings"]:
+        console.print(f"[bold yellow]{len(r['warnings'])} input(s) missing[/] — their cells read \"—\":",
+                      highlight=False)
+        for w in r["warnings"]:
+            console.print(f"  [yellow]•[/] {w}", highlight=False, soft_wrap=True)
+    else:
+        console.print("[green]every input found[/]")
 
 
 def main() -> None:

@@ -63,6 +63,9 @@ class CollectConfig:
     #: failed expert episodes are retried with a new seed this many times
     max_retries: int = 5
     out_dir: str = "data"
+    #: ManiSkill rendering: cpu (lavapipe) | gpu (SAPIEN on the CUDA device; physics and the
+    #: motion planners stay on the CPU) | auto (gpu when CUDA is available); docs/scaling.md
+    sim_backend: str = "auto"
     source: SourceCollectConfig = field(default_factory=SourceCollectConfig)
     confounded: ConfoundedSplitConfig = field(default_factory=ConfoundedSplitConfig)
     original: OriginalSplitConfig = field(default_factory=OriginalSplitConfig)
@@ -71,6 +74,7 @@ class CollectConfig:
         _require(self.resolution >= 16, "collect.resolution", "must be >= 16")
         _require(self.workers >= 1, "collect.workers", "must be >= 1")
         _require(self.max_retries >= 0, "collect.max_retries", "must be >= 0")
+        _require(self.sim_backend in ("auto", "cpu", "gpu"), "collect.sim_backend", "must be auto, cpu or gpu")
         for name in ("source", "confounded", "original"):
             _require(getattr(self, name).episodes_per_task >= 1, f"collect.{name}.episodes_per_task", "must be >= 1")
         _require(len(self.source.azimuths) >= 1, "collect.source.azimuths", "needs at least one camera")
@@ -196,6 +200,33 @@ class PretrainEncoderConfig:
 
 
 @dataclass
+class FinalProbeConfig:
+    """``dill probe --repr final``: diagnostics of a policy's action-conditioning latent
+    (paper Sec. 4.3, Appendix C.1-C.3) on held-out suite scenes (``dill_cli.probe.final``)."""
+
+    scenes: int = 20  # held-out suite scenes (fresh layout seeds); scene i commands Task-L / Task-R alternately
+    #: observation times: control steps of the scripted expert after reset (0: the reset state)
+    expert_steps: list[int] = field(default_factory=lambda: [0, 10])
+    batch: int = 64  # images per latent forward pass
+    # --- similarity diagnostic: every observation under every one of `conditions` unseen domain conditions
+    conditions: int = 8  # each: a camera azimuth, lights, background textures (in the simulator) + one image transform
+    azimuth_range: list[float] = field(default_factory=lambda: [10.0, 70.0])
+    severity_range: list[float] = field(default_factory=lambda: [0.33, 1.0])  # of the light and background changes
+    texture_seed: int = 4241  # background textures of a seed that neither the training pool nor evaluation uses
+    #: image transforms of the conditions (null: every type not done in the simulator)
+    image_types: list[str] | None = None
+    # --- cross-task linear probes (fit on Task-L scenes, test on Task-R scenes, and the reverse)
+    view_bins: list[float] = field(default_factory=lambda: [10.0, 25.0, 40.0, 55.0, 70.0])  # azimuth bin edges
+    views_per_bin: int = 2  # azimuths drawn in each bin per observation
+    nominal_azimuth: float = 40.0  # the camera of the lighting and noise probes
+    lights: list[str] = field(default_factory=lambda: ["nominal", "dim", "bright_warm", "side_cool"])
+    noises: list[str] = field(default_factory=lambda: ["clean", "sensor_noise", "gaussian_blur", "motion_blur"])
+    #: inverse L2 strengths of the logistic regressions (features standardised), the best by 3-fold
+    #: cross-validation on the training task group (one value: that one)
+    probe_cs: list[float] = field(default_factory=lambda: [0.01, 0.1, 1.0, 10.0, 100.0])
+
+
+@dataclass
 class ProbeConfig:
     """Pairwise similarity diagnostics (paper Sec. 4.3, Appendix C.1) on unseen task-domain pairs."""
 
@@ -206,6 +237,39 @@ class ProbeConfig:
     clips_per_episode: int = 2
     conditions: int = 8  # domain conditions applied to every held-out clip
     threads: int = 2
+    policy: str = "data/policy/dill/confounded/policy.pt"  # --repr final's default --policy
+    final: FinalProbeConfig = field(default_factory=FinalProbeConfig)
+
+    def validate(self) -> None:
+        _require(self.threads >= 1, "probe.threads", "must be >= 1")
+        f = self.final
+        for key in ("batch", "views_per_bin"):
+            _require(getattr(f, key) >= 1, f"probe.final.{key}", "must be >= 1")
+        _require(f.scenes >= 2, "probe.final.scenes", "needs at least two scenes (one per task group)")
+        _require(f.conditions >= 2, "probe.final.conditions", "task pairs need at least two conditions")
+        _require(len(f.expert_steps) >= 1 and min(f.expert_steps) >= 0
+                 and all(a < b for a, b in zip(f.expert_steps, f.expert_steps[1:])), "probe.final.expert_steps",
+                 "must list increasing step counts >= 0")
+        for key in ("azimuth_range", "severity_range"):
+            r = getattr(f, key)
+            _require(len(r) == 2 and r[0] <= r[1], f"probe.final.{key}", "must be [low, high] with low <= high")
+        _require(0 < f.severity_range[0] and f.severity_range[1] <= 1, "probe.final.severity_range", "must lie in (0, 1]")
+        _require(len(f.view_bins) >= 3 and all(a < b for a, b in zip(f.view_bins, f.view_bins[1:])),
+                 "probe.final.view_bins", "must list at least three increasing bin edges (two bins)")
+        _require(len(f.probe_cs) >= 1 and min(f.probe_cs) > 0, "probe.final.probe_cs", "must list values > 0")
+        from dill_cli.probe.final import IN_SIMULATOR_TYPES, LIGHTS, NOISES
+
+        for key, known in (("lights", LIGHTS), ("noises", NOISES)):
+            names = getattr(f, key)
+            _require(len(names) >= 2 and len(set(names)) == len(names) and set(names) <= set(known),
+                     f"probe.final.{key}", f"must name at least two distinct settings among {', '.join(known)}")
+        if f.image_types is not None:
+            from dill_cli.transforms import check_types
+
+            check_types(f.image_types)
+            _require(len(f.image_types) >= 1 and not set(f.image_types) & set(IN_SIMULATOR_TYPES),
+                     "probe.final.image_types", f"must name at least one type, none of {', '.join(IN_SIMULATOR_TYPES)} "
+                                                "(those are done in the simulator)")
 
 
 @dataclass
@@ -344,6 +408,9 @@ class PolicyModelConfig:
     backbone_layers: int = 2
     backbone_heads: int = 4
     max_text_len: int = 32
+    #: leading proprioception dims fed as one token (8: end-effector position, quaternion and
+    #: gripper opening, which mean the same in every simulator); 0 ignores proprioception
+    proprio_dim: int = 8
     d_z: int = 128  # must equal the encoder's D_z
     num_queries: int = 4
     num_heads: int = 4
@@ -351,7 +418,9 @@ class PolicyModelConfig:
     action_hidden: int = 256
     action_blocks: int = 2
     chunk: int = 8  # K_a
-    qwen_model: str = "Qwen/Qwen2.5-VL-3B-Instruct"
+    qwen_model: str = "Qwen/Qwen2.5-VL-3B-Instruct"  # weights and tokenizer (hub id or local directory)
+    #: Qwen2_5_VLConfig kwargs of a randomly initialised VLM (smoke tests); null: load qwen_model's weights
+    qwen_config: dict[str, Any] | None = None
     qwen_image_size: int = 224
     qwen_dtype: str = "float32"
     local_files_only: bool = True
@@ -373,7 +442,7 @@ class TrainPolicyConfig:
     init: str = "pretrain"  # finetune only: "pretrain" (the variant's source-pretrained policy) or "scratch"
     steps: int = 400
     batch: int = 64
-    lr: float = 1e-3
+    lr: float = 3e-4
     weight_decay: float = 0.01
     warmup_steps: int = 40
     l_act: float = 1.0
@@ -422,19 +491,44 @@ class StudyConfig:
                                                          "dill_wo_la", "dill", "dill_current"])
     #: the variants also tuned on the original split and evaluated for visual robustness
     robustness_variants: list[str] = field(default_factory=lambda: ["base", "base_sa", "dill"])
+    #: the variants whose final latent (confounded-split policy) ``dill probe --repr final`` diagnoses
+    probe_variants: list[str] = field(default_factory=lambda: ["base", "dill"])
 
     def validate(self) -> None:
         from dill_cli.train.variants import check_variant
 
-        for v in self.variants + self.robustness_variants:
+        for v in self.variants + self.robustness_variants + self.probe_variants:
             check_variant(v)
+
+
+@dataclass
+class ReportConfig:
+    """``dill report``: paper-style tables and figures from the stages' metrics files (``dill_cli.report``)."""
+
+    #: where the stages' metrics are: collect/, augment/, encoder/, encoder_entangled/, probe/, policy/, eval/,
+    #: and costs.json (benchmarks/bench_policy_cost.py --json)
+    reports_dir: str = "reports"
+    out: str = "reports/results.md"
+    figures_dir: str = "reports/figures"
+    #: the final-latent probes listed (paper App. C.2/C.3: Base VLA and DILL), probe/final_<variant>.json
+    #: (DVC's run name) or probe/final_<variant>_<split>.json (the CLI's default); null: study.probe_variants
+    final_probe_variants: list[str] | None = None
+    final_probe_split: str = "confounded"  # the split those policies were tuned on
+
+    def validate(self) -> None:
+        from dill_cli.train.variants import SPLITS, check_variant
+
+        for v in self.final_probe_variants or []:
+            check_variant(v)
+        _require(self.final_probe_split in SPLITS, "report.final_probe_split", f"must be one of {', '.join(SPLITS)}")
+        _require(self.out.endswith(".md"), "report.out", "must be a markdown file (.md)")
 
 
 SECTIONS: dict[str, type] = {"collect": CollectConfig, "augment": AugmentConfig,
                              "pretrain_encoder": PretrainEncoderConfig, "probe": ProbeConfig,
                              "evaluate": EvaluateConfig, "policy": PolicyModelConfig,
                              "pretrain_policy": PretrainPolicyConfig, "finetune": FinetuneConfig,
-                             "study": StudyConfig}
+                             "study": StudyConfig, "report": ReportConfig}
 
 
 # --- loading -------------------------------------------------------------------------------------

@@ -36,7 +36,7 @@ from dill_cli.config import PretrainEncoderConfig, to_dict
 from dill_cli.errors import ConfigError, DataError
 from dill_cli.losses import info_nce, sigreg
 from dill_cli.models.encoders import EncoderConfig, TaskDomainEncoder, build_encoder
-from dill_cli.train.checkpoint import load_checkpoint, save_checkpoint, warmup_cosine
+from dill_cli.train.checkpoint import load_checkpoint, optimizer_step, save_checkpoint, warmup_cosine
 from dill_cli.train.distributed import Dist, distributed, to_device
 from dill_cli.train.plots import plot_history
 
@@ -252,15 +252,9 @@ def _train(cfg: PretrainEncoderConfig, resume: bool, on_step: Callable[[int, dic
         else:
             gen = torch.Generator().manual_seed(cfg.seed * 1_000_003 + step)
             losses = tdd_terms(emb, cfg, gen, dist.gather)
-        opt.zero_grad(set_to_none=True)
-        losses["loss"].backward()
-        opt.step()
-        sched.step()
+        row = optimizer_step(losses, opt, sched, dist, history)
         t2 = time.perf_counter()
         t_data, t_step = t_data + (t1 - t0), t_step + (t2 - t0)
-        row = dist.mean(losses)
-        row["lr"] = float(sched.get_last_lr()[0])
-        history.append(row)
         if on_step and dist.is_main:
             on_step(step, row)
         if (step + 1) % cfg.checkpoint_every == 0 or step + 1 == cfg.steps:
