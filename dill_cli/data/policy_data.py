@@ -569,6 +569,7 @@ def make_batch(samples: PolicySamples, idx: Sequence[int] | np.ndarray, bank: Fr
 
     idx = np.array(idx, dtype=np.int64).reshape(-1)  # a copy: reversed views have negative strides
     images, proprio, acts, valid, texts, versions = [], [], [], [], [], []
+    p_dim = samples.proprio_dim  # a max over episodes: once per batch, not per sample
     for i in idx:
         e, c, t = samples.sample(int(i))
         k = augment.version(step, int(i)) if augment is not None else 0
@@ -580,7 +581,7 @@ def make_batch(samples: PolicySamples, idx: Sequence[int] | np.ndarray, bank: Fr
             rgb, _ = _frames(bank, e, c, np.array([t]))
         images.append(rgb[0])
         versions.append(k)
-        p = np.zeros(samples.proprio_dim, np.float32)
+        p = np.zeros(p_dim, np.float32)
         p[:samples.proprio[e].shape[1]] = samples.proprio[e][t]
         proprio.append(p)
         a, m = samples.action_chunk(int(i))
