@@ -219,6 +219,7 @@ stages:
       - reports/policy
       - reports/eval
       - dill_cli/report
+      - docs/study_log.md
     params:
       - report
       - study

@@ -411,6 +411,8 @@ class PolicyModelConfig:
     #: leading proprioception dims fed as one token (8: end-effector position, quaternion and
     #: gripper opening, which mean the same in every simulator); 0 ignores proprioception
     proprio_dim: int = 8
+    #: K instruction-conditioned spatial-softmax keypoint tokens (small backbone; 0: none)
+    keypoints: int = 0
     d_z: int = 128  # must equal the encoder's D_z
     num_queries: int = 4
     num_heads: int = 4
@@ -455,15 +457,18 @@ class TrainPolicyConfig:
     sa_max_parts: int = 2
     sa_transforms: list[str] | None = None  # null: every transform type
     replan_every: int = 4  # actions of each predicted chunk executed before re-planning (inference)
+    shift: int = 0  # random-shift augmentation of o_t, in pixels (0: off)
+    l_ground: float = 0.0  # grounding auxiliary: first keypoint -> the instructed object's image position
     checkpoint_every: int = 50
     threads: int = 2
 
     def _validate(self, section: str) -> None:
         for key in ("steps", "batch", "checkpoint_every", "threads", "sa_conditions", "sa_max_parts", "replan_every"):
             _require(getattr(self, key) >= 1, f"{section}.{key}", "must be >= 1")
+        _require(self.shift >= 0, f"{section}.shift", "must be >= 0")
         _require(self.batch >= 2, f"{section}.batch", "InfoNCE needs at least two samples")
         _require(self.lr > 0 and self.tau > 0, f"{section}.lr", "lr and tau must be > 0")
-        _require(min(self.l_act, self.l_look, self.l_dis) >= 0, f"{section}.l_act", "loss weights must be >= 0")
+        _require(min(self.l_act, self.l_look, self.l_dis, self.l_ground) >= 0, f"{section}.l_act", "loss weights must be >= 0")
         _require(self.init in ("pretrain", "scratch"), f"{section}.init", "must be 'pretrain' or 'scratch'")
         if self.sa_transforms is not None:
             from dill_cli.transforms import check_types
@@ -514,6 +519,8 @@ class ReportConfig:
     #: (DVC's run name) or probe/final_<variant>_<split>.json (the CLI's default); null: study.probe_variants
     final_probe_variants: list[str] | None = None
     final_probe_split: str = "confounded"  # the split those policies were tuned on
+    #: hand-kept log of the training changes tried and what they moved, included verbatim (null: none)
+    study_log: str | None = "docs/study_log.md"
 
     def validate(self) -> None:
         from dill_cli.train.variants import SPLITS, check_variant

@@ -232,3 +232,59 @@ def test_augmented_targets_share_the_frames_domain_condition(data):
             assert int(b["version"][0]) == k
             np.testing.assert_array_equal(b["images"][0].permute(1, 2, 0).numpy(), cur[0])
             np.testing.assert_array_equal(b["task"][0].numpy(), tg["task"][i, k])
+
+
+def test_random_shift_is_a_seeded_translation(data):
+    from dill_cli.data.policy_data import random_shift
+
+    _, store, _ = data
+    s = PolicySamples.build(store, K_A, T_V)
+    bank = FrameBank([store], s.episodes)
+    stats, tok = ActionStats.from_samples(s), Tokenizer.build(s.instructions.values())
+    idx = np.arange(8)
+    plain = make_batch(s, idx, bank, tok, stats)["images"]
+    b1 = make_batch(s, idx, bank, tok, stats, step=4, shift=2, seed=1)["images"]
+    assert torch.equal(b1, make_batch(s, idx, bank, tok, stats, step=4, shift=2, seed=1)["images"])
+    assert not torch.equal(b1, make_batch(s, idx, bank, tok, stats, step=5, shift=2, seed=1)["images"])
+    assert not torch.equal(b1, plain) and b1.shape == plain.shape
+    img = np.arange(5 * 5 * 3, dtype=np.uint8).reshape(5, 5, 3)
+    out = random_shift(img, 1, np.random.default_rng(0))
+    # a shift keeps the pixel grid: the output's interior is a translated copy of the input
+    hits = [(dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1)
+            if np.array_equal(out[1:4, 1:4], img[1 + dy:4 + dy, 1 + dx:4 + dx])]
+    assert len(hits) == 1
+    assert random_shift(img, 0, np.random.default_rng(0)) is img
+
+
+def test_grounding_target_is_the_instructed_objects_centroid(data):
+    from dill_cli.data.policy_data import instructed_object, object_centroid
+
+    labels = {0: "background", 2: "table", 4: "red_cube", 5: "green_cube"}
+    assert instructed_object("pick up the red cube", labels) == 4
+    assert instructed_object("point at the green cube", labels) == 5
+    assert instructed_object("stack the cubes", labels) == -1
+    seg = np.zeros((5, 9), np.uint8)
+    seg[1:3, 6:8] = 4  # rows 1-2, columns 6-7
+    xy, ok = object_centroid(seg, 4)
+    assert ok and np.allclose(xy, [6.5 / 8 * 2 - 1, 1.5 / 4 * 2 - 1])
+    assert object_centroid(seg, 5)[1] is False and object_centroid(seg, -1)[1] is False
+
+    _, store, _ = data
+    s = PolicySamples.build(store, K_A, T_V)
+    bank = FrameBank([store], s.episodes)
+    stats, tok = ActionStats.from_samples(s), Tokenizer.build(s.instructions.values())
+    idx = np.arange(10)
+    label = next(i for i, n in store.segmentation_labels(0).items() if n == "red")  # the fixture names objects by colour
+    assert set(s.instructed.values()) == {label}
+    for shift in (0, 2):  # the target moves with the shifted image
+        b = make_batch(s, idx, bank, tok, stats, step=3, shift=shift, seed=1, ground=True)
+        for j, i in enumerate(idx):
+            e, c, t = s.sample(int(i))
+            seg = store.frames(e, c, t, t + 1)[1][0]
+            if shift:
+                from dill_cli.data.policy_data import random_shift
+                seg = random_shift(seg, shift, np.random.default_rng([1, 3, int(i), 1]))
+            want, ok = object_centroid(seg, label)
+            assert bool(b["ground_valid"][j]) == ok
+            np.testing.assert_allclose(b["ground"][j].numpy(), want, atol=1e-6)
+    assert "ground" not in make_batch(s, idx, bank, tok, stats)

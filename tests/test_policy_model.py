@@ -268,3 +268,28 @@ def test_qwen_pixel_rows_match_the_image_processor() -> None:
     rows, grid = bb.pixel_rows(img.permute(2, 0, 1)[None])
     assert torch.equal(grid, ref["image_grid_thw"])
     torch.testing.assert_close(rows, ref["pixel_values"], atol=1e-5, rtol=1e-5)
+
+
+def test_keypoint_tokens_and_grounding_loss(tok: Tokenizer) -> None:
+    p = _policy(tok, keypoints=4, proprio_dim=0)
+    images, ids, mask = _batch(tok, b=6)
+    out = p(images, ids, mask)
+    assert out["keypoints"].shape == (6, 4, 2) and out["keypoints"].abs().max() <= 1.0
+    assert _policy(tok)(images, ids, mask)["keypoints"] is None
+    target = torch.full((6, 2), 0.5)
+    valid = torch.tensor([True, True, True, True, False, False])
+    acts = torch.zeros(6, 4, 7)
+    terms = policy_loss(out, acts, l_ground=1.0, target_ground=target, ground_valid=valid)
+    want = (out["keypoints"][:4, 0] - 0.5).abs().sum(-1).mean()
+    assert torch.allclose(terms["ground"], want)
+    with pytest.raises(ValueError, match="keypoints"):
+        policy_loss(_policy(tok)(images, ids, mask), acts, l_ground=1.0, target_ground=target)
+    # the grounding term trains the first keypoint towards the target position
+    opt = torch.optim.AdamW(p.parameters(), lr=1e-2)
+    first = terms["ground"].item()
+    for _ in range(40):
+        t = policy_loss(p(images, ids, mask), acts, l_act=0.0, l_ground=1.0, target_ground=target)
+        opt.zero_grad()
+        t["loss"].backward()
+        opt.step()
+    assert t["ground"].item() < 0.5 * first

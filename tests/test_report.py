@@ -9,6 +9,7 @@ keys their writers use.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -164,7 +165,7 @@ def build_tree(root: Path, study: StudyConfig) -> Path:
 
 def _cfg(tmp_path: Path, reports: Path) -> ReportConfig:
     return ReportConfig(reports_dir=str(reports), out=str(tmp_path / "out" / "results.md"),
-                        figures_dir=str(tmp_path / "out" / "figures"))
+                        figures_dir=str(tmp_path / "out" / "figures"), study_log=None)
 
 
 def _row(md: str, first_cell: str, after: str = "") -> str:
@@ -417,3 +418,15 @@ def test_cli_writes_results_md_and_lists_what_is_missing(tmp_path):
                           "--set", f"report.figures_dir={tmp_path / 'a_file' / 'figures'}", cwd=tmp_path)
     assert unwritable.returncode == 1 and "cannot write the report" in unwritable.stderr
     assert "Traceback" not in unwritable.stderr
+
+
+def test_study_log_is_included_under_what_was_tried(tmp_path):
+    log = tmp_path / "log.md"
+    log.write_text("# Log\n\n## One change\n\nin-dist 5% -> 7%\n")
+    cfg = dataclasses.replace(_cfg(tmp_path, tmp_path / "nothing"), study_log=str(log))
+    md = run_report(cfg, StudyConfig(variants=["base"], robustness_variants=["base"], probe_variants=["base"]))["markdown"]
+    tried = md.split("## What was tried", 1)[1].split("## Missing inputs", 1)[0]
+    assert "### One change" in tried and "in-dist 5% -> 7%" in tried and "## Log" in tried
+    log.unlink()
+    md = run_report(cfg, StudyConfig(variants=["base"], robustness_variants=["base"], probe_variants=["base"]))["markdown"]
+    assert f"`{log}` not found" in md

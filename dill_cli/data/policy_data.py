@@ -150,6 +150,28 @@ def _clamped(start: int, n: int, stride: int, last: int) -> np.ndarray:
     return np.minimum(start + stride * np.arange(n), last)
 
 
+def instructed_object(instruction: str, labels: dict[int, str]) -> int:
+    """The segmentation id of the one labelled object the instruction names ("pick up the
+    red cube" -> ``red_cube``), or -1 when it names none or several."""
+    words = f" {instruction.lower()} "
+    hits = [i for i, name in labels.items()
+            if name not in ("background", "floor", "table", "robot") and f" {name.replace('_', ' ')} " in words]
+    return hits[0] if len(hits) == 1 else -1
+
+
+def object_centroid(seg: np.ndarray, label: int) -> tuple[np.ndarray, bool]:
+    """Image position (x, y) in [-1, 1] of the pixels of ``label`` in (H, W) ``seg``, and
+    whether any is visible. The policy's grounding target (``l_ground``)."""
+    if label < 0:
+        return np.zeros(2, np.float32), False
+    ys, xs = np.nonzero(seg == label)
+    if len(xs) == 0:
+        return np.zeros(2, np.float32), False
+    h, w = seg.shape
+    # pixel centres on SpatialSoftmax's grid: column 0 -> -1, column w-1 -> +1
+    return np.array([xs.mean() / max(w - 1, 1) * 2 - 1, ys.mean() / max(h - 1, 1) * 2 - 1], np.float32), True
+
+
 @dataclass
 class PolicySamples:
     """Every training sample ``(episode, camera, t)`` of one episode store, plus the small
@@ -162,6 +184,8 @@ class PolicySamples:
         actions, proprio: episode -> (num_steps, 7) / (num_steps, P) float32.
         instructions: episode -> instruction.
         num_steps: episode -> number of steps.
+        instructed: episode -> segmentation id of the object the instruction names
+            (:func:`instructed_object`), -1 when it names none.
     """
 
     ep: np.ndarray
@@ -175,6 +199,7 @@ class PolicySamples:
     proprio: dict[int, np.ndarray] = field(repr=False)
     instructions: dict[int, str] = field(repr=False)
     num_steps: dict[int, int] = field(repr=False)
+    instructed: dict[int, int] = field(default_factory=dict, repr=False)
 
     @classmethod
     def build(cls, store: EpisodeStore, action_horizon: int, chunk_len: int, stride: int = 1,
@@ -201,7 +226,7 @@ class PolicySamples:
         episodes = list(range(len(store))) if episodes is None else [int(e) for e in episodes]
         cam_names: list[str] = []
         rows: list[tuple[int, str, int]] = []
-        acts, prop, instr, steps = {}, {}, {}, {}
+        acts, prop, instr, steps, named = {}, {}, {}, {}, {}
         for e in episodes:
             info = store.infos[e]
             if multi_view:
@@ -215,6 +240,7 @@ class PolicySamples:
             a, p, _ = store.arrays(e)  # no images decoded
             acts[e], prop[e] = a.astype(np.float32), p.astype(np.float32)
             instr[e], steps[e] = info.instruction, info.num_steps
+            named[e] = instructed_object(info.instruction, store.segmentation_labels(e))
             for c in cams:
                 if c not in cam_names:
                     cam_names.append(c)
@@ -225,7 +251,7 @@ class PolicySamples:
         return cls(ep=np.array([r[0] for r in rows], np.int32), cam=np.array([cam_index[r[1]] for r in rows], np.int32),
                    t=np.array([r[2] for r in rows], np.int32), cameras=cam_names, action_horizon=int(action_horizon),
                    chunk_len=int(chunk_len), stride=int(stride), actions=acts, proprio=prop, instructions=instr,
-                   num_steps=steps)
+                   num_steps=steps, instructed=named)
 
     def __len__(self) -> int:
         return int(len(self.t))
@@ -555,20 +581,39 @@ class PolicyBatch(TypedDict, total=False):
     task_current: Tensor  # (B, D_z) float32, E_task(current chunk)
     index: Tensor         # (B,) long, sample rows
     version: Tensor       # (B,) long, augmented version of each sample (0: plain)
+    ground: Tensor        # (B, 2) float32, image position of the instructed object (with ``ground=True``)
+    ground_valid: Tensor  # (B,) bool: plain version and the object visible
+
+
+def random_shift(image: np.ndarray, pad: int, rng: np.random.Generator) -> np.ndarray:
+    """(H, W[, C]) image padded by ``pad`` edge pixels and cropped back at a random offset
+    (DrQ's shift): small-data image policies otherwise memorise pixel positions. The same
+    ``rng`` state shifts an image and its segmentation alike."""
+    if pad <= 0:
+        return image
+    h, w = image.shape[:2]
+    dy, dx = rng.integers(0, 2 * pad + 1, size=2)
+    widths = ((pad, pad), (pad, pad)) + ((0, 0),) * (image.ndim - 2)
+    return np.pad(image, widths, mode="edge")[dy:dy + h, dx:dx + w]
 
 
 def make_batch(samples: PolicySamples, idx: Sequence[int] | np.ndarray, bank: FrameSource, tokenizer,
                stats: ActionStats, targets: dict[str, np.ndarray] | None = None,
-               augment: Augment | None = None, step: int = 0) -> PolicyBatch:
+               augment: Augment | None = None, step: int = 0, shift: int = 0, seed: int = 0,
+               ground: bool = False) -> PolicyBatch:
     """Materialise sample rows ``idx`` as tensors (see :class:`PolicyBatch`).
 
     ``targets``: :func:`cache_targets`'s (N, V, D) arrays (any subset of keys), indexed at
-    each sample's version. ``step`` only matters with ``augment`` (it picks the versions).
+    each sample's version. ``step`` picks the versions with ``augment`` and, with ``shift``
+    > 0, each o_t's random shift of up to ``shift`` pixels (from ``rng([seed, step, i, 1])``;
+    the cached targets stay those of the unshifted future chunk). ``ground``: also the
+    instructed object's image position in o_t (:func:`object_centroid`, shifted with the
+    image), valid on plain versions only (an augmented view moves the object).
     """
     from dill_cli.transforms import apply
 
     idx = np.array(idx, dtype=np.int64).reshape(-1)  # a copy: reversed views have negative strides
-    images, proprio, acts, valid, texts, versions = [], [], [], [], [], []
+    images, proprio, acts, valid, texts, versions, spots, seen = [], [], [], [], [], [], [], []
     p_dim = samples.proprio_dim  # a max over episodes: once per batch, not per sample
     for i in idx:
         e, c, t = samples.sample(int(i))
@@ -577,9 +622,19 @@ def make_batch(samples: PolicySamples, idx: Sequence[int] | np.ndarray, bank: Fr
             views = augment.views_of(bank, e, c)
             rgb = apply(augment.condition(int(i), k, views), _chunk(bank, e, c, np.array([t]), True, views),
                         augment.pool)
+            seg = None
         else:
-            rgb, _ = _frames(bank, e, c, np.array([t]))
-        images.append(rgb[0])
+            rgb, seg = _frames(bank, e, c, np.array([t]), with_seg=ground)
+        shift_seed = [int(seed), int(step), int(i), 1]
+        images.append(random_shift(rgb[0], shift, np.random.default_rng(shift_seed)) if shift else rgb[0])
+        if ground:
+            if seg is None:
+                spot, ok = np.zeros(2, np.float32), False
+            else:
+                spot, ok = object_centroid(random_shift(seg[0], shift, np.random.default_rng(shift_seed)),
+                                           samples.instructed.get(e, -1))
+            spots.append(spot)
+            seen.append(ok)
         versions.append(k)
         p = np.zeros(p_dim, np.float32)
         p[:samples.proprio[e].shape[1]] = samples.proprio[e][t]
@@ -598,6 +653,9 @@ def make_batch(samples: PolicySamples, idx: Sequence[int] | np.ndarray, bank: Fr
         "action_valid": torch.from_numpy(np.stack(valid)),
         "index": torch.from_numpy(idx), "version": torch.from_numpy(ver),
     }
+    if ground:
+        out["ground"] = torch.from_numpy(np.stack(spots))
+        out["ground_valid"] = torch.from_numpy(np.asarray(seen, dtype=bool))
     for key, arr in (targets or {}).items():
         if arr.ndim != 3 or ver.max() >= arr.shape[1]:
             raise ValueError(f"targets[{key!r}] has shape {arr.shape}: expected (N, versions, D) covering "

@@ -202,6 +202,10 @@ class EpisodeStore:
         g = self._group(index)
         return g["actions"][()], g["proprio"][()], g["states"][()]
 
+    def segmentation_labels(self, index: int) -> dict[int, str]:
+        """Segmentation id -> name of one episode (``background``, ``table``, ``red_cube``, ...)."""
+        return {int(k): v for k, v in json.loads(self._group(index).attrs["segmentation_labels"]).items()}
+
     def episode(self, index: int) -> EpisodeRecord:
         """The whole episode as a record."""
         g = self._group(index)
@@ -209,7 +213,7 @@ class EpisodeStore:
         cams = {}
         for name, c in g["cameras"].items():
             cams[name] = CameraTrack(CameraPose.from_dict(json.loads(c.attrs["pose"])), c["rgb"][()], c["seg"][()])
-        labels = {int(k): v for k, v in json.loads(g.attrs["segmentation_labels"]).items()}
+        labels = self.segmentation_labels(index)
         return EpisodeRecord(simulator=info.simulator, task_id=info.task_id, instruction=info.instruction,
                              seed=info.seed, success=info.success, actions=g["actions"][()], proprio=g["proprio"][()],
                              states=g["states"][()], cameras=cams, segmentation_labels=labels,

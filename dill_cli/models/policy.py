@@ -49,6 +49,7 @@ class PolicyConfig:
         backbone_layers, backbone_heads: small backbone transformer depth and heads.
         max_text_len: the most instruction tokens (small backbone).
         proprio_dim: P > 0 feeds proprioception as one more token; 0 ignores it.
+        keypoints: K > 0 adds K instruction-conditioned spatial-softmax keypoint tokens (small).
         d_z: D_z of both latent heads [4096]; must equal the encoder's D_z for InfoNCE.
         num_queries: learned queries per latent head [8].
         num_heads: attention heads per latent head layer [16].
@@ -73,6 +74,7 @@ class PolicyConfig:
     backbone_heads: int = 4
     max_text_len: int = 32
     proprio_dim: int = 0
+    keypoints: int = 0
     d_z: int = 128
     num_queries: int = 4
     num_heads: int = 4
@@ -99,8 +101,8 @@ class PolicyConfig:
                      "num_queries", "num_heads", "head_layers", "action_hidden", "chunk", "lora_rank"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"policy {name} must be >= 1, got {getattr(self, name)}")
-        if self.proprio_dim < 0 or self.action_blocks < 0:
-            raise ConfigError("policy proprio_dim and action_blocks must be >= 0")
+        if self.proprio_dim < 0 or self.action_blocks < 0 or self.keypoints < 0:
+            raise ConfigError("policy proprio_dim, keypoints and action_blocks must be >= 0")
         if self.qwen_dtype not in ("float32", "bfloat16", "float16"):
             raise ConfigError(f"policy qwen_dtype must be float32, bfloat16 or float16, got {self.qwen_dtype!r}")
 
@@ -139,13 +141,16 @@ class DillPolicy(nn.Module):
     def forward(self, images: Tensor, ids: Tensor, mask: Tensor, proprio: Tensor | None = None) -> dict[str, Tensor | None]:
         """images (B, 3, H, W) uint8, ids/mask (B, L), proprio (B, P) or None ->
         ``actions`` (B, K_a, 7), ``z_look`` / ``z_curr`` (B, d_z) or None, ``cond`` (the
-        action head's input, (B, cond_dim))."""
+        action head's input, (B, cond_dim)), ``keypoints`` (B, K, 2) or None (the small
+        backbone's spatial-softmax positions; the first is the grounding loss's)."""
         tokens, valid = self.backbone(images, ids, mask, proprio)
         z_look = self.lookahead(tokens, valid) if self.lookahead is not None else None
         z_curr = self.current(tokens, valid) if self.current is not None else None
         parts = [z for z in (z_look, z_curr) if z is not None]
         cond = torch.cat(parts, dim=1) if parts else _masked_mean(tokens, valid)
-        return {"actions": self.action_head(cond), "z_look": z_look, "z_curr": z_curr, "cond": cond}
+        keypoints = getattr(self.backbone, "last_keypoints", None) if self.cfg.keypoints else None
+        return {"actions": self.action_head(cond), "z_look": z_look, "z_curr": z_curr, "cond": cond,
+                "keypoints": keypoints}
 
     @torch.no_grad()
     def act(self, images: Tensor, ids: Tensor, mask: Tensor, proprio: Tensor | None = None) -> Tensor:
@@ -166,6 +171,7 @@ def build_policy(cfg: PolicyConfig, vocab_size: int | None = None) -> DillPolicy
         backbone: nn.Module = SmallVLBackbone(
             vocab_size, d_model=cfg.d_model, channels=cfg.channels, num_layers=cfg.backbone_layers,
             num_heads=cfg.backbone_heads, max_text_len=cfg.max_text_len, proprio_dim=cfg.proprio_dim,
+            keypoints=cfg.keypoints,
         )
     else:
         from dill_cli.models.qwen_vl import QwenVLBackbone  # keeps the extra optional
@@ -209,6 +215,9 @@ def policy_loss(
     sigreg_sigma: float = 1.0,
     generator: torch.Generator | None = None,
     gather: Callable[[Tensor], Tensor] | None = None,
+    target_ground: Tensor | None = None,
+    ground_valid: Tensor | None = None,
+    l_ground: float = 0.0,
 ) -> dict[str, Tensor]:
     """L_policy and its terms (paper Eq. 8-10 / Appendix A.3).
 
@@ -225,10 +234,14 @@ def policy_loss(
         gather: data-parallel training (``dill_cli.train.distributed.Dist.gather``):
             concatenates every rank's rows, so that InfoNCE's negatives and SIGReg's
             statistics are the global batch's; the per-sample L1 term stays local.
+        target_ground, ground_valid, l_ground: the instructed object's image position
+            (B, 2) in o_t and where it is known (B,); ``ground`` is the L1 distance of the
+            first keypoint to it (the small backbone's grounding auxiliary, not part of
+            the paper's objective: a from-scratch CPU backbone has no pretrained grounding).
 
     Returns:
         ``loss`` (the weighted sum) and the unweighted terms present: ``act``, ``look``,
-        ``dis``. Targets are detached (stop-gradient): no gradient reaches the encoder.
+        ``dis``, ``ground``. Targets are detached (stop-gradient): no gradient reaches the encoder.
 
     Raises:
         ValueError: a target is given with a positive weight but the policy has no head
@@ -255,6 +268,13 @@ def policy_loss(
         z_curr = out["z_curr"]
         u = g(torch.cat([z_curr, target_domain_latent.detach().to(z_curr.dtype)], dim=1))
         add("dis", l_dis, sigreg(u, num_directions=sigreg_directions, sigma=sigreg_sigma, generator=generator))
+    if l_ground and target_ground is not None:
+        if out.get("keypoints") is None:
+            raise ValueError("a grounding target was given but the policy has no keypoints (policy.keypoints)")
+        w = (ground_valid if ground_valid is not None else torch.ones(len(target_ground), dtype=torch.bool))
+        w = w.to(out["keypoints"].dtype)
+        err = (out["keypoints"][:, 0] - target_ground.to(w.dtype)).abs().sum(-1)
+        add("ground", l_ground, (err * w).sum() / w.sum().clamp_min(1.0))
     if total is None:
         raise ValueError("policy_loss has no term to compute: every weight is 0 or every target missing")
     terms["loss"] = total

@@ -14,7 +14,7 @@ import math
 import torch
 from torch import Tensor, nn
 
-__all__ = ["AttentionPooling"]
+__all__ = ["AttentionPooling", "SpatialSoftmax"]
 
 
 class AttentionPooling(nn.Module):
@@ -101,3 +101,24 @@ class AttentionPooling(nn.Module):
         u = u.transpose(1, 2).reshape(b, r * self.value_dim)  # vec(U): query-major, heads concatenated
         z = self.w_o(u)
         return (z, attn) if return_attention else z
+
+
+class SpatialSoftmax(nn.Module):
+    """Feature maps -> the expected image position of each channel (Levine et al. 2016).
+
+    (B, K, H, W) -> softmax over the H*W positions of each channel, with a learned
+    temperature -> (B, K, 2) expected (x, y) in [-1, 1]. Sub-cell precise, which the
+    coarse 8x8 patch grid is not: a 5 cm cube must be located to ~2 cm to be grasped.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.log_temperature = nn.Parameter(torch.zeros(()))
+
+    def forward(self, maps: Tensor) -> Tensor:
+        b, k, h, w = maps.shape
+        attn = torch.softmax(maps.reshape(b, k, h * w) / self.log_temperature.exp(), dim=-1)
+        ys, xs = torch.meshgrid(torch.linspace(-1, 1, h, device=maps.device, dtype=maps.dtype),
+                                torch.linspace(-1, 1, w, device=maps.device, dtype=maps.dtype), indexing="ij")
+        grid = torch.stack([xs.reshape(-1), ys.reshape(-1)], dim=-1)  # (H*W, 2)
+        return attn @ grid

@@ -4,7 +4,10 @@
     downsampled at once, DESIGN.md's cost rule) -> (H/8 * W/8) patch tokens -> Linear to d
     instruction ids (B, L) -> word embedding + learned position
     proprio (B, P), optional -> Linear to one token
-    [patches; words; proprio] + a learned type embedding each -> 2-layer pre-norm
+    keypoints, optional: a stride-2 conv map of the image, FiLM-modulated by the mean word embedding,
+        -> K maps -> SpatialSoftmax -> K expected (x, y) -> Linear to K tokens: where the
+        instructed object is, finer than the 8x8 patch grid
+    [patches; words; proprio; keypoints] + a learned type embedding each -> 2-layer pre-norm
     transformer encoder -> tokens (B, N, d) and their validity mask (B, N).
 
 The image CNN is the encoders' ``ConvVideoBackbone`` seen on one-frame clips (its fixed
@@ -17,7 +20,8 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
-from dill_cli.models.backbones import ConvVideoBackbone
+from dill_cli.models.backbones import ConvVideoBackbone, normalize_clips
+from dill_cli.models.pooling import SpatialSoftmax
 
 __all__ = ["SmallVLBackbone"]
 
@@ -34,6 +38,7 @@ class SmallVLBackbone(nn.Module):
         max_text_len: the most instruction positions (learned position table size).
         proprio_dim: P > 0 adds proprioception as one more token; 0 ignores it.
         dropout: transformer dropout (0 keeps training deterministic given the seed).
+        keypoints: K > 0 adds K instruction-conditioned spatial-softmax keypoint tokens.
     """
 
     def __init__(
@@ -47,6 +52,7 @@ class SmallVLBackbone(nn.Module):
         max_text_len: int = 32,
         proprio_dim: int = 0,
         dropout: float = 0.0,
+        keypoints: int = 0,
     ) -> None:
         super().__init__()
         if vocab_size < 2:
@@ -59,8 +65,21 @@ class SmallVLBackbone(nn.Module):
         self.word = nn.Embedding(vocab_size, d_model, padding_idx=0)
         self.text_pos = nn.Parameter(torch.zeros(max_text_len, d_model))
         self.proprio = nn.Linear(proprio_dim, d_model) if proprio_dim > 0 else None
-        # Types: 0 image patch, 1 word, 2 proprio — tells the attention which stream a token is from.
-        self.type_emb = nn.Parameter(torch.zeros(3, d_model))
+        self.keypoints = keypoints
+        if keypoints > 0:
+            c = channels
+            self.kp_film = nn.Linear(d_model, 2 * c)  # per-channel (scale, shift) from the instruction
+            nn.init.zeros_(self.kp_film.weight)
+            nn.init.zeros_(self.kp_film.bias)
+            # Its own stride-2 stem: a 5 cm cube is ~5 px, a stride-4 cell too coarse to centre it.
+            self.kp_stem = nn.Sequential(nn.Conv2d(3, c, 3, stride=2, padding=1), nn.GroupNorm(min(8, c), c), nn.GELU())
+            self.kp_conv = nn.Sequential(nn.Conv2d(c, c, 3, padding=1), nn.GELU(), nn.Conv2d(c, keypoints, 1))
+            self.kp_softmax = SpatialSoftmax()
+            self.kp_proj = nn.Linear(2, d_model)
+            self.kp_emb = nn.Parameter(torch.zeros(keypoints, d_model))
+            nn.init.normal_(self.kp_emb, std=0.02)
+        # Types: 0 image patch, 1 word, 2 proprio, 3 keypoint — which stream a token is from.
+        self.type_emb = nn.Parameter(torch.zeros(4 if keypoints > 0 else 3, d_model))
         nn.init.normal_(self.text_pos, std=0.02)
         nn.init.normal_(self.type_emb, std=0.02)
         layer = nn.TransformerEncoderLayer(
@@ -91,7 +110,10 @@ class SmallVLBackbone(nn.Module):
         b, length = ids.shape
         if length > self.max_text_len:
             raise ValueError(f"instruction of {length} tokens exceeds max_text_len={self.max_text_len}")
-        patches = self.patch_proj(self.cnn(images[:, None])) + self.type_emb[0]
+        patches = self.cnn(images[:, None])
+        stem = self.kp_stem(normalize_clips(images[:, None], self.cnn.mean, self.cnn.std)[:, 0]) \
+            if self.keypoints > 0 else None
+        patches = self.patch_proj(patches) + self.type_emb[0]
         words = self.word(ids) + self.text_pos[:length] + self.type_emb[1]
         parts, valid = [patches, words], [torch.ones(b, patches.shape[1], dtype=torch.bool, device=ids.device), mask.bool()]
         if self.proprio is not None:
@@ -100,6 +122,21 @@ class SmallVLBackbone(nn.Module):
                 raise ValueError(f"SmallVLBackbone was built with proprio_dim={self.proprio_dim}, got proprio {got}")
             parts.append((self.proprio(proprio.float()) + self.type_emb[2])[:, None])
             valid.append(torch.ones(b, 1, dtype=torch.bool, device=ids.device))
+        if stem is not None:
+            parts.append(self._keypoint_tokens(stem, self.word(ids), mask))
+            valid.append(torch.ones(b, self.keypoints, dtype=torch.bool, device=ids.device))
         tokens, valid_mask = torch.cat(parts, dim=1), torch.cat(valid, dim=1)
         # torch's src_key_padding_mask is True at *padding*; ours is True at valid tokens.
         return self.encoder(tokens, src_key_padding_mask=~valid_mask), valid_mask
+
+    def _keypoint_tokens(self, stem: Tensor, words: Tensor, mask: Tensor) -> Tensor:
+        """K tokens of the expected (x, y) of instruction-modulated stride-2 features."""
+        m = mask.float()[..., None]
+        text = (words * m).sum(1) / m.sum(1).clamp(min=1.0)  # (B, d): the instruction's bag of words
+        scale, shift = self.kp_film(text).chunk(2, dim=-1)
+        h = stem * (1 + scale[..., None, None]) + shift[..., None, None]
+        xy = self.kp_softmax(self.kp_conv(h))  # (B, K, 2)
+        # Kept for the grounding loss (DillPolicy reads it after the call), so that the
+        # backbone interface stays (tokens, valid) for every backbone.
+        self.last_keypoints = xy
+        return self.kp_proj(xy) + self.kp_emb + self.type_emb[3]

@@ -105,6 +105,15 @@ def render(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, figs: list[tup
                       f"*{title}: task-pair vs domain-pair cosine similarities (`{path}`).*", ""]
         else:
             parts += [f"- {title}: histogram `{path}` not found (written by the same `dill probe` run)", ""]
+    if cfg.study_log:
+        log = Path(cfg.study_log)
+        parts += ["## What was tried", ""]
+        if log.is_file():  # its headings one level down, so they nest under this section
+            parts += [f"From `{log}` (kept by hand beside the params it describes).", "",
+                      "\n".join("#" + line if line.startswith("#") else line
+                                for line in log.read_text().splitlines()), ""]
+        else:
+            parts += [f"- `{log}` not found (`report.study_log`)", ""]
     parts += ["## Missing inputs", ""]
     warnings = inputs.warnings
     parts += [f"- {w}" for w in warnings] if warnings else ["None: every metrics file the report reads was found."]

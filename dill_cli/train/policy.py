@@ -252,6 +252,7 @@ def _train(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant: Varian
                             dist.device)
     model, tok, init = _initial_model(cfg, model_cfg, variant, split, sorted(set(data.samples.instructions.values())))
     p_dim = model.cfg.proprio_dim
+    ground = bool(cfg.l_ground and model.cfg.keypoints)
     if p_dim > data.samples.proprio_dim:
         raise ConfigError(f"policy.proprio_dim={p_dim} but the dataset's proprioception has {data.samples.proprio_dim} dims")
     if model.cfg.chunk != data.samples.action_horizon:
@@ -287,7 +288,8 @@ def _train(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant: Varian
     for step in range(start, cfg.steps):
         t0 = time.perf_counter()
         idx = dist.shard(sample_batch_indices(data.samples, cfg.batch, step, cfg.seed))
-        b = to_device(make_batch(data.samples, idx, data.bank, tok, data.stats, data.targets, data.augment, step),
+        b = to_device(make_batch(data.samples, idx, data.bank, tok, data.stats, data.targets, data.augment, step,
+                                      cfg.shift, cfg.seed, ground),
                       dist.device)
         t1 = time.perf_counter()
         with dist.autocast():
@@ -297,7 +299,8 @@ def _train(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant: Varian
                              l_dis=cfg.l_dis, tau=cfg.tau, action_valid=b["action_valid"],
                              sigreg_directions=cfg.sigreg_directions, sigreg_sigma=cfg.sigreg_sigma,
                              generator=torch.Generator().manual_seed(cfg.seed * 1_000_003 + step),
-                             gather=dist.gather)
+                             gather=dist.gather, target_ground=b.get("ground"),
+                             ground_valid=b.get("ground_valid"), l_ground=cfg.l_ground)
         row = optimizer_step(losses, opt, sched, dist, history)
         t2 = time.perf_counter()
         t_data, t_step = t_data + (t1 - t0), t_step + (t2 - t0)
@@ -328,7 +331,8 @@ def _train(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant: Varian
         reports = Path(cfg.reports_dir) / variant.name
         write_text_atomic(reports / f"{name}.json", json.dumps(metrics, indent=2) + "\n")
         plot_history(history, reports / f"{name}_loss.png",
-                     {"act": "L_act (L1)", "look": "L_look (InfoNCE)", "dis": "L_dis (SIGReg)"},
+                     {"act": "L_act (L1)", "look": "L_look (InfoNCE)", "dis": "L_dis (SIGReg)",
+                      "ground": "L_ground (L1, aux.)"},
                      f"{variant.label}: {name}")
     dist.barrier()
     return metrics
