@@ -19,11 +19,11 @@ collect:
     azimuths: [0, 30, 60, 90]   # one camera per azimuth, every episode rendered by all
     elevation: null             # null: the scene's default
   confounded:             # shortcut split: Task-L only at left views, Task-R only at right views
-    episodes_per_task: 10
+    episodes_per_task: 40   # 10 gave policies that replay their demos but fail on fresh layouts (docs/study_log.md)
     left_range: [10, 25]
     right_range: [55, 70]
   original:               # robustness split: all tasks at one nominal view
-    episodes_per_task: 10
+    episodes_per_task: 40
     azimuth: 40
 augment:
   seed: 0
@@ -111,6 +111,7 @@ policy:                   # architecture shared by every variant (paper scale: c
   backbone_heads: 4
   max_text_len: 32
   proprio_dim: 8          # end-effector position + quaternion + gripper opening (0: images and words only)
+  keypoints: 16           # instruction-conditioned spatial-softmax keypoint tokens (stride-2 map); 0: none
   d_z: 128                # = pretrain_encoder.model.d_z
   num_queries: 4
   num_heads: 4
@@ -140,6 +141,9 @@ pretrain_policy:          # L_policy on the multi-view source collection
   sa_max_parts: 2
   sa_transforms: null     # null: every transform type
   replan_every: 4
+  shift: 4                # random-shift augmentation of o_t, pixels
+  l_ground: 2.0           # grounding auxiliary weight (not in the paper: our backbone has no pretrained grounding)
+  ground_target: instructed  # keypoint 0 -> the instructed object's centroid | objects (keypoint j -> object j; 2% in-dist)
   checkpoint_every: 50
   threads: 2
 finetune:                 # the same objective on a downstream split, from the variant's pretrained policy
@@ -150,7 +154,7 @@ finetune:                 # the same objective on a downstream split, from the v
   out_dir: data/policy
   reports_dir: reports/policy
   init: pretrain
-  steps: 1000            # confounded split, lr 3e-4, from scratch: L_act (normalised) 2.9 at step 300, 1.5 at 900, ~1.0 by 1200
+  steps: 2000            # 40 demos/task, shift 4, keypoints + l_ground 2: in-dist 40% at 2000 (docs/study_log.md)
   batch: 64
   lr: 0.0003              # 1e-3 stalls: the policy could not even overfit 200 samples (L_act ~3 after 400 steps)
   weight_decay: 0.01
@@ -165,6 +169,9 @@ finetune:                 # the same objective on a downstream split, from the v
   sa_max_parts: 2
   sa_transforms: null
   replan_every: 4
+  shift: 4                # random-shift augmentation of o_t, pixels
+  l_ground: 2.0           # grounding auxiliary weight (not in the paper: our backbone has no pretrained grounding)
+  ground_target: instructed  # keypoint 0 -> the instructed object's centroid | objects (keypoint j -> object j; 2% in-dist)
   checkpoint_every: 50
   threads: 2
 study:                    # what dvc repro trains and evaluates

@@ -74,7 +74,7 @@ evaluate:
     light: {intensity: 1.0, colour: 0.5, tilt: 60}
     bg: {regions: [wall, floor, table], texture_seed: 7919, textures_per_region: 10, texture_size: 64}
     noise: {types: [sensor_noise, gaussian_blur, motion_blur, fog, jpeg], iso: [400, 6400], blur_sigma: [0.5, 2.0], motion_length: [2, 9], fog_density: [0.15, 0.6], jpeg_quality: [40, 8]}
-policy: {backbone: small, d_model: 16, channels: 8, backbone_layers: 1, backbone_heads: 2, max_text_len: 16, proprio_dim: 8, d_z: 16, num_queries: 2, num_heads: 2, head_layers: 2, action_hidden: 32, action_blocks: 1, chunk: 4}
+policy: {backbone: small, d_model: 16, channels: 8, backbone_layers: 1, backbone_heads: 2, max_text_len: 16, proprio_dim: 8, keypoints: 4, d_z: 16, num_queries: 2, num_heads: 2, head_layers: 2, action_hidden: 32, action_blocks: 1, chunk: 4}
 pretrain_policy: &policy_train
   seed: 0
   data_dir: data/smoke
@@ -98,6 +98,8 @@ pretrain_policy: &policy_train
   sa_max_parts: 1
   sa_transforms: null
   replan_every: 2
+  shift: 2
+  l_ground: 1.0
   checkpoint_every: 2
   threads: 1
 finetune: *policy_train

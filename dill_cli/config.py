@@ -458,7 +458,8 @@ class TrainPolicyConfig:
     sa_transforms: list[str] | None = None  # null: every transform type
     replan_every: int = 4  # actions of each predicted chunk executed before re-planning (inference)
     shift: int = 0  # random-shift augmentation of o_t, in pixels (0: off)
-    l_ground: float = 0.0  # grounding auxiliary: first keypoint -> the instructed object's image position
+    l_ground: float = 0.0  # grounding auxiliary weight: keypoints -> objects' image positions (0: off)
+    ground_target: str = "instructed"  # "instructed": keypoint 0 -> the instructed object; "objects": keypoint j -> object j
     checkpoint_every: int = 50
     threads: int = 2
 
@@ -466,6 +467,8 @@ class TrainPolicyConfig:
         for key in ("steps", "batch", "checkpoint_every", "threads", "sa_conditions", "sa_max_parts", "replan_every"):
             _require(getattr(self, key) >= 1, f"{section}.{key}", "must be >= 1")
         _require(self.shift >= 0, f"{section}.shift", "must be >= 0")
+        _require(self.ground_target in ("objects", "instructed"), f"{section}.ground_target",
+                 "must be 'objects' or 'instructed'")
         _require(self.batch >= 2, f"{section}.batch", "InfoNCE needs at least two samples")
         _require(self.lr > 0 and self.tau > 0, f"{section}.lr", "lr and tau must be > 0")
         _require(min(self.l_act, self.l_look, self.l_dis, self.l_ground) >= 0, f"{section}.l_act", "loss weights must be >= 0")

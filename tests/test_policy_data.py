@@ -276,15 +276,21 @@ def test_grounding_target_is_the_instructed_objects_centroid(data):
     idx = np.arange(10)
     label = next(i for i, n in store.segmentation_labels(0).items() if n == "red")  # the fixture names objects by colour
     assert set(s.instructed.values()) == {label}
-    for shift in (0, 2):  # the target moves with the shifted image
-        b = make_batch(s, idx, bank, tok, stats, step=3, shift=shift, seed=1, ground=True)
+    objects = [i for i, n in sorted(store.segmentation_labels(0).items()) if n in ("red", "green")]
+    assert all(v == objects for v in s.objects.values())
+    for shift in (0, 2):  # the targets move with the shifted image
+        one = make_batch(s, idx, bank, tok, stats, step=3, shift=shift, seed=1, ground="instructed", ground_slots=3)
+        every = make_batch(s, idx, bank, tok, stats, step=3, shift=shift, seed=1, ground="objects", ground_slots=3)
+        assert one["ground"].shape == every["ground"].shape == (10, 3, 2)
+        assert not one["ground_valid"][:, 1:].any() and not every["ground_valid"][:, 2].any()
         for j, i in enumerate(idx):
             e, c, t = s.sample(int(i))
             seg = store.frames(e, c, t, t + 1)[1][0]
             if shift:
                 from dill_cli.data.policy_data import random_shift
                 seg = random_shift(seg, shift, np.random.default_rng([1, 3, int(i), 1]))
-            want, ok = object_centroid(seg, label)
-            assert bool(b["ground_valid"][j]) == ok
-            np.testing.assert_allclose(b["ground"][j].numpy(), want, atol=1e-6)
+            for b, slot, lab in ((one, 0, label), (every, 0, objects[0]), (every, 1, objects[1])):
+                want, ok = object_centroid(seg, lab)
+                assert bool(b["ground_valid"][j, slot]) == ok
+                np.testing.assert_allclose(b["ground"][j, slot].numpy(), want, atol=1e-6)
     assert "ground" not in make_batch(s, idx, bank, tok, stats)

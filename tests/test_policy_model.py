@@ -276,19 +276,21 @@ def test_keypoint_tokens_and_grounding_loss(tok: Tokenizer) -> None:
     out = p(images, ids, mask)
     assert out["keypoints"].shape == (6, 4, 2) and out["keypoints"].abs().max() <= 1.0
     assert _policy(tok)(images, ids, mask)["keypoints"] is None
-    target = torch.full((6, 2), 0.5)
-    valid = torch.tensor([True, True, True, True, False, False])
+    target = torch.full((6, 2, 2), 0.5)
+    valid = torch.tensor([[True, True]] * 4 + [[True, False], [False, False]])
     acts = torch.zeros(6, 4, 7)
     terms = policy_loss(out, acts, l_ground=1.0, target_ground=target, ground_valid=valid)
-    want = (out["keypoints"][:4, 0] - 0.5).abs().sum(-1).mean()
-    assert torch.allclose(terms["ground"], want)
+    err = (out["keypoints"][:, :2] - 0.5).abs().sum(-1)
+    assert torch.allclose(terms["ground"], err[valid].mean())
+    with pytest.raises(ValueError, match="grounding targets"):
+        policy_loss(out, acts, l_ground=1.0, target_ground=torch.zeros(6, 5, 2))
     with pytest.raises(ValueError, match="keypoints"):
         policy_loss(_policy(tok)(images, ids, mask), acts, l_ground=1.0, target_ground=target)
     # the grounding term trains the first keypoint towards the target position
     opt = torch.optim.AdamW(p.parameters(), lr=1e-2)
     first = terms["ground"].item()
     for _ in range(40):
-        t = policy_loss(p(images, ids, mask), acts, l_act=0.0, l_ground=1.0, target_ground=target)
+        t = policy_loss(p(images, ids, mask), acts, l_act=0.0, l_ground=1.0, target_ground=target[:, :1])
         opt.zero_grad()
         t["loss"].backward()
         opt.step()

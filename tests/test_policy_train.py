@@ -15,8 +15,10 @@ from dill_cli.train.policy import run_dir, run_finetune, run_pretrain_policy
 from dill_cli.train.policy_io import load_controller, load_policy, read_policy
 from dill_cli.train.variants import VARIANTS
 
-EXPECTED_TERMS = {"base": ["act"], "base_sa": ["act"], "entangled_la": ["act", "look"], "dill_wo_ch": ["act", "look"],
-                  "dill_wo_la": ["act", "dis"], "dill": ["act", "dis", "look"], "dill_current": ["act", "dis", "look"]}
+# Every variant also has the small backbone's grounding auxiliary (the smoke profile turns it on).
+EXPECTED_TERMS = {v: sorted(t + ["ground"]) for v, t in {
+    "base": ["act"], "base_sa": ["act"], "entangled_la": ["act", "look"], "dill_wo_ch": ["act", "look"],
+    "dill_wo_la": ["act", "dis"], "dill": ["act", "dis", "look"], "dill_current": ["act", "dis", "look"]}.items()}
 
 
 def _sets(data, out, extra=()):

@@ -150,13 +150,33 @@ def _clamped(start: int, n: int, stride: int, last: int) -> np.ndarray:
     return np.minimum(start + stride * np.arange(n), last)
 
 
+SCENE_LABELS = ("background", "floor", "table", "robot")
+GROUND_TARGETS = ("instructed", "objects")
+
+
+def scene_objects(labels: dict[int, str]) -> list[int]:
+    """Segmentation ids of the episode's objects (not background, floor, table or robot), in id order."""
+    return sorted(i for i, name in labels.items() if name not in SCENE_LABELS)
+
+
 def instructed_object(instruction: str, labels: dict[int, str]) -> int:
     """The segmentation id of the one labelled object the instruction names ("pick up the
     red cube" -> ``red_cube``), or -1 when it names none or several."""
     words = f" {instruction.lower()} "
-    hits = [i for i, name in labels.items()
-            if name not in ("background", "floor", "table", "robot") and f" {name.replace('_', ' ')} " in words]
+    hits = [i for i in scene_objects(labels) if f" {labels[i].replace('_', ' ')} " in words]
     return hits[0] if len(hits) == 1 else -1
+
+
+def ground_labels(samples: "PolicySamples", episode: int, target: str) -> list[int]:
+    """The segmentation ids whose image positions the keypoints are trained towards:
+    ``instructed``: the instructed object (keypoint 0; it tells the task), ``objects``:
+    every object in id order (keypoint j -> object j; task-agnostic perception, which a
+    pretrained VLM brings and the instruction-to-object binding is left to the policy)."""
+    if target == "instructed":
+        return [samples.instructed.get(episode, -1)]
+    if target == "objects":
+        return list(samples.objects.get(episode, []))
+    raise ValueError(f"ground target must be one of {GROUND_TARGETS}, got {target!r}")
 
 
 def object_centroid(seg: np.ndarray, label: int) -> tuple[np.ndarray, bool]:
@@ -186,6 +206,7 @@ class PolicySamples:
         num_steps: episode -> number of steps.
         instructed: episode -> segmentation id of the object the instruction names
             (:func:`instructed_object`), -1 when it names none.
+        objects: episode -> segmentation ids of its objects (:func:`scene_objects`).
     """
 
     ep: np.ndarray
@@ -200,6 +221,7 @@ class PolicySamples:
     instructions: dict[int, str] = field(repr=False)
     num_steps: dict[int, int] = field(repr=False)
     instructed: dict[int, int] = field(default_factory=dict, repr=False)
+    objects: dict[int, list[int]] = field(default_factory=dict, repr=False)
 
     @classmethod
     def build(cls, store: EpisodeStore, action_horizon: int, chunk_len: int, stride: int = 1,
@@ -226,7 +248,7 @@ class PolicySamples:
         episodes = list(range(len(store))) if episodes is None else [int(e) for e in episodes]
         cam_names: list[str] = []
         rows: list[tuple[int, str, int]] = []
-        acts, prop, instr, steps, named = {}, {}, {}, {}, {}
+        acts, prop, instr, steps, named, objs = {}, {}, {}, {}, {}, {}
         for e in episodes:
             info = store.infos[e]
             if multi_view:
@@ -240,7 +262,8 @@ class PolicySamples:
             a, p, _ = store.arrays(e)  # no images decoded
             acts[e], prop[e] = a.astype(np.float32), p.astype(np.float32)
             instr[e], steps[e] = info.instruction, info.num_steps
-            named[e] = instructed_object(info.instruction, store.segmentation_labels(e))
+            labels = store.segmentation_labels(e)
+            named[e], objs[e] = instructed_object(info.instruction, labels), scene_objects(labels)
             for c in cams:
                 if c not in cam_names:
                     cam_names.append(c)
@@ -251,7 +274,7 @@ class PolicySamples:
         return cls(ep=np.array([r[0] for r in rows], np.int32), cam=np.array([cam_index[r[1]] for r in rows], np.int32),
                    t=np.array([r[2] for r in rows], np.int32), cameras=cam_names, action_horizon=int(action_horizon),
                    chunk_len=int(chunk_len), stride=int(stride), actions=acts, proprio=prop, instructions=instr,
-                   num_steps=steps, instructed=named)
+                   num_steps=steps, instructed=named, objects=objs)
 
     def __len__(self) -> int:
         return int(len(self.t))
@@ -581,8 +604,8 @@ class PolicyBatch(TypedDict, total=False):
     task_current: Tensor  # (B, D_z) float32, E_task(current chunk)
     index: Tensor         # (B,) long, sample rows
     version: Tensor       # (B,) long, augmented version of each sample (0: plain)
-    ground: Tensor        # (B, 2) float32, image position of the instructed object (with ``ground=True``)
-    ground_valid: Tensor  # (B,) bool: plain version and the object visible
+    ground: Tensor        # (B, J, 2) float32, image positions of the grounded objects (with ``ground``)
+    ground_valid: Tensor  # (B, J) bool: plain version, object present and visible
 
 
 def random_shift(image: np.ndarray, pad: int, rng: np.random.Generator) -> np.ndarray:
@@ -600,15 +623,16 @@ def random_shift(image: np.ndarray, pad: int, rng: np.random.Generator) -> np.nd
 def make_batch(samples: PolicySamples, idx: Sequence[int] | np.ndarray, bank: FrameSource, tokenizer,
                stats: ActionStats, targets: dict[str, np.ndarray] | None = None,
                augment: Augment | None = None, step: int = 0, shift: int = 0, seed: int = 0,
-               ground: bool = False) -> PolicyBatch:
+               ground: str | None = None, ground_slots: int = 1) -> PolicyBatch:
     """Materialise sample rows ``idx`` as tensors (see :class:`PolicyBatch`).
 
     ``targets``: :func:`cache_targets`'s (N, V, D) arrays (any subset of keys), indexed at
     each sample's version. ``step`` picks the versions with ``augment`` and, with ``shift``
     > 0, each o_t's random shift of up to ``shift`` pixels (from ``rng([seed, step, i, 1])``;
-    the cached targets stay those of the unshifted future chunk). ``ground``: also the
-    instructed object's image position in o_t (:func:`object_centroid`, shifted with the
-    image), valid on plain versions only (an augmented view moves the object).
+    the cached targets stay those of the unshifted future chunk). ``ground``
+    (``instructed`` | ``objects``, :func:`ground_labels`): also the image positions in o_t of
+    up to ``ground_slots`` objects (:func:`object_centroid`, shifted with the image), valid
+    on plain versions only (an augmented view moves the objects).
     """
     from dill_cli.transforms import apply
 
@@ -624,15 +648,15 @@ def make_batch(samples: PolicySamples, idx: Sequence[int] | np.ndarray, bank: Fr
                         augment.pool)
             seg = None
         else:
-            rgb, seg = _frames(bank, e, c, np.array([t]), with_seg=ground)
+            rgb, seg = _frames(bank, e, c, np.array([t]), with_seg=bool(ground))
         shift_seed = [int(seed), int(step), int(i), 1]
         images.append(random_shift(rgb[0], shift, np.random.default_rng(shift_seed)) if shift else rgb[0])
         if ground:
-            if seg is None:
-                spot, ok = np.zeros(2, np.float32), False
-            else:
-                spot, ok = object_centroid(random_shift(seg[0], shift, np.random.default_rng(shift_seed)),
-                                           samples.instructed.get(e, -1))
+            spot, ok = np.zeros((ground_slots, 2), np.float32), np.zeros(ground_slots, bool)
+            if seg is not None:
+                seg0 = random_shift(seg[0], shift, np.random.default_rng(shift_seed))
+                for j, label in enumerate(ground_labels(samples, e, ground)[:ground_slots]):
+                    spot[j], ok[j] = object_centroid(seg0, label)
             spots.append(spot)
             seen.append(ok)
         versions.append(k)
@@ -655,7 +679,7 @@ def make_batch(samples: PolicySamples, idx: Sequence[int] | np.ndarray, bank: Fr
     }
     if ground:
         out["ground"] = torch.from_numpy(np.stack(spots))
-        out["ground_valid"] = torch.from_numpy(np.asarray(seen, dtype=bool))
+        out["ground_valid"] = torch.from_numpy(np.stack(seen))
     for key, arr in (targets or {}).items():
         if arr.ndim != 3 or ver.max() >= arr.shape[1]:
             raise ValueError(f"targets[{key!r}] has shape {arr.shape}: expected (N, versions, D) covering "

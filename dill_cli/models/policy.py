@@ -103,6 +103,9 @@ class PolicyConfig:
                 raise ConfigError(f"policy {name} must be >= 1, got {getattr(self, name)}")
         if self.proprio_dim < 0 or self.action_blocks < 0 or self.keypoints < 0:
             raise ConfigError("policy proprio_dim, keypoints and action_blocks must be >= 0")
+        if self.keypoints and self.backbone != "small":
+            raise ConfigError("policy keypoints are a small-backbone option: set policy.keypoints=0 for "
+                              f"{self.backbone}")
         if self.qwen_dtype not in ("float32", "bfloat16", "float16"):
             raise ConfigError(f"policy qwen_dtype must be float32, bfloat16 or float16, got {self.qwen_dtype!r}")
 
@@ -234,9 +237,9 @@ def policy_loss(
         gather: data-parallel training (``dill_cli.train.distributed.Dist.gather``):
             concatenates every rank's rows, so that InfoNCE's negatives and SIGReg's
             statistics are the global batch's; the per-sample L1 term stays local.
-        target_ground, ground_valid, l_ground: the instructed object's image position
-            (B, 2) in o_t and where it is known (B,); ``ground`` is the L1 distance of the
-            first keypoint to it (the small backbone's grounding auxiliary, not part of
+        target_ground, ground_valid, l_ground: image positions (B, J, 2) in o_t of J
+            objects and where they are known (B, J); ``ground`` is the mean L1 distance of
+            keypoint j to object j (the small backbone's grounding auxiliary, not part of
             the paper's objective: a from-scratch CPU backbone has no pretrained grounding).
 
     Returns:
@@ -271,9 +274,12 @@ def policy_loss(
     if l_ground and target_ground is not None:
         if out.get("keypoints") is None:
             raise ValueError("a grounding target was given but the policy has no keypoints (policy.keypoints)")
-        w = (ground_valid if ground_valid is not None else torch.ones(len(target_ground), dtype=torch.bool))
+        j = target_ground.shape[1]
+        if j > out["keypoints"].shape[1]:
+            raise ValueError(f"{j} grounding targets but the policy has {out['keypoints'].shape[1]} keypoints")
+        w = ground_valid if ground_valid is not None else torch.ones(target_ground.shape[:2], dtype=torch.bool)
         w = w.to(out["keypoints"].dtype)
-        err = (out["keypoints"][:, 0] - target_ground.to(w.dtype)).abs().sum(-1)
+        err = (out["keypoints"][:, :j] - target_ground.to(w.dtype)).abs().sum(-1)  # (B, J)
         add("ground", l_ground, (err * w).sum() / w.sum().clamp_min(1.0))
     if total is None:
         raise ValueError("policy_loss has no term to compute: every weight is 0 or every target missing")

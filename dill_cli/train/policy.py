@@ -252,7 +252,7 @@ def _train(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant: Varian
                             dist.device)
     model, tok, init = _initial_model(cfg, model_cfg, variant, split, sorted(set(data.samples.instructions.values())))
     p_dim = model.cfg.proprio_dim
-    ground = bool(cfg.l_ground and model.cfg.keypoints)
+    ground = cfg.ground_target if cfg.l_ground and model.cfg.keypoints else None
     if p_dim > data.samples.proprio_dim:
         raise ConfigError(f"policy.proprio_dim={p_dim} but the dataset's proprioception has {data.samples.proprio_dim} dims")
     if model.cfg.chunk != data.samples.action_horizon:
@@ -289,7 +289,7 @@ def _train(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant: Varian
         t0 = time.perf_counter()
         idx = dist.shard(sample_batch_indices(data.samples, cfg.batch, step, cfg.seed))
         b = to_device(make_batch(data.samples, idx, data.bank, tok, data.stats, data.targets, data.augment, step,
-                                      cfg.shift, cfg.seed, ground),
+                                      cfg.shift, cfg.seed, ground, model.cfg.keypoints),
                       dist.device)
         t1 = time.perf_counter()
         with dist.autocast():
