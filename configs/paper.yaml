@@ -124,6 +124,7 @@ policy:
   backbone_heads: 4       # small backbone only
   max_text_len: 64        # Qwen tokens per instruction
   proprio_dim: 8
+  keypoints: 0            # small backbone only (Qwen2.5-VL grounds objects itself)
   d_z: 4096               # = pretrain_encoder.model.d_z
   num_queries: 8
   num_heads: 16
@@ -160,6 +161,9 @@ pretrain_policy:
   sa_max_parts: 2
   sa_transforms: null
   replan_every: 25        # half of a 50-action chunk executed before re-planning
+  shift: 0                # random shift: off at paper scale
+  l_ground: 0.0           # the grounding auxiliary is for the from-scratch small backbone
+  ground_target: instructed
   checkpoint_every: 1000
   threads: 4
 finetune:
@@ -185,6 +189,9 @@ finetune:
   sa_max_parts: 2
   sa_transforms: null
   replan_every: 25
+  shift: 0                # random shift: off at paper scale
+  l_ground: 0.0           # the grounding auxiliary is for the from-scratch small backbone
+  ground_target: instructed
   checkpoint_every: 1000
   threads: 4
 study:
@@ -227,3 +234,4 @@ report:
   figures_dir: reports/paper/figures
   final_probe_variants: [base, dill]
   final_probe_split: confounded
+  study_log: docs/study_log.md

@@ -106,7 +106,7 @@ def test_encoder_and_policy_losses_match_one_process(ddp, single):
     _, ref = single
     for key in ("encoder_history", "pretrain_history", "finetune_history"):
         _compare(key, rank0[key], ref[key])
-    assert rank0["pretrain"]["terms"] == ["act", "dis", "look"] and rank0["pretrain"]["world_size"] == 2
+    assert rank0["pretrain"]["terms"] == ["act", "dis", "ground", "look"] and rank0["pretrain"]["world_size"] == 2
     # every rank reports the same (all-reduced) history
     assert rank1["encoder"]["final"] == rank0["encoder"]["final"]
 

@@ -95,7 +95,7 @@ def test_qwen_policy_trains_through_the_trainer(smoke_encoders, tmp_path):
     sets = [f"pretrain_policy.data_dir={smoke_encoders}",
             f"pretrain_policy.encoder={smoke_encoders / 'encoder' / 'encoder.pt'}",
             f"pretrain_policy.out_dir={tmp_path / 'policy'}", f"pretrain_policy.reports_dir={tmp_path / 'reports'}",
-            "pretrain_policy.steps=1", "policy.backbone=qwen2_5_vl", f"policy.qwen_model={tok_dir}",
+            "pretrain_policy.steps=1", "policy.backbone=qwen2_5_vl", "policy.keypoints=0", f"policy.qwen_model={tok_dir}",
             f"policy.qwen_config={json.dumps(TINY_QWEN)}", "policy.qwen_image_size=16", "policy.lora_rank=4"]
     cfg, model_cfg = load_section("pretrain_policy", SMOKE, sets), load_section("policy", SMOKE, sets)
     torch.manual_seed(0)

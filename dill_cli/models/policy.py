@@ -280,6 +280,8 @@ def policy_loss(
         w = ground_valid if ground_valid is not None else torch.ones(target_ground.shape[:2], dtype=torch.bool)
         w = w.to(out["keypoints"].dtype)
         err = (out["keypoints"][:, :j] - target_ground.to(w.dtype)).abs().sum(-1)  # (B, J)
+        # gathered: the valid count differs between ranks, so the mean must be the global batch's
+        err, w = g(err), g(w)
         add("ground", l_ground, (err * w).sum() / w.sum().clamp_min(1.0))
     if total is None:
         raise ValueError("policy_loss has no term to compute: every weight is 0 or every target missing")
