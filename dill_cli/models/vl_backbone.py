@@ -110,11 +110,9 @@ class SmallVLBackbone(nn.Module):
         b, length = ids.shape
         if length > self.max_text_len:
             raise ValueError(f"instruction of {length} tokens exceeds max_text_len={self.max_text_len}")
-        patches = self.cnn(images[:, None])
-        stem = self.kp_stem(normalize_clips(images[:, None], self.cnn.mean, self.cnn.std)[:, 0]) \
-            if self.keypoints > 0 else None
-        patches = self.patch_proj(patches) + self.type_emb[0]
-        words = self.word(ids) + self.text_pos[:length] + self.type_emb[1]
+        patches = self.patch_proj(self.cnn(images[:, None])) + self.type_emb[0]
+        embedded = self.word(ids)
+        words = embedded + self.text_pos[:length] + self.type_emb[1]
         parts, valid = [patches, words], [torch.ones(b, patches.shape[1], dtype=torch.bool, device=ids.device), mask.bool()]
         if self.proprio is not None:
             if proprio is None or proprio.shape != (b, self.proprio_dim):
@@ -122,18 +120,19 @@ class SmallVLBackbone(nn.Module):
                 raise ValueError(f"SmallVLBackbone was built with proprio_dim={self.proprio_dim}, got proprio {got}")
             parts.append((self.proprio(proprio.float()) + self.type_emb[2])[:, None])
             valid.append(torch.ones(b, 1, dtype=torch.bool, device=ids.device))
-        if stem is not None:
-            parts.append(self._keypoint_tokens(stem, self.word(ids), mask))
+        if self.keypoints > 0:
+            parts.append(self._keypoint_tokens(images, embedded, mask))
             valid.append(torch.ones(b, self.keypoints, dtype=torch.bool, device=ids.device))
         tokens, valid_mask = torch.cat(parts, dim=1), torch.cat(valid, dim=1)
         # torch's src_key_padding_mask is True at *padding*; ours is True at valid tokens.
         return self.encoder(tokens, src_key_padding_mask=~valid_mask), valid_mask
 
-    def _keypoint_tokens(self, stem: Tensor, words: Tensor, mask: Tensor) -> Tensor:
+    def _keypoint_tokens(self, images: Tensor, words: Tensor, mask: Tensor) -> Tensor:
         """K tokens of the expected (x, y) of instruction-modulated stride-2 features."""
         m = mask.float()[..., None]
         text = (words * m).sum(1) / m.sum(1).clamp(min=1.0)  # (B, d): the instruction's bag of words
         scale, shift = self.kp_film(text).chunk(2, dim=-1)
+        stem = self.kp_stem(normalize_clips(images[:, None], self.cnn.mean, self.cnn.std)[:, 0])
         h = stem * (1 + scale[..., None, None]) + shift[..., None, None]
         xy = self.kp_softmax(self.kp_conv(h))  # (B, K, 2)
         # Kept for the grounding loss (DillPolicy reads it after the call), so that the
