@@ -1,4 +1,7 @@
-# dill default profile: the whole study on a 2-core CPU. Every stage reads only its section.
+# dill default profile: the whole study on a 2-core CPU in <= 60 min (issue 7's bar). Every stage reads only
+# its section. At this budget the learned policies are NOT competent (300 tuning steps: 0-5 % success, see
+# docs/study_log.md); the longer recipe that reaches 32-48 % in-dist (~2.5 h) is in the README:
+#   dvc exp run -S finetune.steps=2000 -S pretrain_policy.steps=300 -S collect.confounded.episodes_per_task=40 ...
 # Override any key on the command line: dill collect --set collect.resolution=32
 collect:
   seed: 0
@@ -15,15 +18,15 @@ collect:
       - maniskill/PullCube-v1
       - robosuite/Lift
       - robosuite/Stack
-    episodes_per_task: 8
+    episodes_per_task: 4   # 8 doubles collect and augment (544 s vs ~270 s)
     azimuths: [0, 30, 60, 90]   # one camera per azimuth, every episode rendered by all
     elevation: null             # null: the scene's default
   confounded:             # shortcut split: Task-L only at left views, Task-R only at right views
-    episodes_per_task: 40   # 10 gave policies that replay their demos but fail on fresh layouts (docs/study_log.md)
+    episodes_per_task: 20   # the long recipe uses 40; 10 gave policies that replay their demos only (docs/study_log.md)
     left_range: [10, 25]
     right_range: [55, 70]
   original:               # robustness split: all tasks at one nominal view
-    episodes_per_task: 40
+    episodes_per_task: 20
     azimuth: 40
 augment:
   seed: 0
@@ -54,7 +57,7 @@ pretrain_encoder:         # Task-Domain Encoder, L_TDD (paper Eq. 6)
   data_dir: data
   out_dir: data/encoder
   reports_dir: reports/encoder
-  steps: 600
+  steps: 300             # 600 in the long recipe
   task_batch: 16          # items of 2 task pairs -> 32 pairs
   domain_batch: 8         # items of 4 domain pairs -> 32 pairs
   lr: 0.001
@@ -126,7 +129,7 @@ pretrain_policy:          # L_policy on the multi-view source collection
   entangled_encoder: data/encoder_entangled/encoder.pt
   out_dir: data/policy
   reports_dir: reports/policy
-  steps: 300
+  steps: 100             # 300 in the long recipe (pretraining did not help at this scale: study log)
   batch: 64
   lr: 0.0003              # 1e-3 stalls: the policy could not even overfit 200 samples (L_act ~3 after 400 steps)
   weight_decay: 0.01
@@ -154,7 +157,7 @@ finetune:                 # the same objective on a downstream split, from the v
   out_dir: data/policy
   reports_dir: reports/policy
   init: pretrain
-  steps: 2000            # 40 demos/task, shift 4, keypoints + l_ground 2: in-dist 40% at 2000 (docs/study_log.md)
+  steps: 300             # the 60-min budget; 2000 (40 demos/task) reached 32-48 % in-dist, 600 reached 0 % (study log)
   batch: 64
   lr: 0.0003              # 1e-3 stalls: the policy could not even overfit 200 samples (L_act ~3 after 400 steps)
   weight_decay: 0.01
@@ -175,8 +178,8 @@ finetune:                 # the same objective on a downstream split, from the v
   checkpoint_every: 50
   threads: 2
 study:                    # what dvc repro trains and evaluates
-  variants: [base, base_sa, entangled_la, dill_wo_ch, dill_wo_la, dill, dill_current]  # shortcut diagnostic (confounded split)
-  robustness_variants: [base, base_sa, dill]  # visual robustness (original split)
+  variants: [base, base_sa, entangled_la, dill_wo_ch, dill_wo_la, dill]  # shortcut diagnostic + ablation (confounded split)
+  robustness_variants: [base_sa, dill]        # visual robustness (original split; paper Table 1's rows)
   probe_variants: [base, dill]                # final-latent diagnostics (confounded split)
 evaluate:                 # closed-loop rollouts in the benchmark suite (dill evaluate)
   seed: 0                 # initial states and perturbations derive from it, never from the policy
@@ -195,7 +198,7 @@ evaluate:                 # closed-loop rollouts in the benchmark suite (dill ev
     counter_left: 10      # Task-R evaluated here
     counter_right: 70     # Task-L evaluated here
   robustness:             # paper Sec. 4.2 / App. B.3, LIBERO-Plus style, zero-shot
-    episodes_per_condition: 20        # x(1 + 4 categories x 3 severities) = 260 episodes
+    episodes_per_condition: 10        # x(1 + 4 categories x 3 severities) = 130 episodes
     nominal_azimuth: 40   # collect.original.azimuth
     severities: [0.33, 0.67, 1.0]
     camera: {azimuth: 75, elevation: 10, distance_scale: 2.0, roll: 10}

@@ -8,6 +8,7 @@ This module imports neither simulators nor models, so both can depend on it.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
@@ -60,14 +61,18 @@ class RecedingHorizon:
         self.replan_every = int(replan_every)
         self._chunk: np.ndarray | None = None
         self._i = 0
+        self.chunk_seconds: list[float] = []  # wall time of each predict_chunk since reset (inference latency)
 
     def reset(self) -> None:
         self.policy.reset()
         self._chunk, self._i = None, 0
+        self.chunk_seconds = []
 
     def act(self, observation: Observation, instruction: str) -> np.ndarray:
         if self._chunk is None or self._i >= min(self.replan_every, len(self._chunk)):
+            t0 = time.perf_counter()
             chunk = np.asarray(self.policy.predict_chunk(observation, instruction), dtype=np.float32)
+            self.chunk_seconds.append(time.perf_counter() - t0)
             if chunk.ndim != 2 or chunk.shape[1] != ACTION_DIM or len(chunk) == 0:
                 raise ValueError(f"policy returned a chunk of shape {chunk.shape}, expected (K, {ACTION_DIM})")
             self._chunk, self._i = chunk, 0

@@ -280,3 +280,4 @@ def test_checkpoint_policy_runs_at_its_resolution_and_replan_rate(tmp_path, monk
     assert stand_in.shapes == {(32, 32, 3)}  # the policy's own image size, not evaluate.resolution
     steps = [int(c["mean_steps"]) for c in m["conditions"].values()]  # one episode per condition
     assert min(steps) > 0 and stand_in.calls == sum(-(-n // 3) for n in steps)  # a new chunk every 3 steps
+    assert m["latency_ms"] > 0  # median wall time of those predict_chunk calls (the cost table's latency)

@@ -54,6 +54,7 @@ def test_every_variant_trains_its_own_loss_terms(trained):
         # SA only in pretraining, only for the variants that have it
         assert m_pre["augmented_versions"] == (1 + pre.sa_conditions if VARIANTS[v].source_augmentation else 1)
         assert m_fin["augmented_versions"] == 1
+        assert m_fin["peak_rss_mb"] > 100  # the tuning process's max RSS (the cost table's peak memory)
         assert json.loads((out / "reports" / v / "confounded.json").read_text())["variant"] == v
         assert (out / "reports" / v / "pretrain_loss.png").exists()
 

@@ -281,6 +281,22 @@ def test_cost_and_wall_time_tables(full):
     assert _cells(_row(md, "Entangled LA", "Per variant:"))[3] == ""  # not a robustness variant
 
 
+def test_cost_table_without_the_benchmark_uses_the_pipeline_records(tmp_path):
+    """A plain ``dvc repro`` runs no benchmark: peak memory comes from the tuning metrics, latency from evaluation."""
+    reports = build_tree(tmp_path / "reports", STUDY)
+    (reports / "costs.json").unlink()
+    for v, rss, ms in (("base", 700.0, 2.5), ("dill", 770.0, 2.6)):
+        pol = json.loads((reports / "policy" / v / "confounded.json").read_text())
+        _write(reports / "policy" / v / "confounded.json", {**pol, "peak_rss_mb": rss})
+        ev = json.loads((reports / "eval" / v / "shortcut.json").read_text())
+        _write(reports / "eval" / v / "shortcut.json", {**ev, "latency_ms": ms})
+    r = run_report(_cfg(tmp_path, reports), STUDY)
+    md = r["markdown"]
+    assert _cells(_row(md, "Peak training memory"))[1:4] == ["700 MB", "770 MB", "1.10"]
+    assert _cells(_row(md, "Inference latency"))[1:4] == ["2.50 ms per chunk", "2.60 ms per chunk", "1.04"]
+    assert not any("costs.json" in w for w in r["warnings"])
+
+
 def test_paper_reference_numbers_are_consistent():
     """The transcription: averages, drops and gaps agree with the rows they summarise."""
     for v, row in paper.ABLATION["rows"].items():
@@ -343,10 +359,10 @@ def test_missing_and_corrupt_inputs_become_dashes_and_warnings(tmp_path):
     assert _cells(_row(md, "Peak training memory"))[1:3] == ["—", "—"]
     assert _cells(_row(md, "Base VLA final latent", "## Latent"))[1:3] == ["—", "0.52"]
     w = "\n".join(r["warnings"])
-    assert len(r["warnings"]) == 3
+    # no costs.json is not a problem: the cost table falls back on the pipeline's own records
+    assert len(r["warnings"]) == 2
     assert f"`{reports / 'eval' / 'base_sa' / 'shortcut.json'}` is missing" in w
     assert "dill evaluate --protocol shortcut --policy data/policy/base_sa/confounded/policy.pt --run base_sa" in w
-    assert "bench_policy_cost.py --json" in w
     assert "final_base.json` is unreadable" in w and "probe-final@base" in w
     # the note under the table says which stage to run; the list at the end repeats every warning
     abl = md[md.index("## Ablation"):md.index("## Visual robustness")]

@@ -20,6 +20,8 @@ import shutil
 import time
 from pathlib import Path
 
+import numpy as np
+
 from dill_cli.atomic import write_text_atomic
 from dill_cli.config import EvaluateConfig, to_dict
 from dill_cli.errors import ConfigError
@@ -41,6 +43,11 @@ def _check_run_name(run: str) -> str:
     if not run or run in (".", "..") or "/" in run or os.sep in run:
         raise ConfigError(f"bad run name {run!r}: it names one folder under the reports directory")
     return run
+
+
+def _median_ms(seconds: list[float]) -> float | None:
+    """Median inference latency per action chunk (ms) over the whole evaluation, None if no chunk ran."""
+    return float(np.median(seconds) * 1000.0) if seconds else None
 
 
 def _episode_row(r: EpisodeResult) -> dict:
@@ -109,6 +116,7 @@ def run_evaluate(cfg: EvaluateConfig, protocol: str, policy: str, run: str | Non
         "protocol": protocol, "run": run, "policy": policy_info, **metrics,
         "episodes": len(results), "seconds": seconds,
         "seconds_per_episode": sum(r.seconds for r in results) / len(results),
+        "latency_ms": _median_ms([s for r in results for s in r.chunk_seconds]),
         "videos": [str(p) for p in video_files], "evaluate": to_dict(cfg),
     }
     write_text_atomic(out_dir / f"{protocol}_episodes.json",

@@ -40,6 +40,7 @@ class EpisodeResult:
     steps: int
     seconds: float
     frames: np.ndarray | None = None  # (steps + 1, H, W, 3) uint8 when recorded: every observation and the end state
+    chunk_seconds: tuple[float, ...] = ()  # wall time of each predict_chunk (inference latency, one thread)
 
     @property
     def success(self) -> bool:
@@ -103,7 +104,7 @@ def run_episode(job: EpisodeJob) -> EpisodeResult:
     if job.record:
         frames.append(_observe(env, pert, steps, azimuth).frames[CAMERA].rgb)
     return EpisodeResult(plan, env.executed_task(), steps, time.perf_counter() - t0,
-                         np.stack(frames) if job.record else None)
+                         np.stack(frames) if job.record else None, tuple(controller.chunk_seconds))
 
 
 def close_worker() -> None:

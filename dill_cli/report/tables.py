@@ -328,20 +328,27 @@ def cost_table(inputs: Inputs) -> str:
         rows.append(["Downstream tuning wall time (paper: cost × Base VLA)", fmt_seconds(tb), fmt_seconds(td), _ratio(td, tb),
                      f"{ref['tuning_cost_ratio']['base']:.2f}", f"{ref['tuning_cost_ratio']['dill']:.2f}",
                      _ratio(ref["tuning_cost_ratio"]["dill"], ref["tuning_cost_ratio"]["base"])])
-        costs = inputs.costs()
+        # The benchmark (fresh processes, ABBA order) wins when it was run; otherwise the
+        # pipeline's own records: the tuning process's max RSS and the evaluation's median latency.
+        costs = inputs.costs() if inputs.path("costs.json").exists() else None
         runs = dig(costs, "runs") or {}
         wb, wd = number(dig(runs, "base", "wall_s")), number(dig(runs, "dill", "wall_s"))
         if costs is not None:
             rows.append(["  same, benchmark (fresh process, empty target cache)", fmt_seconds(wb), fmt_seconds(wd),
                          _ratio(wd, wb), "", "", ""])
-        mb, md_ = number(dig(runs, "base", "peak_rss_mb")), number(dig(runs, "dill", "peak_rss_mb"))
+            mb, md_ = number(dig(runs, "base", "peak_rss_mb")), number(dig(runs, "dill", "peak_rss_mb"))
+            lb, ld = number(dig(costs, "latency_ms", "base")), number(dig(costs, "latency_ms", "dill"))
+            chunk = dig(costs, "chunk")
+        else:
+            mb, md_ = number(dig(base, "peak_rss_mb")), number(dig(dill, "peak_rss_mb"))
+            eb, ed = inputs.evaluation("base", "shortcut"), inputs.evaluation("dill", "shortcut")
+            lb, ld = number(dig(eb, "latency_ms")), number(dig(ed, "latency_ms"))
+            chunk = None
         mem = (lambda x: DASH if x is None else f"{x / 1024:.2f} GB" if x >= 1024 else f"{x:.0f} MB")
         rows.append(["Peak training memory", mem(mb), mem(md_), _ratio(md_, mb), f"{ref['peak_memory_gb']['base']} GB",
                      f"{ref['peak_memory_gb']['dill']} GB",
                      _ratio(ref["peak_memory_gb"]["dill"], ref["peak_memory_gb"]["base"])])
-        lb, ld = number(dig(costs, "latency_ms", "base")), number(dig(costs, "latency_ms", "dill"))
-        chunk = dig(costs, "chunk")
-        per = f" per {chunk}-action chunk" if chunk else ""
+        per = f" per {chunk}-action chunk" if chunk else " per chunk"
         lat = (lambda x: DASH if x is None else f"{x:.2f} ms{per}")
         rows.append(["Inference latency", lat(lb), lat(ld), _ratio(ld, lb),
                      f"{ref['latency_ms']['base']} ms per {ref['latency_chunk']}-action chunk",
@@ -353,8 +360,10 @@ def cost_table(inputs: Inputs) -> str:
                  "training loop plus computing the frozen encoder's targets over the split)"
                  + (f"; targets came from the cache for {', '.join(cached)}, so their cost is not included"
                     if cached else ""))
-    notes.append("peak memory (max RSS of the tuning process) and latency (median `predict_chunk`) are recorded by no "
-                 "stage; they come from `costs.json`, written by `benchmarks/bench_policy_cost.py --json`")
+    notes.append("peak memory: max RSS of the tuning process; latency: median `predict_chunk` on one thread"
+                 + (" — from `costs.json` (`benchmarks/bench_policy_cost.py --json`)" if costs is not None else
+                    " — from `policy/{base,dill}/confounded.json` and the shortcut evaluations (run "
+                    "`benchmarks/bench_policy_cost.py --json` for fresh-process, interleaved figures)"))
     notes.append(f"paper: encoder pretraining costs {ref['encoder_pretraining']} (not in the table)")
     header = ["Metric", "Base VLA (ours)", "DILL (ours)", "DILL / Base (ours)", "Base VLA (paper)", "DILL (paper)",
               "DILL / Base (paper)"]

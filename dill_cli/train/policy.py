@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import resource
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -321,6 +322,8 @@ def _train(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant: Varian
         "seconds_per_step": t_step / max(1, done), "data_share": t_data / max(t_step, 1e-9),
         "train_seconds": t_step, "target_seconds": data.cache_seconds, "targets_from_cache": data.from_cache,
         "world_size": dist.world_size, "device": dist.device.type,
+        # max RSS of this process so far (Linux reports KiB): the training's peak memory, for the cost table
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         **init,
     }
     model.eval()
