@@ -446,3 +446,15 @@ def test_study_log_is_included_under_what_was_tried(tmp_path):
     log.unlink()
     md = run_report(cfg, StudyConfig(variants=["base"], robustness_variants=["base"], probe_variants=["base"]))["markdown"]
     assert f"`{log}` not found" in md
+
+
+def test_figures_draw_rates_of_zero_successes(tmp_path):
+    """A Wilson bound of 0 of 50 lies ~1e-17 above the rate: the error bars must still draw."""
+    from dill_cli.report.figures import grouped_bars, shortcut_figure
+
+    zero = rate(0, 50)
+    assert zero["low"] >= zero["rate"]  # the rounding this test is about
+    row = {"variant": "base", "label": "Base VLA", "shortcut_degree": zero, "counter_ood": zero,
+           "paper_shortcut_degree": 0.5, "paper_counter_ood": 0.3, "in_dist": zero, "paper": {"in_dist": 0.6}}
+    assert shortcut_figure([row], tmp_path / "s.png").stat().st_size > 0
+    assert grouped_bars([row], [("in_dist", "in-dist")], tmp_path / "g.png", "t").stat().st_size > 0

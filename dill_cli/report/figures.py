@@ -42,7 +42,11 @@ def _bar(r: Any) -> tuple[float, float, float] | None:
         v, lo, hi = number(r.get("rate")), number(r.get("low")), number(r.get("high"))
         if v is None:
             return None
-        return (v, v - lo, hi - v) if lo is not None and hi is not None else (v, 0.0, 0.0)
+        if lo is None or hi is None:
+            return (v, 0.0, 0.0)
+        # max(0, .): a Wilson bound of 0 of n comes out as ~1e-17 above the rate, and matplotlib
+        # refuses negative error bars.
+        return (v, max(0.0, v - lo), max(0.0, hi - v))
     v = number(r)
     return None if v is None else (v, 0.0, 0.0)
 
