@@ -58,6 +58,9 @@ def test_train_probe_and_resume_after_kill(smoke_augmented, tmp_path):
         assert r.returncode == 0, r.stderr[-3000:]
         rep = json.loads((tmp_path / "reports" / "probe" / f"{branch}.json").read_text())
         assert -1 <= rep["gap"] <= 2 and rep["task_pairs"] > 0 and rep["domain_pairs"] > 0
+        centred = rep["similarity_centered"]
+        assert centred["task_pairs"] == rep["task_pairs"] and centred["gap"] != rep["gap"]
+        assert rep["seconds"] > 0  # the report's wall time of this stage
         assert (tmp_path / "reports" / "probe" / f"{branch}_hist.png").read_bytes()[:4] == b"\x89PNG"
 
 

@@ -305,3 +305,15 @@ def test_cli_errors_are_one_line(tmp_path, tiny_policy, monkeypatch, capsys):
     # and through a real interpreter, as users and DVC run it
     r = run_dill(*base, "--policy", str(tmp_path / "nope.pt"), cwd=tmp_path)
     assert r.returncode == 1 and "policy file not found" in _one_error_line(r.stderr)
+
+
+def test_centring_removes_a_shared_offset():
+    """Latents that differ only around a large common offset look alike until centred."""
+    from dill_cli.probe.similarity import pair_similarities
+
+    g = torch.Generator().manual_seed(0)
+    z = torch.randn(4, 3, 8, generator=g) + 50.0  # 4 clips x 3 conditions, one shared offset
+    task, domain = pair_similarities(z, np.arange(4))
+    assert task.min() > 0.99 and domain.min() > 0.99
+    task_c, domain_c = pair_similarities(z, np.arange(4), centre=True)
+    assert abs(task_c.mean()) < 0.5 and abs(domain_c.mean()) < 0.5

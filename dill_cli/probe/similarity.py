@@ -14,6 +14,7 @@ negative for a domain-centric one.
 from __future__ import annotations
 
 import json
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -72,9 +73,16 @@ def build_probe_clips(cfg: ProbeConfig, progress=None) -> ProbeClips:
     return ProbeClips(x, np.asarray(owners), conditions)
 
 
-def pair_similarities(z: torch.Tensor, episodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Cosine similarities of task pairs and domain pairs from latents ``z`` (N clips, D conditions, dim)."""
-    zn = torch.nn.functional.normalize(z.double(), dim=-1)
+def pair_similarities(z: torch.Tensor, episodes: np.ndarray, centre: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Cosine similarities of task pairs and domain pairs from latents ``z`` (N clips, D conditions, dim).
+
+    ``centre`` subtracts the set's mean latent first: a large shared offset makes every pair look
+    alike, and centring shows what separates the latents (the final-latent probe reports both).
+    """
+    z = z.double()
+    if centre:
+        z = z - z.mean(dim=(0, 1), keepdim=True)
+    zn = torch.nn.functional.normalize(z, dim=-1)
     n, d, _ = zn.shape
     iu = torch.triu_indices(d, d, 1)
     task = torch.einsum("ndk,nek->nde", zn, zn)[:, iu[0], iu[1]].flatten()
@@ -118,6 +126,7 @@ def run_probe_encoder(cfg: ProbeConfig, branch: str, progress=None) -> dict:
     from dill_cli.atomic import write_text_atomic
     from dill_cli.train.encoder import load_encoder
 
+    t0 = time.perf_counter()
     torch.set_num_threads(cfg.threads)
     model, _ = load_encoder(cfg.encoder)
     clips = build_probe_clips(cfg, progress)
@@ -129,7 +138,9 @@ def run_probe_encoder(cfg: ProbeConfig, branch: str, progress=None) -> dict:
     task, domain = pair_similarities(z, clips.episodes)
     report = similarity_report(task, domain)
     report.update(repr=branch, clips=int(clips.frames.shape[0]), conditions=int(clips.frames.shape[1]),
-                  held_out_episodes=sorted(set(map(int, clips.episodes))))
+                  held_out_episodes=sorted(set(map(int, clips.episodes))),
+                  similarity_centered=similarity_report(*pair_similarities(z, clips.episodes, centre=True)),
+                  seconds=time.perf_counter() - t0)
     out = Path(cfg.reports_dir)
     write_text_atomic(out / f"{branch}.json", json.dumps(report, indent=2) + "\n")
     plot_histograms(task, domain, f"{branch} encoder", out / f"{branch}_hist.png")

@@ -412,7 +412,8 @@ def stage_tables(inputs: Inputs, study_variants: Sequence[str], robustness_varia
             add(stage, _encoder_seconds(m), what, source)
         for branch in ("task", "domain"):
             m = inputs.probe(branch)
-            add(f"probe-encoder@{branch}", None, "wall time not recorded" if m is not None else DASH,
+            add(f"probe-encoder@{branch}", number(dig(m, "seconds")),
+                DASH if m is None else f"{dig(m, 'clips')} clips x {dig(m, 'conditions')} conditions",
                 f"probe/{branch}.json")
     shared = md_table(["Stage", "Wall time", "What", "Metrics file"], rows, align="lrl")
 
