@@ -367,9 +367,7 @@ def final_similarities(z: np.ndarray, sets: ProbeSets, items: Items, centre: boo
     grid[item, condition] = z[s]
     if not np.array_equal(np.sort(item * D + condition), np.arange(K * D)):
         raise AssertionError("the similarity observations must hold every item under every condition once")
-    if centre:
-        grid -= grid.reshape(-1, grid.shape[-1]).mean(0)
-    return pair_similarities(torch.from_numpy(grid), items.scene)
+    return pair_similarities(torch.from_numpy(grid), items.scene, centre=centre)
 
 
 def build_probe_sets(cfg: ProbeConfig, scene: ProbeScene, items: Items, conditions: list[Condition],
