@@ -226,6 +226,32 @@ def test_shortcut_tables_show_our_rates_with_intervals_beside_the_papers(full):
     assert "tab:real_world_main" in md and "83.3%" in md
 
 
+def test_verb_outcomes_tell_a_clumsy_grasp_from_another_cube():
+    from dill_cli.report.tables import verb_outcomes
+
+    m = {"conditions": {"in_dist": {"per_task": {
+        "pick_red": {"executed": {"pick_red": 2, "point_red": 3, "none": 1}},
+        "point_blue": {"executed": {"point_blue": 4, "point_red": 1, "pick_green": 2}}}}}}
+    out = verb_outcomes(m)
+    assert out["pick"]["in_dist"] == {"success": 2, "other_verb": 3, "other_cube": 0, "nothing": 1, "episodes": 6}
+    assert out["point"]["in_dist"] == {"success": 4, "other_verb": 0, "other_cube": 3, "nothing": 0, "episodes": 7}
+    assert verb_outcomes(None) == {} and "center_ood" not in out["pick"]
+
+
+def test_verb_outcome_table_rows_per_variant_and_verb(full):
+    _, r = full
+    md = r["markdown"]
+    section = "## Outcomes by commanded verb"
+    rows = [_cells(line) for line in md[md.index(section):].split("\n\n")[2].splitlines()[2:]]
+    assert [row[:2] for row in rows[:2]] == [["Base VLA", "pick"], ["Base VLA", "point"]]
+    # base (10 episodes a condition, task = episode): in-dist episodes 0-6 and center 0-1 succeed, so picks
+    # (tasks 0-4) go 5/5 and 2/5; counter episodes 0-6 execute the view's group's first task (a pick of
+    # another colour): 5 picks of 15 act on another cube, 3 (center 2-4) do nothing
+    assert rows[0] == ["Base VLA", "pick", "100%", "40%", "0%", "0%", "33%", "20%"]
+    assert rows[1][2:5] == ["40%", "0%", "0%"]  # points: in-dist episodes 5-6 of 5-9
+    assert len(rows) == 2 * len(STUDY.variants) and all(len(row) == 8 for row in rows)
+
+
 def test_robustness_table_categories_drops_and_paper_rows(full):
     _, r = full
     md = r["markdown"]

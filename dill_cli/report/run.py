@@ -88,6 +88,7 @@ def render(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, figs: list[tup
         "",
         tables.shortcut_figure_table(inputs, study.variants),
         tables.ablation_table(inputs, study.variants),
+        tables.verb_outcome_table(inputs, study.variants),
         tables.robustness_tables(inputs, study.robustness_variants),
     ]
     latent, hists = tables.latent_table(inputs, finals, split)

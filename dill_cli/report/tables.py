@@ -181,6 +181,64 @@ def ablation_table(inputs: Inputs, study_variants: Sequence[str]) -> str:
                    intro, md_table(header, rows), notes)
 
 
+#: what a commanded ``<verb>_<colour>`` task's episodes executed, from the detector's task names
+OUTCOMES: tuple[tuple[str, str], ...] = (("success", "commanded"), ("other_verb", "other verb, same cube"),
+                                         ("other_cube", "another cube"), ("nothing", "nothing"))
+
+
+def verb_outcomes(m: dict | None) -> dict[str, dict[str, dict[str, int]]]:
+    """Per commanded verb and condition, episode counts of each :data:`OUTCOMES` kind.
+
+    Derived from ``per_task`` of a shortcut.json (the names are ``<verb>_<colour>``; the detector's
+    "none" is nothing). A pick that hovers over its cube before grasping is detected as pointing at
+    it, so "other verb, same cube" separates a clumsy grasp from acting on a cube the instruction
+    did not name — which is what a view shortcut would show.
+    """
+    out: dict[str, dict[str, dict[str, int]]] = {}
+    for cond, _ in SHORTCUT_CONDITIONS:
+        per_task = dig(m, "conditions", cond, "per_task")
+        if not isinstance(per_task, dict):
+            continue
+        for task, row in per_task.items():
+            verb, _, colour = str(task).partition("_")
+            counts = out.setdefault(verb, {}).setdefault(cond, {k: 0 for k, _ in OUTCOMES} | {"episodes": 0})
+            for executed, n in (dig(row, "executed") or {}).items():
+                n = int(number(n) or 0)
+                e_verb, _, e_colour = str(executed).partition("_")
+                kind = ("nothing" if executed == "none" else "success" if executed == task
+                        else "other_verb" if e_colour == colour else "other_cube")
+                counts[kind] += n
+                counts["episodes"] += n
+    return out
+
+
+def verb_outcome_table(inputs: Inputs, study_variants: Sequence[str]) -> str:
+    rows = []
+    with inputs.track() as notes:
+        for v in ordered_variants(study_variants):
+            by_verb = verb_outcomes(inputs.evaluation(v, "shortcut"))
+            for verb in sorted(by_verb):
+                conds = by_verb[verb]
+                row = [label(v), verb]
+                row += [fmt_rate(wilson_rate(c["success"], c["episodes"]), interval=False) if (c := conds.get(key))
+                        else DASH for key, _ in SHORTCUT_CONDITIONS]
+                total = sum(c["episodes"] for c in conds.values())
+                row += [fmt_rate(wilson_rate(sum(c[k] for c in conds.values()), total), interval=False)
+                        for k, _ in OUTCOMES[1:]]
+                rows.append(row)
+    notes = list(notes)
+    notes.append("ours only (the paper has no such breakdown); from the per-task counts of "
+                 "`eval/<variant>/shortcut.json`. Last three columns: all three conditions pooled")
+    notes.append("a pick that hovers over its cube before closing the gripper is detected as pointing at it: "
+                 "*other verb, same cube* is a clumsy grasp; *another cube* is acting on a cube the instruction "
+                 "did not name, where a shortcut to the view shows in this suite (its groups differ by cube colour, "
+                 "except green)")
+    header = ["Variant", "Commanded verb"] + [f"{t} SR" for _, t in SHORTCUT_CONDITIONS]
+    header += [f"Executed: {t}" for _, t in OUTCOMES[1:]]
+    intro = "What each commanded verb's episodes executed in the shortcut protocol."
+    return section("Outcomes by commanded verb (shortcut diagnostic)", intro, md_table(header, rows), notes)
+
+
 # --- visual robustness ----------------------------------------------------------------------------
 def robustness_numbers(m: dict | None) -> dict:
     """Our rate dicts and drops of one robustness.json."""
