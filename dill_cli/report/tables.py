@@ -204,7 +204,7 @@ def verb_outcomes(m: dict | None) -> dict[str, dict[str, dict[str, int]]]:
             counts = out.setdefault(verb, {}).setdefault(cond, {k: 0 for k, _ in OUTCOMES} | {"episodes": 0})
             for executed, n in (dig(row, "executed") or {}).items():
                 n = int(number(n) or 0)
-                e_verb, _, e_colour = str(executed).partition("_")
+                e_colour = str(executed).partition("_")[2]
                 kind = ("nothing" if executed == "none" else "success" if executed == task
                         else "other_verb" if e_colour == colour else "other_cube")
                 counts[kind] += n
