@@ -4,7 +4,8 @@ Outputs (under ``data_dir`` and ``reports/augment``):
 
 * ``textures.npz`` — the procedural texture pool (built once, then loaded from cache);
 * ``source_views.h5`` — every source episode re-rendered from ``views.per_episode`` extra
-  cameras (cameras ``view0``, ``view1``, ...) by restoring its stored simulator states;
+  cameras (cameras ``view0``, ``view1``, ...) by restoring its stored simulator states; kept
+  as it is when it was rendered from the same ``source.h5`` bytes, seed and view parameters;
 * ``pairs.npz`` — the task/domain pair manifest over the training episodes (the held-out
   episodes are listed in it for the probes);
 * ``preview.png`` — an anchor chunk beside each transform family, and a texture sheet.
@@ -66,13 +67,37 @@ def render_view_job(job: ViewJob) -> EpisodeRecord:
     return rec
 
 
-def render_views(cfg: AugmentConfig, source_path: Path, out_path: Path, progress=None) -> int:
-    """Write ``out_path``: the source episodes seen from the extra cameras. Returns frames rendered."""
+def views_key(cfg: AugmentConfig, source_path: Path) -> dict:
+    """Everything the re-rendered views are a function of: the source file's bytes, the seed
+    and the view parameters (not the workers, the pair mining or the data directory)."""
+    from dill_cli.data.policy_data import file_sha256
+
+    return {"source_sha256": file_sha256(source_path), "seed": int(cfg.seed), "views": to_dict(cfg.views)}
+
+
+def _views_up_to_date(out_path: Path, key: dict, episodes: int) -> bool:
+    """True when ``out_path`` is a valid view store rendered with ``key`` for every episode."""
+    if not out_path.exists():
+        return False
+    try:
+        with EpisodeStore(out_path) as views:
+            return views.meta.get("views_key") == key and len(views) == episodes
+    except DataError:  # a damaged store is derived data: render it again
+        return False
+
+
+def render_views(cfg: AugmentConfig, source_path: Path, out_path: Path, progress=None) -> int | None:
+    """Write ``out_path``: the source episodes seen from the extra cameras. Returns the frames
+    rendered, or None when ``out_path`` was already rendered from this source with these views
+    (rendering is the expensive part of the stage: minutes at the study's scale)."""
     from dill_cli.sim.registry import make_source
 
+    key = views_key(cfg, source_path)
     with EpisodeStore(source_path) as store:
         infos = store.infos
         resolution = store.frames(0, infos[0].cameras[0], 0, 1)[0].shape[1]
+    if _views_up_to_date(out_path, key, len(infos)):
+        return None
     jobs, scene = [], {}
     for info in infos:
         if info.task_id not in scene:  # camera defaults of each scene, without starting its simulator
@@ -81,7 +106,7 @@ def render_views(cfg: AugmentConfig, source_path: Path, out_path: Path, progress
         jobs.append(ViewJob(str(source_path), info.index, tuple((n, p.to_dict()) for n, p in poses.items()), resolution))
     task = progress.add_task("views", total=len(jobs)) if progress else None
     frames = 0
-    with EpisodeWriter(out_path, {"views_of": str(source_path), "augment": to_dict(cfg)}) as writer:
+    with EpisodeWriter(out_path, {"views_of": str(source_path), "augment": to_dict(cfg), "views_key": key}) as writer:
         for rec in ordered_map(render_view_job, jobs, cfg.workers, on_exit=close_cached_sources):
             writer.append(rec)
             frames += rec.num_steps * len(rec.cameras)
@@ -110,7 +135,9 @@ def run_augment(cfg: AugmentConfig, progress=None, reports_dir: str | Path = "re
 
     t0 = time.perf_counter()
     if cfg.views.per_episode > 0:
-        summary["view_frames"] = render_views(cfg, source_path, views_path, progress)
+        frames = render_views(cfg, source_path, views_path, progress)
+        summary["view_frames"] = 0 if frames is None else frames
+        summary["views_reused"] = frames is None
     summary["views_seconds"] = round(time.perf_counter() - t0, 2)
 
     t0 = time.perf_counter()

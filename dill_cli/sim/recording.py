@@ -94,9 +94,26 @@ class ExpertSource:
     simulator = ""
     max_steps = 50
     settle_steps = 2
+    #: Sources with the same key run the same scene: one can take over another's live adapter.
+    scene_key: str | None = None
 
     def __init__(self) -> None:
         self._env: SimAdapter | None = None
+
+    def adopt_scene(self, other: object) -> bool:
+        """Take over ``other``'s live adapter when both run the same scene, instead of building
+        a new one (a scene takes ~1.3 s to build, an episode 2-4 s). Episodes stay the same:
+        every reset is seeded, and a source already reuses its adapter across its episodes."""
+        if (self.scene_key is None or self._env is not None or not isinstance(other, ExpertSource)
+                or other.scene_key != self.scene_key or other._env is None):
+            return False
+        self._env, other._env = other._env, None
+        self._retarget(self._env)
+        return True
+
+    def _retarget(self, env: SimAdapter) -> None:
+        """Point an adopted adapter at this source's task (sources that share scenes override it)."""
+        raise NotImplementedError
 
     def _make_adapter(self, cameras: dict[str, CameraPose], resolution: int) -> SimAdapter:
         raise NotImplementedError

@@ -64,8 +64,12 @@ def cached_source(name: str, render_backend: str = "cpu") -> EpisodeSource:
     (each scene holds hundreds of MB and a renderer)."""
     key = name if render_backend == "cpu" else (name, render_backend)
     if key not in _CACHE:
+        source = make_source(name, render_backend)
+        adopt = getattr(source, "adopt_scene", None)
+        if adopt is not None:  # the suite's ten tasks share one scene: no rebuild between tasks
+            any(adopt(old) for old in _CACHE.values())
         close_cached_sources()
-        _CACHE[key] = make_source(name, render_backend)
+        _CACHE[key] = source
     return _CACHE[key]
 
 

@@ -260,6 +260,7 @@ class SuiteSource(ExpertSource):
 
     simulator = "robosuite"
     settle_steps = SETTLE_STEPS
+    scene_key = "suite"
 
     def __init__(self, task_name: str):
         super().__init__()
@@ -274,6 +275,9 @@ class SuiteSource(ExpertSource):
     def _make_adapter(self, cameras: dict[str, CameraPose], resolution: int) -> "SuiteEnv":
         # camera slots stay bound between episodes; configure_cameras picks the ones rendered
         return SuiteEnv(self.task.index, resolution=resolution, cameras=cameras)
+
+    def _retarget(self, env: "SuiteEnv") -> None:
+        env.set_task(self.task.index)
 
     def _expert(self):
         from dill_cli.interface import RecedingHorizon
