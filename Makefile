@@ -14,7 +14,7 @@ repro: setup
 	dvc repro
 
 test: setup
-	python -m pytest tests --durations=15
+	python -m pytest tests -n auto --maxprocesses 2 --dist loadgroup --durations=15
 
 bench: setup
 	python benchmarks/sim_throughput.py

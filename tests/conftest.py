@@ -82,6 +82,18 @@ def smoke_encoders(smoke_augmented):
     return out
 
 
+SMOKE_FIXTURES = ("smoke_collect", "smoke_augmented", "smoke_encoders")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Groups for `pytest -n` (pytest-xdist, ``--dist loadgroup``): every test that needs the
+    session-scoped smoke collection runs in one worker, so that it is built once; every other
+    test runs with the rest of its module, so that module-scoped fixtures are built once too."""
+    for item in items:
+        uses_smoke = any(name in SMOKE_FIXTURES for name in getattr(item, "fixturenames", ()))
+        item.add_marker(pytest.mark.xdist_group("smoke" if uses_smoke else item.nodeid.split("::")[0]))
+
+
 @pytest.fixture(scope="module")
 def one_torch_thread():
     """Small tensors on a shared 2-core machine: one thread avoids OpenMP contention."""
