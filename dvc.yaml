@@ -24,6 +24,7 @@ stages:
     cmd: dill augment
     deps:
       - data/source.h5
+      - dill_cli/sim
       - dill_cli/transforms
       - dill_cli/data/augment.py
       - dill_cli/data/pairs.py
