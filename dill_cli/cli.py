@@ -147,11 +147,10 @@ def augment(params: Path = ParamsOpt, overrides: Optional[List[str]] = SetOpt) -
     table.add_column("output", no_wrap=True)
     table.add_column("what")
     table.add_row("textures.npz", f"{s['textures']} textures (table/floor/wall), {s['textures_seconds']:.1f} s")
-    if "view_frames" in s:
-        if s.get("views_reused"):
-            table.add_row("source_views.h5", "kept: already rendered from this source.h5 with these views")
-        else:
-            table.add_row("source_views.h5", f"{s['view_frames']} re-rendered frames, {s['views_seconds']:.0f} s")
+    if s.get("views_reused"):
+        table.add_row("source_views.h5", "kept: already rendered from this source.h5 with these views")
+    elif "view_frames" in s:
+        table.add_row("source_views.h5", f"{s['view_frames']} re-rendered frames, {s['views_seconds']:.0f} s")
     table.add_row("pairs.npz", f"{s['task_items']} task + {s['domain_items']} domain items over "
                                f"{s['train_episodes']} episodes ({s['holdout_episodes']} held out), "
                                f"{s['transform_types']} transform types")

@@ -459,8 +459,7 @@ def stage_tables(inputs: Inputs, study_variants: Sequence[str], robustness_varia
         m = inputs.augment()
         parts = [number(dig(m, k)) for k in ("textures_seconds", "views_seconds", "pairs_seconds")]
         secs = sum(p for p in parts if p is not None) if m is not None and any(p is not None for p in parts) else None
-        reused = m is not None and dig(m, "views_reused")
-        frames = "kept from an earlier run" if reused else f"{dig(m, 'view_frames') or 0} frames"
+        frames = "kept from an earlier run" if dig(m, "views_reused") else f"{dig(m, 'view_frames') or 0} frames"
         what = DASH if m is None else (f"textures {fmt_seconds(parts[0])}, views {fmt_seconds(parts[1])} "
                                        f"({frames}), pairs {fmt_seconds(parts[2])}")
         add("augment", secs, what, "augment/summary.json")

@@ -65,9 +65,9 @@ def cached_source(name: str, render_backend: str = "cpu") -> EpisodeSource:
     key = name if render_backend == "cpu" else (name, render_backend)
     if key not in _CACHE:
         source = make_source(name, render_backend)
-        adopt = getattr(source, "adopt_scene", None)
-        if adopt is not None:  # the suite's ten tasks share one scene: no rebuild between tasks
-            any(adopt(old) for old in _CACHE.values())
+        if hasattr(source, "adopt_scene"):  # the suite's ten tasks share one scene: no rebuild between tasks
+            for old in _CACHE.values():
+                source.adopt_scene(old)
         close_cached_sources()
         _CACHE[key] = source
     return _CACHE[key]
