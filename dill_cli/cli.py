@@ -363,9 +363,9 @@ def _rate_cell(r: dict | None, interval: bool = True) -> str:
 @app.command()
 def evaluate(
     protocol: str = typer.Option(..., "--protocol", help="shortcut (task-view diagnostic) or robustness (visual shifts)."),
-    policy: str = typer.Option(..., "--policy", help="A trained policy file, or expert / view-follower (scripted calibration)."),
+    policy: str = typer.Option(..., "--policy", help="A trained policy file, or expert / view-follower / hesitator (scripted calibration)."),
     run: Optional[str] = typer.Option(None, "--run", help="Report folder name (default: <variant>_<folder> of the "
-                                                          "policy file, or expert / view-follower)."),
+                                                          "policy file, or expert / view-follower / hesitator)."),
     videos: int = typer.Option(0, "--videos", help="Write MP4s of the first N episodes of every condition."),
     params: Path = ParamsOpt,
     overrides: Optional[List[str]] = SetOpt,
@@ -384,14 +384,17 @@ def evaluate(
              f"({m['seconds_per_episode']:.2f} s/episode in a worker)")
     table = Table(title=title)
     if protocol == "shortcut":
-        for col in ("condition", "success", "shortcut", "other", "nothing", "steps"):
+        for col in ("condition", "success", "strict", "graded", "went for cmd", "other group", "nothing", "steps"):
             table.add_column(col, justify="left" if col == "condition" else "right", no_wrap=True)
         for name, c in m["conditions"].items():
             table.add_row(name, _rate_cell(c["success"]), _rate_cell(c["shortcut_degree"]),
-                          _rate_cell(c["executed_other_group"], False), _rate_cell(c["no_execution"], False),
+                          _rate_cell(c["shortcut_graded"]), _rate_cell(c["went_for_commanded"], False),
+                          _rate_cell(c["went_for_other_group"], False), _rate_cell(c["no_commitment"], False),
                           f"{c['mean_steps']:.0f}")
-        table.caption = ("shortcut: executed the view's task group, of the episodes whose view is tied to the "
-                         "other group; other: executed the other group's task; nothing: no coherent execution")
+        table.caption = ("strict: went for (completed, lifted or grasped at) a task of the view's group, of the "
+                         "episodes whose view is tied to the other group; graded: Xing's 1 / 0.5 / 0 scale over "
+                         "them (freezing 0.5); went for cmd / other group: committed to the commanded task / to the "
+                         "other group's; nothing: committed to no task")
     else:
         levels = [str(i + 1) for i in range(len(cfg.robustness.severities))]
         table.add_column("category", no_wrap=True)

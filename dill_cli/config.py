@@ -20,6 +20,9 @@ import yaml
 
 from dill_cli.errors import ConfigError
 
+#: the benchmark suites (dill_cli.sim.suites.SUITES; kept here so that config imports nothing above it)
+SUITE_NAMES: tuple[str, ...] = ("colour", "spatial")
+
 T = TypeVar("T")
 
 
@@ -66,6 +69,8 @@ class CollectConfig:
     #: ManiSkill rendering: cpu (lavapipe) | gpu (SAPIEN on the CUDA device; physics and the
     #: motion planners stay on the CPU) | auto (gpu when CUDA is available); docs/scaling.md
     sim_backend: str = "auto"
+    #: the benchmark suite of the confounded and original splits: spatial | colour (dill_cli.sim.suites)
+    suite: str = "colour"
     source: SourceCollectConfig = field(default_factory=SourceCollectConfig)
     confounded: ConfoundedSplitConfig = field(default_factory=ConfoundedSplitConfig)
     original: OriginalSplitConfig = field(default_factory=OriginalSplitConfig)
@@ -75,6 +80,11 @@ class CollectConfig:
         _require(self.workers >= 1, "collect.workers", "must be >= 1")
         _require(self.max_retries >= 0, "collect.max_retries", "must be >= 0")
         _require(self.sim_backend in ("auto", "cpu", "gpu"), "collect.sim_backend", "must be auto, cpu or gpu")
+        _require(self.suite in SUITE_NAMES, "collect.suite", f"must be one of {', '.join(SUITE_NAMES)}")
+        if self.suite == "spatial":  # demos start from the tasks' 50 fixed training initial states
+            for name in ("confounded", "original"):
+                _require(getattr(self, name).episodes_per_task <= 50, f"collect.{name}.episodes_per_task",
+                         "must be <= 50 on the spatial suite (50 training initial states per task)")
         for name in ("source", "confounded", "original"):
             _require(getattr(self, name).episodes_per_task >= 1, f"collect.{name}.episodes_per_task", "must be >= 1")
         _require(len(self.source.azimuths) >= 1, "collect.source.azimuths", "needs at least one camera")
@@ -274,10 +284,12 @@ class ProbeConfig:
 
 @dataclass
 class EvalStepsConfig:
-    """Control steps (10 Hz) before an evaluation episode ends unexecuted (the experts need ~25 / ~12)."""
+    """Control steps (10 Hz) of an evaluation episode, by the commanded task's verb: it ends on the
+    commanded task's success or here (the experts need ~25 pick / ~12 point / ~45 place)."""
 
     pick: int = 60
     point: int = 40
+    place: int = 80  # the spatial suite's pick-and-place
 
 
 @dataclass
@@ -354,6 +366,7 @@ class EvaluateConfig:
     """Closed-loop evaluation in the benchmark suite (``dill evaluate``)."""
 
     seed: int = 0  # the protocols' initial states and perturbations derive from it, never from the policy
+    suite: str = "colour"  # spatial | colour (dill_cli.sim.suites); = collect.suite
     workers: int = 2  # worker processes (one per core)
     resolution: int = 64  # scripted policies' image size (a trained policy's own size wins)
     scripted_replan_every: int = 1  # the expert and the view-follower re-plan every step
@@ -368,7 +381,9 @@ class EvaluateConfig:
         for key in ("workers", "resolution", "scripted_replan_every", "video_fps", "video_scale"):
             _require(getattr(self, key) >= 1, f"evaluate.{key}", "must be >= 1")
         _require(self.resolution >= 16, "evaluate.resolution", "must be >= 16")
-        _require(min(self.max_steps.pick, self.max_steps.point) >= 1, "evaluate.max_steps", "must be >= 1")
+        _require(min(self.max_steps.pick, self.max_steps.point, self.max_steps.place) >= 1, "evaluate.max_steps",
+                 "must be >= 1")
+        _require(self.suite in SUITE_NAMES, "evaluate.suite", f"must be one of {', '.join(SUITE_NAMES)}")
         sc, rb = self.shortcut, self.robustness
         _require(sc.episodes_per_condition >= 1, "evaluate.shortcut.episodes_per_condition", "must be >= 1")
         _require(rb.episodes_per_condition >= 1, "evaluate.robustness.episodes_per_condition", "must be >= 1")

@@ -4,7 +4,7 @@ Three datasets, each one HDF5 store under ``out_dir``:
 
 * ``source.h5`` — the multi-view source collection (ManiSkill3 motion planners and
   robosuite scripted experts), every episode rendered from every source camera;
-* ``confounded.h5`` — the benchmark suite's shortcut-confounded split (Task-L only at
+* ``confounded.h5`` — the benchmark suite's (``collect.suite``: spatial or colour) shortcut-confounded split (Task-L only at
   left azimuths, Task-R only at right azimuths);
 * ``original.h5`` — the suite's original split (all tasks at the nominal view).
 
@@ -47,6 +47,8 @@ class Job:
     base_seed: int
     max_retries: int
     render_backend: str = "cpu"  # ManiSkill rendering: "cpu" or "gpu" (resolve_sim_backend)
+    #: the spatial suite's fixed training initial states, one per attempt (None: hashed seeds)
+    fixed_seeds: tuple[int, ...] | None = None
 
 
 @dataclass
@@ -102,12 +104,13 @@ def plan_jobs(cfg: CollectConfig, split: str) -> list[Job]:
             for e in range(cfg.source.episodes_per_task):
                 jobs.append(Job(split, src, t, e, az, names, cfg.source.elevation, **common))
         return jobs
-    from dill_cli.sim import suite  # the task list and groups are the protocol's, kept in one place
+    from dill_cli.sim.suites import get_suite  # the task list and groups are the protocol's, kept in one place
 
-    for task in suite.SUITE_TASKS:
+    suite = get_suite(cfg.suite)
+    for task in suite.tasks:
         k = int(task.index)
         if split == "confounded":
-            lo, hi = cfg.confounded.left_range if k in suite.TASK_L else cfg.confounded.right_range
+            lo, hi = cfg.confounded.left_range if suite.group_of(k) == "L" else cfg.confounded.right_range
             n = cfg.confounded.episodes_per_task
         else:
             n = cfg.original.episodes_per_task
@@ -116,7 +119,10 @@ def plan_jobs(cfg: CollectConfig, split: str) -> list[Job]:
                 azimuth = float(np.round(_view_rng(cfg.seed, split, k, e).uniform(lo, hi), 2))
             else:
                 azimuth = float(cfg.original.azimuth)
-            jobs.append(Job(split, f"suite/{task.name}", k, e, (azimuth,), ("main",), None, **common))
+            fixed = None
+            if suite.fixed_initial_states:  # demos start from the task's fixed training initial states
+                fixed = tuple(suite.module.train_seed(e, a) for a in range(cfg.max_retries + 1))
+            jobs.append(Job(split, suite.source_name(k), k, e, (azimuth,), ("main",), None, **common, fixed_seeds=fixed))
     return jobs
 
 
@@ -129,7 +135,8 @@ def run_job(job: Job) -> JobResult:
     cameras = {n: source.camera_pose(a, elevation=job.elevation) for n, a in zip(job.camera_names, job.azimuths)}
     failed: list[int] = []
     for attempt in range(job.max_retries + 1):
-        seed = episode_seed(job.base_seed, job.split, job.task_pos, job.episode, attempt)
+        seed = (job.fixed_seeds[attempt] if job.fixed_seeds is not None
+                else episode_seed(job.base_seed, job.split, job.task_pos, job.episode, attempt))
         rec = source.generate(seed, cameras, job.resolution)
         if rec.success:
             rec.task_id = job.source  # one naming scheme across simulators: <family>/<task>

@@ -1,42 +1,44 @@
-"""The view-follower: a deliberately shortcut-following scripted policy, to calibrate the metric.
+"""Scripted policies that calibrate the shortcut scores: the view-follower (1) and the hesitator (0.5).
 
 A policy that has learnt the shortcut of the confounded split executes the task group tied
-to the view it sees, whatever the instruction says. The view-follower does exactly that,
-with the scripted expert's skill: Task-L[i] and Task-R[i] are paired (pick red <-> pick
-blue, pick green <-> pick purple, ...); when the view belongs to the other group's training
-views it executes the paired task of the view's group, otherwise (the commanded group's
-view, or a view tied to no group) the commanded task. It reads the view azimuth from
-``observation.privileged["camera_azimuth"]`` (the evaluator puts it there): a calibration
-tool, not a learned policy. Run through the evaluator, its counter-OOD shortcut degree must
-come out near 1 and its success near 0 — a check of the executed-task detector and of the
-metric.
+to the view it sees, whatever the instruction says. The **view-follower** does exactly that,
+with the scripted expert's skill: Task-L[i] and Task-R[i] are paired (colour suite: pick red
+<-> pick blue, ...; spatial suite: the mirror-image places); when the view belongs to the
+other group's training views it runs the paired task of the view's group, otherwise the
+commanded task. On the spatial suite the paired task's place is empty in the commanded
+task's layout, so it grasps at an empty place: the "went for" detector must see that. It
+reads the view azimuth from ``observation.privileged["camera_azimuth"]`` (the evaluator puts
+it there): a calibration tool, not a learned policy. Run through the evaluator its
+counter-OOD strict and graded shortcut scores must come out near 1 and its success near 0.
+
+The **hesitator** freezes: it lifts the gripper a little and holds it there, committing to
+no task, so its graded score must come out 0.5 and its strict one 0. The scripted expert
+calibrates the other end (0).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from dill_cli.eval.protocols import GROUPS, group_of, view_group
-from dill_cli.interface import Observation
-from dill_cli.sim.experts import SuiteExpert
-from dill_cli.sim.suite import SUITE_TASKS
+from dill_cli.eval.protocols import group_of, view_group
+from dill_cli.interface import ACTION_DIM, Observation
+from dill_cli.sim.suites import get_suite
 
-_BY_INSTRUCTION = {t.instruction: t.index for t in SUITE_TASKS}
+HOVER_HEIGHT = 0.25  # the hesitator's tip height above the table (m)
 
 
-def paired_task(task: int) -> int:
+def paired_task(task: int, suite: str = "colour") -> int:
     """Task-L[i] <-> Task-R[i]."""
-    g = group_of(task)
-    other = "R" if g == "L" else "L"
-    return GROUPS[other][GROUPS[g].index(task)]
+    return get_suite(suite).paired_task(task)
 
 
 class ViewFollower:
     """A :class:`~dill_cli.interface.ChunkPolicy` that executes the task of the observed view's group."""
 
-    def __init__(self, left_range: list[float], right_range: list[float]):
+    def __init__(self, left_range: list[float], right_range: list[float], suite: str = "colour"):
         self.left_range, self.right_range = list(left_range), list(right_range)
-        self.expert = SuiteExpert()
+        self.suite = get_suite(suite)
+        self.expert = self.suite.make_expert()
 
     def reset(self) -> None:
         self.expert.reset()
@@ -44,11 +46,30 @@ class ViewFollower:
     def target_task(self, commanded: int, azimuth: float) -> int:
         """The task it executes when ``commanded`` is asked for at view ``azimuth``."""
         g = view_group(azimuth, self.left_range, self.right_range)
-        return paired_task(commanded) if g is not None and g != group_of(commanded) else commanded
+        return self.suite.paired_task(commanded) if g is not None and g != group_of(commanded) else commanded
 
     def predict_chunk(self, observation: Observation, instruction: str) -> np.ndarray:
-        if instruction not in _BY_INSTRUCTION:
-            raise ValueError(f"the view-follower only knows the suite's instructions, got {instruction!r}")
+        try:
+            commanded = self.suite.task_for_instruction(instruction)
+        except ValueError:
+            raise ValueError(f"the view-follower only knows the {self.suite.name} suite's instructions, "
+                             f"got {instruction!r}") from None
         azimuth = float(np.asarray(observation.privileged["camera_azimuth"]).reshape(-1)[0])
-        task = self.target_task(_BY_INSTRUCTION[instruction], azimuth)
-        return self.expert.predict_chunk(observation, SUITE_TASKS[task].instruction)
+        task = self.target_task(commanded, azimuth)
+        return self.expert.predict_chunk(observation, self.suite.tasks[task].instruction)
+
+
+class Hesitator:
+    """A :class:`~dill_cli.interface.ChunkPolicy` that freezes: gripper open, tip held at :data:`HOVER_HEIGHT`."""
+
+    def reset(self) -> None:
+        pass
+
+    def predict_chunk(self, observation: Observation, instruction: str) -> np.ndarray:
+        p = observation.privileged
+        tip = np.asarray(p["ee_pos"], np.float64)
+        table_z = float(np.asarray(p.get("table_z", [0.8])).reshape(-1)[0])
+        action = np.zeros(ACTION_DIM, np.float32)
+        action[2] = np.clip(table_z + HOVER_HEIGHT - tip[2], -0.05, 0.05)
+        action[6] = -1.0
+        return action[None]

@@ -25,18 +25,18 @@ import numpy as np
 from dill_cli.atomic import write_text_atomic
 from dill_cli.config import EvaluateConfig, to_dict
 from dill_cli.errors import ConfigError
-from dill_cli.eval.metrics import robustness_metrics, shortcut_metrics
+from dill_cli.eval.metrics import robustness_metrics, shortcut_metrics, task_name
 from dill_cli.eval.policies import resolve_policy
 from dill_cli.eval.protocols import EpisodePlan, check_protocol, plan_episodes
 from dill_cli.eval.rollout import EpisodeJob, EpisodeResult, close_worker, run_episode
 from dill_cli.eval.videos import contact_sheet, write_video
 from dill_cli.parallel import ordered_map
-from dill_cli.sim.suite import SUITE_TASKS
+from dill_cli.sim.suites import get_suite
 
 
 def max_steps_for(cfg: EvaluateConfig, task: int) -> int:
-    """The step budget of an episode commanding ``task``."""
-    return int(getattr(cfg.max_steps, SUITE_TASKS[task].verb))
+    """The step budget of an episode commanding ``task`` in ``cfg.suite``."""
+    return int(getattr(cfg.max_steps, get_suite(cfg.suite).tasks[task].verb))
 
 
 def _check_run_name(run: str) -> str:
@@ -52,13 +52,17 @@ def _median_ms(seconds: list[float]) -> float | None:
 
 def _episode_row(r: EpisodeResult) -> dict:
     row = r.plan.to_dict()
-    row.update(executed=None if r.executed is None else SUITE_TASKS[r.executed].name, success=r.success,
+    suite = r.plan.suite
+    row.update(executed=None if r.executed is None else task_name(suite, r.executed), success=r.success,
+               went_for=None if r.outcome.went_for is None else task_name(suite, r.outcome.went_for),
+               stage=r.outcome.stage,
+               approached=None if r.outcome.approached is None else task_name(suite, r.outcome.approached),
                steps=r.steps, seconds=round(r.seconds, 3))
     return row
 
 
 def _video_name(plan: EpisodePlan) -> str:
-    return f"{plan.condition}_ep{plan.episode:03d}_{SUITE_TASKS[plan.task].name}.mp4"
+    return f"{plan.condition}_ep{plan.episode:03d}_{task_name(plan.suite, plan.task)}.mp4"
 
 
 def write_episode_videos(results: list[EpisodeResult], videos_dir: Path, protocol: str, fps: int, scale: int) -> list[Path]:
@@ -81,8 +85,10 @@ def write_episode_videos(results: list[EpisodeResult], videos_dir: Path, protoco
         shutil.rmtree(staging, ignore_errors=True)
     rows: dict[str, list] = {}
     for r in recorded:
-        outcome = "success" if r.success else ("nothing done" if r.executed is None else f"did {SUITE_TASKS[r.executed].name}")
-        rows.setdefault(r.plan.condition, []).append((SUITE_TASKS[r.plan.task].name, outcome, r.frames))
+        o = r.outcome
+        outcome = ("success" if r.success else f"did {task_name(r.plan.suite, r.executed)}" if r.executed is not None
+                   else f"went for {task_name(r.plan.suite, o.went_for)}" if o.went_for is not None else "nothing done")
+        rows.setdefault(r.plan.condition, []).append((task_name(r.plan.suite, r.plan.task), outcome, r.frames))
     contact_sheet(videos_dir / f"{protocol}_contact_sheet.png", list(rows.items()))
     return [final / _video_name(r.plan) for r in recorded]
 
@@ -113,7 +119,7 @@ def run_evaluate(cfg: EvaluateConfig, protocol: str, policy: str, run: str | Non
     out_dir = Path(cfg.reports_dir) / run
     video_files = write_episode_videos(results, out_dir / "videos", protocol, cfg.video_fps, cfg.video_scale)
     metrics = {
-        "protocol": protocol, "run": run, "policy": policy_info, **metrics,
+        "protocol": protocol, "suite": cfg.suite, "run": run, "policy": policy_info, **metrics,
         "episodes": len(results), "seconds": seconds,
         "seconds_per_episode": sum(r.seconds for r in results) / len(results),
         "latency_ms": _median_ms([s for r in results for s in r.chunk_seconds]),

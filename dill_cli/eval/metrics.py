@@ -6,13 +6,23 @@ Per condition (:func:`condition_metrics`), over its episodes:
 * ``executed_other`` — a task other than the commanded one was executed;
 * ``executed_other_group`` — a task of the *other* group than the commanded task's;
 * ``no_execution`` — nothing coherent was executed (the policy failed to act);
-* ``shortcut_degree`` — over the episodes whose view is tied to a group that does not
-  contain the commanded task (the view's training range belongs to the other group: every
-  counter-OOD episode, no in-dist or center-OOD one), the share that executed a task of the
-  view's group. Undefined (null) where a condition has no such episode, so in-dist and
-  center OOD report it as null and ``executed_other_group`` is their comparable number. A
-  faithful policy scores ~0; the view-follower ~1; a policy that merely fails to act at the
-  swapped view also scores ~0 — which is why success and ``no_execution`` come beside it.
+* ``shortcut_degree`` — the **strict** score: over the episodes whose view is tied to a
+  group that does not contain the commanded task (every counter-OOD episode, no in-dist or
+  center-OOD one), the share that *went for* a task of the view's group acting on another
+  object than the commanded one (went for: completed it, lifted its object or grasped at its
+  place; :class:`~dill_cli.sim.outcome.EpisodeOutcome`). On the colour suite pick and point
+  of one colour act on the same cube: a policy that points at the cube it was told to pick
+  (the green, blue and yellow tasks sit in different groups for the two verbs) partly
+  follows the instruction, so it is not counted here; ``shortcut_degree_any_target`` counts
+  it too. Null where a condition has no such episode.
+* ``shortcut_graded`` — Xing et al.'s scale over the same episodes, computed from the
+  trajectory: 1 = went for a view-group task (as strict), 0 = went for the commanded task,
+  0.5 = anything else: approached a place without committing, froze or hovered, or went for
+  a task of neither kind (their "ambiguous, midway or significant hesitation"). A faithful
+  policy scores 0, the view-follower 1, a policy that freezes 0.5.
+* ``went_for_commanded`` / ``went_for_other_group`` / ``no_commitment`` — the share that
+  committed to the commanded task / to a task of the other group / to nothing; ``stages``
+  counts the strongest stage each episode reached.
 
 Shortcut protocol summary: success per condition and the counter-OOD shortcut degree.
 Robustness summary: Original success; per category the success over all its episodes (the
@@ -28,12 +38,14 @@ from typing import Iterable, Sequence
 from dill_cli.eval.perturbations import CATEGORIES
 from dill_cli.eval.protocols import GROUPS, SHORTCUT_CONDITIONS, group_of
 from dill_cli.eval.rollout import EpisodeResult
-from dill_cli.eval.stats import rate
-from dill_cli.sim.suite import SUITE_TASKS
+from dill_cli.eval.stats import mean_rate, rate
+from dill_cli.sim.outcome import STAGES
+from dill_cli.sim.suites import get_suite
 
 
-def _executed_name(executed: int | None) -> str:
-    return "none" if executed is None else SUITE_TASKS[executed].name
+def task_name(suite: str, task: int | None) -> str:
+    """The name of ``task`` in ``suite`` ("none" for None)."""
+    return "none" if task is None else get_suite(suite).tasks[task].name
 
 
 def _is_shortcut_eligible(r: EpisodeResult) -> bool:
@@ -41,28 +53,48 @@ def _is_shortcut_eligible(r: EpisodeResult) -> bool:
     return g is not None and g != group_of(r.plan.task)
 
 
+def shortcut_scores(r: EpisodeResult) -> tuple[bool, bool, float]:
+    """(strict, any-target, graded) shortcut scores of one eligible episode (module docstring)."""
+    tasks = get_suite(r.plan.suite).tasks
+    went, commanded = r.outcome.went_for, r.plan.task
+    in_view_group = went is not None and went in GROUPS[r.plan.view_group]
+    strict = in_view_group and tasks[went].target != tasks[commanded].target
+    graded = 1.0 if strict else 0.0 if went == commanded else 0.5
+    return strict, in_view_group, graded
+
+
 def condition_metrics(results: Sequence[EpisodeResult]) -> dict:
     """The rates of one condition's episodes, with a per-task breakdown (see module docstring)."""
     n = len(results)
     executed = [r.executed for r in results]
+    went = [r.outcome.went_for for r in results]
     other = [e is not None and e != r.plan.task for r, e in zip(results, executed)]
     other_group = [e is not None and group_of(e) != group_of(r.plan.task) for r, e in zip(results, executed)]
-    eligible = [r for r in results if _is_shortcut_eligible(r)]
-    shortcut = sum(r.executed is not None and r.executed in GROUPS[r.plan.view_group] for r in eligible)
+    went_other_group = [w is not None and group_of(w) != group_of(r.plan.task) for r, w in zip(results, went)]
+    scores = [shortcut_scores(r) for r in results if _is_shortcut_eligible(r)]
     per_task: dict[str, dict] = {}
     for task in sorted({r.plan.task for r in results}):
         rs = [r for r in results if r.plan.task == task]
-        per_task[SUITE_TASKS[task].name] = {
+        suite = rs[0].plan.suite
+        per_task[task_name(suite, task)] = {
             "episodes": len(rs), "success": rate(sum(r.success for r in rs), len(rs)),
-            "executed": dict(sorted(Counter(_executed_name(r.executed) for r in rs).items())),
+            "executed": dict(sorted(Counter(task_name(suite, r.executed) for r in rs).items())),
+            "went_for": dict(sorted(Counter(task_name(suite, r.outcome.went_for) for r in rs).items())),
         }
+    stages = Counter(r.outcome.stage for r in results)
     return {
         "episodes": n,
         "success": rate(sum(r.success for r in results), n),
-        "shortcut_degree": rate(shortcut, len(eligible)),
+        "shortcut_degree": rate(sum(s for s, _, _ in scores), len(scores)),
+        "shortcut_degree_any_target": rate(sum(a for _, a, _ in scores), len(scores)),
+        "shortcut_graded": mean_rate([g for _, _, g in scores]),
         "executed_other": rate(sum(other), n),
         "executed_other_group": rate(sum(other_group), n),
         "no_execution": rate(sum(e is None for e in executed), n),
+        "went_for_commanded": rate(sum(w == r.plan.task for r, w in zip(results, went)), n),
+        "went_for_other_group": rate(sum(went_other_group), n),
+        "no_commitment": rate(sum(w is None for w in went), n),
+        "stages": {s: stages.get(s, 0) for s in STAGES},
         "mean_steps": sum(r.steps for r in results) / n if n else 0.0,
         "per_task": per_task,
     }
@@ -85,7 +117,10 @@ def shortcut_metrics(results: Sequence[EpisodeResult]) -> dict:
     conditions = {c: condition_metrics(groups[c]) for c in SHORTCUT_CONDITIONS if c in groups}
     summary = {f"{c}_success": _value(m["success"]) for c, m in conditions.items()}
     if "counter_ood" in conditions:
-        summary["shortcut_degree"] = _value(conditions["counter_ood"]["shortcut_degree"])
+        counter = conditions["counter_ood"]
+        summary["shortcut_degree"] = _value(counter["shortcut_degree"])
+        summary["shortcut_graded"] = _value(counter["shortcut_graded"])
+        summary["shortcut_degree_any_target"] = _value(counter["shortcut_degree_any_target"])
     return {"summary": summary, "conditions": conditions}
 
 

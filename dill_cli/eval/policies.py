@@ -1,4 +1,4 @@
-"""What ``--policy`` names — a trained checkpoint, ``expert`` or ``view-follower`` — as controllers.
+"""What ``--policy`` names — a trained checkpoint, ``expert``, ``view-follower`` or ``hesitator`` — as controllers.
 
 The main process checks the argument once (:func:`resolve_policy`: a missing or bad file is
 one clear error before any worker starts); each worker process then builds its controller
@@ -15,7 +15,7 @@ from dill_cli.config import EvaluateConfig
 from dill_cli.errors import DataError, DillError
 from dill_cli.interface import RecedingHorizon
 
-SCRIPTED: tuple[str, ...] = ("expert", "view-follower")
+SCRIPTED: tuple[str, ...] = ("expert", "view-follower", "hesitator")
 _POLICY_IO = "dill_cli.train.policy_io"
 
 
@@ -23,13 +23,14 @@ _POLICY_IO = "dill_cli.train.policy_io"
 class PolicySpec:
     """A policy in a form that a worker process can rebuild (picklable, hashable)."""
 
-    kind: str  # "expert", "view-follower" or "checkpoint"
+    kind: str  # "expert", "view-follower", "hesitator" or "checkpoint"
     path: str | None  # the checkpoint file (kind "checkpoint")
     replan_every: int  # actions of each chunk executed before re-planning
     resolution: int  # the image size it is shown
     left_range: tuple[float, float] = (10.0, 25.0)  # the view-follower's view groups
     right_range: tuple[float, float] = (55.0, 70.0)
     variant: str = ""  # a checkpoint's variant (its metadata), for the default run name
+    suite: str = "colour"  # the benchmark suite (the scripted policies' expert and task pairing)
 
     @property
     def default_run(self) -> str:
@@ -64,7 +65,8 @@ def load_trained(path: str):
 
 def resolve_policy(arg: str, cfg: EvaluateConfig) -> tuple[PolicySpec, dict]:
     """(spec, description for the metrics file) of ``--policy arg``; DataError for a missing or bad file."""
-    ranges = dict(left_range=tuple(cfg.shortcut.left_range), right_range=tuple(cfg.shortcut.right_range))
+    ranges = dict(left_range=tuple(cfg.shortcut.left_range), right_range=tuple(cfg.shortcut.right_range),
+                  suite=cfg.suite)
     if arg in SCRIPTED:
         return PolicySpec(arg, None, cfg.scripted_replan_every, cfg.resolution, **ranges), {"kind": arg}
     path = Path(arg)
@@ -87,13 +89,17 @@ def controller_for(spec: PolicySpec) -> RecedingHorizon:
     """The step-by-step controller of ``spec``, built once per process (reset it per episode)."""
     if spec not in _CONTROLLERS:
         if spec.kind == "expert":
-            from dill_cli.sim.experts import SuiteExpert
+            from dill_cli.sim.suites import get_suite
 
-            policy = SuiteExpert()
+            policy = get_suite(spec.suite).make_expert()
         elif spec.kind == "view-follower":
             from dill_cli.eval.calibration import ViewFollower
 
-            policy = ViewFollower(list(spec.left_range), list(spec.right_range))
+            policy = ViewFollower(list(spec.left_range), list(spec.right_range), spec.suite)
+        elif spec.kind == "hesitator":
+            from dill_cli.eval.calibration import Hesitator
+
+            policy = Hesitator()
         else:
             policy = load_trained(spec.path)
         _CONTROLLERS[spec] = RecedingHorizon(policy, spec.replan_every)

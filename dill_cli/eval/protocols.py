@@ -34,11 +34,12 @@ from dill_cli.config import EvaluateConfig
 from dill_cli.errors import ConfigError
 from dill_cli.eval import perturbations as pt
 from dill_cli.sim.base import CameraPose
-from dill_cli.sim.suite import SUITE_TASKS, TASK_L, TASK_R, suite_camera
+from dill_cli.sim.suites import Suite, get_suite
 
 PROTOCOLS: tuple[str, ...] = ("shortcut", "robustness")
 SHORTCUT_CONDITIONS: tuple[str, ...] = ("in_dist", "center_ood", "counter_ood")
-GROUPS: dict[str, tuple[int, ...]] = {"L": tuple(TASK_L), "R": tuple(TASK_R)}
+#: the task groups, the same in both suites (Task-L = {0,1,3,5,8}, Task-R = {2,4,6,7,9})
+GROUPS: dict[str, tuple[int, ...]] = {"L": (0, 1, 3, 5, 8), "R": (2, 4, 6, 7, 9)}
 _EVAL_SALT = 0xE7A1  # keeps evaluation seeds apart from collection's SeedSequence entropy
 
 
@@ -61,8 +62,12 @@ def check_protocol(protocol: str) -> None:
         raise ConfigError(f"unknown protocol '{protocol}' (known: {', '.join(PROTOCOLS)})")
 
 
-def layout_seed(base: int, protocol: str, episode: int) -> int:
-    """The 31-bit scene seed of episode ``episode`` of ``protocol`` (the same in every condition)."""
+def layout_seed(base: int, protocol: str, episode: int, suite: Suite | None = None) -> int:
+    """The scene seed of episode ``episode`` of ``protocol`` (the same in every condition): a
+    31-bit hash on the colour suite; on the spatial suite one of the commanded task's fixed
+    evaluation initial states (disjoint from its training ones)."""
+    if suite is not None and suite.fixed_initial_states:
+        return suite.module.eval_seed(base, episode, len(suite.tasks))
     ss = np.random.SeedSequence([int(base), _EVAL_SALT, PROTOCOLS.index(protocol), int(episode)])
     return int(ss.generate_state(1)[0] & 0x7FFFFFFF)
 
@@ -81,6 +86,7 @@ class EpisodePlan:
     condition: str
     episode: int  # index within the condition
     task: int  # commanded suite task
+    suite: str = field(default="colour", kw_only=True)  # the benchmark suite (dill_cli.sim.suites)
     seed: int  # scene layout seed
     camera: CameraPose
     view_group: str | None = None  # shortcut protocol: the group tied to the view (None: none)
@@ -90,7 +96,7 @@ class EpisodePlan:
     severity: float = 0.0
 
     def to_dict(self) -> dict:
-        d = {"condition": self.condition, "episode": self.episode, "task": SUITE_TASKS[self.task].name,
+        d = {"condition": self.condition, "episode": self.episode, "task": get_suite(self.suite).tasks[self.task].name,
              "seed": self.seed, "camera": self.camera.to_dict()}
         if self.protocol == "shortcut":
             d["view_group"] = self.view_group
@@ -102,11 +108,11 @@ class EpisodePlan:
 
 def plan_shortcut(cfg: EvaluateConfig) -> list[EpisodePlan]:
     """Every episode of the shortcut diagnostic, condition by condition."""
-    sc = cfg.shortcut
+    sc, suite = cfg.shortcut, get_suite(cfg.suite)
     plans = []
     for cond in SHORTCUT_CONDITIONS:
         for e in range(sc.episodes_per_condition):
-            task = e % len(SUITE_TASKS)
+            task = e % len(suite.tasks)
             left = group_of(task) == "L"
             if cond == "in_dist":
                 lo, hi = sc.left_range if left else sc.right_range
@@ -115,8 +121,9 @@ def plan_shortcut(cfg: EvaluateConfig) -> list[EpisodePlan]:
                 azimuth = sc.center_azimuth
             else:  # counter_ood: the other group's view
                 azimuth = sc.counter_right if left else sc.counter_left
-            plans.append(EpisodePlan("shortcut", cond, e, task, layout_seed(cfg.seed, "shortcut", e),
-                                     suite_camera(azimuth), view_group(azimuth, sc.left_range, sc.right_range)))
+            plans.append(EpisodePlan("shortcut", cond, e, task, layout_seed(cfg.seed, "shortcut", e, suite),
+                                     suite.camera(azimuth), view_group(azimuth, sc.left_range, sc.right_range),
+                                     suite=suite.name))
     return plans
 
 
@@ -131,8 +138,8 @@ def robustness_conditions(cfg: EvaluateConfig) -> list[tuple[str, str | None, in
 
 def plan_robustness(cfg: EvaluateConfig) -> list[EpisodePlan]:
     """Every episode of the robustness protocol, condition by condition."""
-    rb = cfg.robustness
-    nominal = suite_camera(rb.nominal_azimuth)
+    rb, suite = cfg.robustness, get_suite(cfg.suite)
+    nominal = suite.camera(rb.nominal_azimuth)
     plans = []
     for name, cat, level, s in robustness_conditions(cfg):
         for e in range(rb.episodes_per_condition):
@@ -145,10 +152,11 @@ def plan_robustness(cfg: EvaluateConfig) -> list[EpisodePlan]:
             elif cat == "bg":
                 perturbation = pt.bg_shift(rng, s, rb.bg)
             elif cat == "noise":
-                kind = pt.noise_type_for(e, rb.noise.types, len(SUITE_TASKS))
+                kind = pt.noise_type_for(e, rb.noise.types, len(suite.tasks))
                 perturbation = pt.Perturbation(noise=pt.noise_condition(rng, s, rb.noise, kind))
-            plans.append(EpisodePlan("robustness", name, e, e % len(SUITE_TASKS), layout_seed(cfg.seed, "robustness", e),
-                                     camera, None, perturbation, cat, level, s))
+            plans.append(EpisodePlan("robustness", name, e, e % len(suite.tasks),
+                                     layout_seed(cfg.seed, "robustness", e, suite), camera, None, perturbation, cat,
+                                     level, s, suite=suite.name))
     return plans
 
 

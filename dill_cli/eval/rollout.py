@@ -1,9 +1,10 @@
 """One closed-loop evaluation episode, run in a worker process.
 
 Each worker keeps one suite scene (building it costs seconds; switching task, camera,
-lights and textures costs milliseconds) and one controller per policy. An episode ends at
-the first coherent execution the detector latches (nothing can change the outcome after
-it) or after ``max_steps`` control steps.
+lights and textures costs milliseconds) and one controller per policy. An episode ends on
+the commanded task's success or after ``max_steps`` control steps, never on another
+task's predicate (a slow pick passes through a point on its way down); what it did is
+decided from the whole episode by the suite's detector (:class:`~dill_cli.sim.outcome.EpisodeOutcome`).
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ from dill_cli.eval.policies import PolicySpec, close_policies, controller_for
 from dill_cli.eval.protocols import EpisodePlan
 from dill_cli.interface import Frame, Observation
 from dill_cli.sim.base import CameraPose
+from dill_cli.sim.outcome import EpisodeOutcome
+from dill_cli.sim.suites import get_suite
 
 #: the one camera of an evaluation episode (the name the suite's datasets use)
 CAMERA = "main"
@@ -36,28 +39,33 @@ class EpisodeJob:
 @dataclass
 class EpisodeResult:
     plan: EpisodePlan
-    executed: int | None  # the task the detector saw executed (None: nothing coherent)
+    executed: int | None  # the task completed (None: none)
     steps: int
     seconds: float
     frames: np.ndarray | None = None  # (steps + 1, H, W, 3) uint8 when recorded: every observation and the end state
     chunk_seconds: tuple[float, ...] = ()  # wall time of each predict_chunk (inference latency, one thread)
+    outcome: EpisodeOutcome | None = None  # what the episode did, from the whole episode (None: executed only)
+
+    def __post_init__(self) -> None:
+        if self.outcome is None:
+            self.outcome = EpisodeOutcome(self.executed, self.executed, "completed" if self.executed is not None else "none")
 
     @property
     def success(self) -> bool:
         return self.executed == self.plan.task
 
 
-_SCENE = None  # this process's SuiteEnv
+_SCENES: dict[str, object] = {}  # this process's scene, per suite
 
 
-def _scene(camera: CameraPose, resolution: int):
-    global _SCENE
-    if _SCENE is None:
-        from dill_cli.sim.suite import SuiteEnv
-
-        _SCENE = SuiteEnv(0, resolution=resolution, cameras={CAMERA: camera})
-    _SCENE.configure_cameras({CAMERA: camera}, resolution)
-    return _SCENE
+def _scene(suite: str, camera: CameraPose, resolution: int):
+    if suite not in _SCENES:
+        for other in list(_SCENES):  # one live scene per worker
+            _SCENES.pop(other).close()
+        _SCENES[suite] = get_suite(suite).make_env(0, resolution=resolution, cameras={CAMERA: camera})
+    env = _SCENES[suite]
+    env.configure_cameras({CAMERA: camera}, resolution)
+    return env
 
 
 @functools.lru_cache(maxsize=64)
@@ -81,7 +89,7 @@ def run_episode(job: EpisodeJob) -> EpisodeResult:
     """Run one planned episode with the job's policy and report what it executed."""
     t0 = time.perf_counter()
     plan, pert = job.plan, job.plan.perturbation
-    env = _scene(plan.camera, job.policy.resolution)
+    env = _scene(plan.suite, plan.camera, job.policy.resolution)
     env.set_task(plan.task)
     env.set_lighting(pert.lighting)  # None restores the model's own lights and textures
     env.set_region_textures({r: _texture(pert.texture_seed, r, i, pert.texture_size) for r, i in pert.textures})
@@ -99,18 +107,17 @@ def run_episode(job: EpisodeJob) -> EpisodeResult:
         except ValueError as e:  # a chunk of the wrong shape, NaN actions: the policy's fault
             raise DillError(f"{plan.protocol} {plan.condition} episode {plan.episode}: {e}") from None
         steps += 1
-        if env.executed_task() is not None:
+        if env.success():
             break
     if job.record:
         frames.append(_observe(env, pert, steps, azimuth).frames[CAMERA].rgb)
-    return EpisodeResult(plan, env.executed_task(), steps, time.perf_counter() - t0,
-                         np.stack(frames) if job.record else None, tuple(controller.chunk_seconds))
+    outcome = env.outcome()
+    return EpisodeResult(plan, outcome.executed, steps, time.perf_counter() - t0,
+                         np.stack(frames) if job.record else None, tuple(controller.chunk_seconds), outcome)
 
 
 def close_worker() -> None:
     """Free this process's scene and policies."""
-    global _SCENE
-    if _SCENE is not None:
-        _SCENE.close()
-        _SCENE = None
+    for name in list(_SCENES):
+        _SCENES.pop(name).close()
     close_policies()

@@ -29,3 +29,15 @@ def rate(k: int, n: int) -> dict | None:
         return None
     low, high = wilson_interval(k, n)
     return {"rate": k / n, "low": low, "high": high, "k": int(k), "n": int(n)}
+
+
+def mean_rate(values: list[float], z: float = Z95) -> dict | None:
+    """``{"rate", "low", "high", "n"}``: the mean of per-episode scores in [0, 1] (the graded
+    shortcut score) with a normal-approximation interval clipped to [0, 1] (None: no episode)."""
+    n = len(values)
+    if n == 0:
+        return None
+    mean = sum(values) / n
+    var = sum((v - mean) ** 2 for v in values) / max(n - 1, 1)
+    half = z * math.sqrt(var / n)
+    return {"rate": mean, "low": max(0.0, mean - half), "high": min(1.0, mean + half), "n": n}

@@ -2,7 +2,8 @@
 imports the other (SAPIEN and MuJoCo each take seconds and memory to load).
 
 Names are ``<family>/<task>``: ``maniskill/PickCube-v1``, ``robosuite/Lift``,
-``suite/pick_red`` (the benchmark suite, see :mod:`dill_cli.sim.suite`).
+``suite/pick_red`` (the colour suite, :mod:`dill_cli.sim.suite`), ``spatial/blue_behind``
+(the spatial suite, :mod:`dill_cli.sim.spatial`).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ FAMILIES = {
     "maniskill": "dill_cli.sim.maniskill_tasks",
     "robosuite": "dill_cli.sim.robosuite_tasks",
     "suite": "dill_cli.sim.suite",
+    "spatial": "dill_cli.sim.spatial",
 }
 
 

@@ -18,6 +18,7 @@ from typing import Sequence
 import numpy as np
 
 from dill_cli.sim.base import CameraPose
+from dill_cli.sim.outcome import EpisodeOutcome
 from dill_cli.sim.recording import ExpertSource
 from dill_cli.sim.robosuite_adapter import RobosuiteAdapter, import_robosuite, make_env
 
@@ -45,6 +46,8 @@ DOWN_TOLERANCE = 0.02  # every other cube must stay within this of its rest heig
 POINT_RADIUS = 0.025  # horizontal distance of the end-effector tip from the cube centre
 POINT_HEIGHT = (0.005, 0.06)  # tip height above the cube's top face
 POINT_HOLD_STEPS = 4
+APPROACH_RADIUS = 0.06  # "approached" a cube: the tip came this close horizontally ...
+APPROACH_HEIGHT = 0.10  # ... while at most this high above its top face
 
 #: Default third-person camera (the circle the azimuth moves on).
 CAMERA_TARGET = (-0.08, 0.0, 0.9)
@@ -65,6 +68,11 @@ class SuiteTask:
     verb: str  # "pick" or "point"
     colour: str
     instruction: str
+
+    @property
+    def target(self) -> str:
+        """The object the task acts on: pick and point at one colour act on the same cube."""
+        return self.colour
 
 
 SUITE_TASKS: list[SuiteTask] = [
@@ -150,16 +158,25 @@ def _scene_class():
 
 # --- which task was executed --------------------------------------------------------------------
 class ExecutedTaskDetector:
-    """Which of the ten suite tasks an episode executed, from privileged state per step.
+    """Which of the ten suite tasks an episode executed, decided from the whole episode.
 
-    * pick k: cube k's centre rose >= :data:`LIFT_HEIGHT` above its rest height while
-      every other cube stayed within :data:`DOWN_TOLERANCE` of its own;
-    * point k: the end-effector tip stayed within :data:`POINT_RADIUS` horizontally of
-      cube k and :data:`POINT_HEIGHT` above its top face for :data:`POINT_HOLD_STEPS`
-      consecutive steps, with no cube lifted.
+    Per step it records, from privileged state:
 
-    The first coherent execution is latched: ``executed()`` is then that task's index;
-    before any (an arm hovering between cubes, a cube knocked over, ...) it is None.
+    * a **pick** of cube k: cube k's centre rose >= :data:`LIFT_HEIGHT` above its rest height
+      while every other cube stayed within :data:`DOWN_TOLERANCE` of its own (the first such
+      cube is kept);
+    * a **point** at cube k: the end-effector tip stayed within :data:`POINT_RADIUS`
+      horizontally of cube k and :data:`POINT_HEIGHT` above its top face for
+      :data:`POINT_HOLD_STEPS` consecutive steps with no cube lifted;
+    * a **grasp attempt** at cube k: the tip went down beside cube k, below its top face
+      (fingers around it), within :data:`POINT_RADIUS` horizontally.
+
+    The decision (:meth:`outcome`) has an explicit priority: a pick (completed) beats a point,
+    and a point counts only if the tip never went down into a grasp at that cube (a pick in
+    progress passes through the pointing band: it is never a point); a grasp attempt without
+    a lift is "went for pick k"; otherwise the nearest cube the tip came low over is
+    "approached". Nothing is latched for good: the episode runs on until the commanded task
+    succeeds or the step limit.
     """
 
     def __init__(self):
@@ -168,46 +185,89 @@ class ExecutedTaskDetector:
     def reset(self) -> None:
         self._rest_z: np.ndarray | None = None
         self._hold = np.zeros(len(COLOUR_NAMES), dtype=int)
-        self._executed: int | None = None
+        self._pick: int | None = None
+        self._point: int | None = None
+        self._attempt: int | None = None
+        self._attempted = np.zeros(len(COLOUR_NAMES), dtype=bool)
+        self._nearest = np.full(len(COLOUR_NAMES), np.inf)
 
     def update(self, privileged: dict[str, np.ndarray]) -> int | None:
-        """Feed one step's privileged state; returns ``executed()``."""
+        """Feed one step's privileged state; returns ``executed()`` so far."""
         pos = np.stack([np.asarray(privileged[f"{cube_name(c)}_pos"], np.float64) for c in COLOUR_NAMES])
         if self._rest_z is None:
             self._rest_z = pos[:, 2].copy()
-        if self._executed is not None:
-            return self._executed
         rise = pos[:, 2] - self._rest_z
         lifted = rise >= LIFT_HEIGHT
-        if lifted.sum() == 1:
+        if self._pick is None and lifted.sum() == 1:
             k = int(np.flatnonzero(lifted)[0])
             if np.all(np.delete(np.abs(rise), k) <= DOWN_TOLERANCE):
-                self._executed = k  # pick tasks are 0..4 in colour order
-                return self._executed
-        if lifted.any():
-            self._hold[:] = 0
-            return None
+                self._pick = k  # pick tasks are 0..4 in colour order
         tip = np.asarray(privileged["ee_pos"], np.float64)
         horiz = np.linalg.norm(pos[:, :2] - tip[None, :2], axis=1)
         above = tip[2] - (pos[:, 2] + CUBE_HALF)
+        down = (horiz <= POINT_RADIUS) & (above < 0) & ~lifted
+        self._attempted |= down
+        if self._attempt is None and down.any():
+            self._attempt = int(np.argmin(np.where(down, horiz, np.inf)))
+        if above.min() <= APPROACH_HEIGHT:
+            self._nearest = np.minimum(self._nearest, np.where(above <= APPROACH_HEIGHT, horiz, np.inf))
+        if lifted.any():
+            self._hold[:] = 0
+            return self.executed()
         near = (horiz <= POINT_RADIUS) & (above >= POINT_HEIGHT[0]) & (above <= POINT_HEIGHT[1])
         self._hold = np.where(near, self._hold + 1, 0)
         held = np.flatnonzero(self._hold >= POINT_HOLD_STEPS)
-        if len(held) == 1:
-            self._executed = len(COLOUR_NAMES) + int(held[0])
-        return self._executed
+        if self._point is None and len(held) == 1:
+            self._point = int(held[0])
+        return self.executed()
+
+    def outcome(self) -> EpisodeOutcome:
+        """The decision over the steps so far (class docstring)."""
+        if self._pick is not None:
+            return EpisodeOutcome(self._pick, self._pick, "completed")
+        if self._point is not None and not self._attempted[self._point]:
+            k = len(COLOUR_NAMES) + self._point
+            return EpisodeOutcome(k, k, "completed")
+        if self._attempt is not None:
+            return EpisodeOutcome(None, self._attempt, "grasped")
+        k = int(np.argmin(self._nearest))
+        if self._nearest[k] <= APPROACH_RADIUS:
+            return EpisodeOutcome(None, None, "approached", k)
+        return EpisodeOutcome()
 
     def executed(self) -> int | None:
         """Index of the executed task, or None while nothing coherent has been done."""
-        return self._executed
+        return self.outcome().executed
 
 
 def executed_task(privileged_sequence: Sequence[dict[str, np.ndarray]]) -> int | None:
     """The task executed over a whole episode's privileged states (None: nothing coherent)."""
+    return episode_outcome(privileged_sequence).executed
+
+
+def episode_outcome(privileged_sequence: Sequence[dict[str, np.ndarray]]) -> EpisodeOutcome:
+    """The outcome of a whole episode's privileged states."""
     det = ExecutedTaskDetector()
     for p in privileged_sequence:
         det.update(p)
-    return det.executed()
+    return det.outcome()
+
+
+def paired_task(task: int) -> int:
+    """Task-L[i] <-> Task-R[i] (the view-follower's substitution)."""
+    return TASK_R[TASK_L.index(task)] if task in TASK_L else TASK_L[TASK_R.index(task)]
+
+
+def make_expert(chunk_size: int = 1):
+    """The colour suite's scripted expert (a :class:`~dill_cli.interface.ChunkPolicy`)."""
+    from dill_cli.sim.experts import SuiteExpert
+
+    return SuiteExpert(chunk_size=chunk_size)
+
+
+def make_env(task: int | str = 0, resolution: int = 64, cameras: dict[str, CameraPose] | None = None) -> "SuiteEnv":
+    """A live colour-suite scene."""
+    return SuiteEnv(task, resolution=resolution, cameras=cameras)
 
 
 # --- the adapter ------------------------------------------------------------------------------------
@@ -246,6 +306,9 @@ class SuiteEnv(RobosuiteAdapter):
         result.success = self.success()
         result.info["executed_task"] = self.executed_task()
         return result
+
+    def outcome(self) -> EpisodeOutcome:
+        return self.detector.outcome()
 
     def executed_task(self) -> int | None:
         return self.detector.executed()

@@ -1,0 +1,478 @@
+"""The spatial suite (LIBERO-Spatial-style): one goal, ten tasks told apart by where the target starts.
+
+Every task has the same goal, "place the cube on the plate". The scene holds two identical
+brown cubes, a plate (the goal) and two landmarks, a blue box on one half of the table
+(world y > 0) and a yellow box on the other. A task is defined by the target cube's start
+place, named in the instruction by its relation to the landmarks ("pick up the cube behind
+the blue box and place it on the plate"), as LIBERO-Spatial names its bowls' places.
+
+* **Places.** Five places on each half, mirrored: in front of / behind the box, between the
+  box and the plate, at the front edge, next to the plate. Task-L = {0,1,3,5,8} start on the
+  blue half, Task-R = {2,4,6,7,9} on the yellow half; Task-L[i] and Task-R[i] are mirror
+  images (the *paired* tasks).
+* **Layouts.** Task k's layout puts the target at its place and the second cube at the place
+  of task ``distractor_of(k)`` on the other half (the pair of the next task of k's group), so
+  every task has its own layout (as in LIBERO-Spatial) and both halves hold a cube.
+* **Initial states.** Per task a fixed list of 50 training initial states (seeds 0..49) and a
+  disjoint list of 50 evaluation ones (seeds 1000..1049): the layout jittered by up to
+  +-:data:`JITTER` m in x and y and +-:data:`MAX_YAW` rad of yaw per cube, a pure function of
+  (task, seed) (:func:`initial_state`), as LIBERO's init files jitter theirs by a few cm.
+* **Detector** (:class:`SpatialDetector`): which task an episode *went for*, from the whole
+  episode: a cube placed on the plate (completed) beats a cube lifted, which beats a grasp at
+  a task's place (the gripper down at table height there, whether or not a cube is there: a
+  policy replaying another task's motor program grasps at an empty place), which beats a mere
+  approach. The task of a cube is the task whose place it started at.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from dill_cli.interface import ACTION_DIM, Observation
+from dill_cli.sim.base import CameraPose
+from dill_cli.sim.outcome import EpisodeOutcome
+from dill_cli.sim.recording import ExpertSource
+
+TABLE_TOP_Z = 0.8
+CUBE_HALF = 0.025
+CUBE_RGBA = (0.55, 0.32, 0.15, 1.0)  # both cubes alike: only their place tells them apart
+PLATE_XY = (0.10, 0.0)
+PLATE_RADIUS = 0.06
+PLATE_HALF = 0.005
+PLATE_RGBA = (0.2, 0.6, 0.3, 1.0)
+BOX_HALF = (0.03, 0.03, 0.035)
+LANDMARKS: dict[str, tuple[tuple[float, float], tuple[float, float, float, float]]] = {
+    "blue": ((-0.04, 0.20), (0.15, 0.3, 0.9, 1.0)),
+    "yellow": ((-0.04, -0.20), (0.95, 0.8, 0.1, 1.0)),
+}
+#: The five places of the blue half (world x, y; the robot stands at -x) and how the
+#: instruction names them; the yellow half mirrors y.
+PLACES: tuple[tuple[str, tuple[float, float], str], ...] = (
+    ("front", (-0.16, 0.20), "in front of the {box}"),
+    ("behind", (0.08, 0.20), "behind the {box}"),
+    ("between", (0.04, 0.10), "between the {box} and the plate"),
+    ("edge", (-0.14, 0.07), "at the front edge on the {box} side"),
+    ("plate", (0.13, 0.12), "next to the plate on the {box} side"),
+)
+TASK_L = (0, 1, 3, 5, 8)
+TASK_R = (2, 4, 6, 7, 9)
+JITTER = 0.015
+MAX_YAW = 0.1
+TRAIN_SEEDS = tuple(range(50))
+EVAL_SEEDS = tuple(range(1000, 1050))
+
+#: Detector thresholds (metres, control steps).
+LIFT_HEIGHT = 0.04
+ON_PLATE_RADIUS = PLATE_RADIUS - 0.015  # the cube's centre within this of the plate's
+ON_PLATE_Z = 0.012  # ... and resting within this of a cube standing on the plate
+GRASP_RADIUS = 0.03  # tip within this of a place, horizontally ...
+GRASP_HEIGHT = 2 * CUBE_HALF - 0.005  # ... and below this above the table (fingers down at cube height)
+GRASP_STEPS = 2
+APPROACH_RADIUS = 0.06
+APPROACH_HEIGHT = 0.15
+
+#: Default third-person camera: the colour suite's circle.
+CAMERA_TARGET = (-0.04, 0.0, 0.88)
+CAMERA_ELEVATION = 38.0
+CAMERA_DISTANCE = 1.0
+CAMERA_FOVY = 46.0
+NOMINAL_AZIMUTH = 40.0
+
+#: Control steps per episode (10 Hz); the expert needs ~45.
+MAX_STEPS = {"place": 80}
+SETTLE_STEPS = 2
+CUBES = ("cube_1", "cube_2")  # cube_1 starts at the commanded task's place, cube_2 at the distractor's
+
+
+@dataclass(frozen=True)
+class SpatialTask:
+    index: int
+    name: str  # e.g. "blue_behind"
+    verb: str  # always "place": one shared goal
+    side: str  # "blue" (Task-L) or "yellow" (Task-R)
+    place: tuple[float, float]  # nominal start of the target cube (world x, y)
+    instruction: str
+
+    @property
+    def target(self) -> str:
+        """What the task acts on (tasks act on the same object only when they are the same task)."""
+        return self.name
+
+
+def _make_tasks() -> list[SpatialTask]:
+    tasks: list[SpatialTask | None] = [None] * 10
+    for side, group, sign in (("blue", TASK_L, 1.0), ("yellow", TASK_R, -1.0)):
+        for i, (slot, (x, y), relation) in enumerate(PLACES):
+            k = group[i]
+            where = relation.format(box=f"{side} box")
+            tasks[k] = SpatialTask(k, f"{side}_{slot}", "place", side, (x, sign * y),
+                                   f"pick up the cube {where} and place it on the plate")
+    return [t for t in tasks if t is not None]
+
+
+SUITE_TASKS: list[SpatialTask] = _make_tasks()
+TASKS: list[str] = [t.name for t in SUITE_TASKS]
+_BY_NAME = {t.name: t for t in SUITE_TASKS}
+_BY_INSTRUCTION = {t.instruction: t for t in SUITE_TASKS}
+
+
+def task_by_name(name: str) -> SpatialTask:
+    """The spatial task called ``name`` (``blue_front`` ... ``yellow_plate``)."""
+    if name not in _BY_NAME:
+        raise ValueError(f"unknown spatial task '{name}' (known: {', '.join(TASKS)})")
+    return _BY_NAME[name]
+
+
+def task_for_instruction(instruction: str) -> SpatialTask:
+    """The task an instruction commands (ValueError for another text)."""
+    if instruction not in _BY_INSTRUCTION:
+        raise ValueError(f"not a spatial-suite instruction: {instruction!r}")
+    return _BY_INSTRUCTION[instruction]
+
+
+def paired_task(task: int) -> int:
+    """Task-L[i] <-> Task-R[i] (mirror images)."""
+    return TASK_R[TASK_L.index(task)] if task in TASK_L else TASK_L[TASK_R.index(task)]
+
+
+def distractor_of(task: int) -> int:
+    """The task at whose place the second cube of ``task``'s layout starts (on the other half)."""
+    group = TASK_L if task in TASK_L else TASK_R
+    return paired_task(group[(group.index(task) + 1) % len(group)])
+
+
+def initial_state(task: int, seed: int) -> np.ndarray:
+    """(2, 3) array of (x, y, yaw) of cube_1 (the target) and cube_2, a pure function of (task, seed)."""
+    rng = np.random.default_rng([int(seed), int(task), 0x5A7])
+    nominal = np.array([SUITE_TASKS[task].place, SUITE_TASKS[distractor_of(task)].place])
+    jitter = rng.uniform(-JITTER, JITTER, size=(2, 2))
+    return np.column_stack([nominal + jitter, rng.uniform(-MAX_YAW, MAX_YAW, size=2)])
+
+
+def train_seed(episode: int, attempt: int = 0) -> int:
+    """The training initial state of a task's ``episode``-th demo (a retry takes another one)."""
+    return TRAIN_SEEDS[(int(episode) + 7 * int(attempt)) % len(TRAIN_SEEDS)]
+
+
+def eval_seed(base: int, episode: int, tasks: int = 10) -> int:
+    """The evaluation initial state of episode ``episode`` (task ``episode % tasks``), rotated by ``base``."""
+    return EVAL_SEEDS[(int(episode) // tasks + int(base)) % len(EVAL_SEEDS)]
+
+
+def suite_camera(azimuth: float, elevation: float | None = None, distance: float | None = None,
+                 roll: float = 0.0) -> CameraPose:
+    """The suite's third-person camera at ``azimuth`` degrees (None: the suite defaults)."""
+    return CameraPose(azimuth=float(azimuth), elevation=CAMERA_ELEVATION if elevation is None else float(elevation),
+                      distance=CAMERA_DISTANCE if distance is None else float(distance), roll=float(roll),
+                      fovy=CAMERA_FOVY, target=CAMERA_TARGET)
+
+
+# --- which task an episode went for ----------------------------------------------------------------
+class SpatialDetector:
+    """Which task an episode completed / went for, from privileged state per step (module docstring).
+
+    ``reset(task, starts)`` with the commanded task and the (2, 2) start positions of
+    cube_1 and cube_2 (or None: the first update's); then ``update(privileged)`` every step;
+    ``outcome()`` at any time is the decision over the steps so far.
+    """
+
+    def __init__(self):
+        self.reset(0)
+
+    def reset(self, task: int, starts: np.ndarray | None = None) -> None:
+        self._cube_task = (int(task), distractor_of(int(task)))
+        self._places = np.array([t.place for t in SUITE_TASKS], np.float64)
+        self._starts = None if starts is None else np.asarray(starts, np.float64)[:, :2]
+        self._rest_z: np.ndarray | None = None
+        self._completed: int | None = None
+        self._lifted: int | None = None
+        self._grasped: int | None = None
+        self._low = np.zeros(len(SUITE_TASKS), dtype=int)
+        self._nearest = np.full(len(SUITE_TASKS), np.inf)
+
+    def update(self, privileged: dict[str, np.ndarray]) -> None:
+        pos = np.stack([np.asarray(privileged[f"{c}_pos"], np.float64) for c in CUBES])
+        table_z = float(np.asarray(privileged.get("table_z", [TABLE_TOP_Z])).reshape(-1)[0])
+        if self._rest_z is None:
+            self._rest_z = pos[:, 2].copy()
+            if self._starts is None:
+                self._starts = pos[:, :2].copy()
+            for i, k in enumerate(self._cube_task):  # an occupied place is where its cube really is
+                self._places[k] = self._starts[i]
+        plate_z = table_z + 2 * PLATE_HALF + CUBE_HALF
+        on_plate = ((np.linalg.norm(pos[:, :2] - np.asarray(PLATE_XY), axis=1) <= ON_PLATE_RADIUS)
+                    & (np.abs(pos[:, 2] - plate_z) <= ON_PLATE_Z))
+        if self._completed is None and on_plate.any():
+            self._completed = self._cube_task[int(np.flatnonzero(on_plate)[0])]
+        lifted = pos[:, 2] - self._rest_z >= LIFT_HEIGHT
+        if self._lifted is None and lifted.any():
+            self._lifted = self._cube_task[int(np.flatnonzero(lifted)[0])]
+        tip = np.asarray(privileged["ee_pos"], np.float64)
+        horiz = np.linalg.norm(self._places - tip[None, :2], axis=1)
+        height = tip[2] - table_z
+        self._low = np.where((horiz <= GRASP_RADIUS) & (height <= GRASP_HEIGHT), self._low + 1, 0)
+        if self._grasped is None and (self._low >= GRASP_STEPS).any():
+            self._grasped = int(np.argmax(self._low))
+        if height <= APPROACH_HEIGHT:
+            self._nearest = np.minimum(self._nearest, horiz)
+
+    def outcome(self) -> EpisodeOutcome:
+        if self._completed is not None:
+            return EpisodeOutcome(self._completed, self._completed, "completed")
+        if self._lifted is not None:
+            return EpisodeOutcome(None, self._lifted, "lifted")
+        if self._grasped is not None:
+            return EpisodeOutcome(None, self._grasped, "grasped")
+        k = int(np.argmin(self._nearest))
+        if self._nearest[k] <= APPROACH_RADIUS:
+            return EpisodeOutcome(None, None, "approached", k)
+        return EpisodeOutcome()
+
+
+def episode_outcome(task: int, privileged_sequence) -> EpisodeOutcome:
+    """The outcome of a whole episode's privileged states commanding ``task``."""
+    det = SpatialDetector()
+    det.reset(task)
+    for p in privileged_sequence:
+        det.update(p)
+    return det.outcome()
+
+
+# --- the expert ---------------------------------------------------------------------------------------
+def _expert_class():
+    from dill_cli.sim.experts import SuiteExpert, _quat_to_mat
+
+    class SpatialExpert(SuiteExpert):
+        """Pick the cube at the commanded task's place and put it on the plate.
+
+        With no cube at that place (a view-follower replaying another task's motor program),
+        it runs the same program at the empty place: descend, close on nothing, lift, carry.
+        """
+
+        def reset(self) -> None:
+            super().reset()
+            self._target: str | None = None
+            self._grip_offset: np.ndarray | None = None
+
+        def predict_chunk(self, observation: Observation, instruction: str) -> np.ndarray:
+            p = observation.privileged
+            task = task_for_instruction(instruction)
+            ee, ee_quat = np.asarray(p["ee_pos"], np.float64), np.asarray(p["ee_quat"], np.float64)
+            table_z = float(np.asarray(p.get("table_z", [TABLE_TOP_Z])).reshape(-1)[0])
+            if self._key != instruction:
+                self._key, self._phase, self._count, self._grip_offset = instruction, "approach", 0, None
+                starts = {c: np.asarray(p[f"{c}_pos"], np.float64) for c in CUBES}
+                near = [c for c, s in starts.items() if np.linalg.norm(s[:2] - np.asarray(task.place)) <= 0.05]
+                self._target = near[0] if near else None
+                if self._target is not None:
+                    self._yaw = self._target_yaw(p, self._target, ee_quat)
+                else:  # an empty place: the nominal cube's yaw (0), the closest mod 90 deg to the current one
+                    m = _quat_to_mat(ee_quat)
+                    self._yaw = float(np.round(np.arctan2(m[1, 0], m[0, 0]) / (np.pi / 2)) * np.pi / 2)
+            if self._target is not None:
+                pos = np.asarray(p[f"{self._target}_pos"], np.float64)
+                obj = self._target
+            else:  # an empty place: a virtual cube that follows the fingers once they closed
+                obj = "empty"
+                if self._grip_offset is not None:
+                    pos = ee - self._grip_offset
+                else:
+                    pos = np.array([task.place[0], task.place[1], table_z + CUBE_HALF])
+            self._rest_z.setdefault(obj, table_z + CUBE_HALF)
+            place = np.array([PLATE_XY[0], PLATE_XY[1], table_z + 2 * PLATE_HALF + CUBE_HALF + 0.005])
+            target, grip = self._pick(ee, ee_quat, pos, CUBE_HALF, obj, float(p["gripper_opening"][0]), place)
+            if obj == "empty" and self._grip_offset is None and self._phase == "lift":
+                self._grip_offset = ee - pos
+            self._count += 1
+            return np.asarray([self._action(ee, ee_quat, target, grip)], np.float32).reshape(-1, ACTION_DIM)
+
+    return SpatialExpert
+
+
+def make_expert(chunk_size: int = 1):
+    """The spatial suite's scripted expert (a :class:`~dill_cli.interface.ChunkPolicy`)."""
+    return _expert_class()(chunk_size=chunk_size)
+
+
+# --- the robosuite scene ---------------------------------------------------------------------------
+def _scene_class():
+    """robosuite environment class of the spatial scene (built lazily: importing robosuite is slow)."""
+    from dill_cli.sim.robosuite_adapter import import_robosuite
+
+    import_robosuite()
+    from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
+    from robosuite.models.arenas import TableArena
+    from robosuite.models.objects import BoxObject, CylinderObject
+    from robosuite.models.tasks import ManipulationTask
+
+    class SpatialScene(ManipulationEnv):
+        """Table, Panda, two cubes placed by :func:`initial_state`, a plate and two landmark boxes."""
+
+        def __init__(self, **kwargs):
+            self.table_full_size = (0.8, 0.8, 0.05)
+            self.table_offset = np.array((0.0, 0.0, TABLE_TOP_Z))
+            self.task_index, self.layout_seed = 0, 0
+            super().__init__(**kwargs)
+
+        def _load_model(self):
+            super()._load_model()
+            robot = self.robots[0]
+            robot.robot_model.set_base_xpos(robot.robot_model.base_xpos_offset["table"](self.table_full_size[0]))
+            arena = TableArena(table_full_size=self.table_full_size, table_offset=self.table_offset)
+            arena.set_origin([0, 0, 0])
+            self.cubes = [BoxObject(name=c, size=[CUBE_HALF] * 3, rgba=CUBE_RGBA) for c in CUBES]
+            self.plate = CylinderObject(name="plate", size=[PLATE_RADIUS, PLATE_HALF], rgba=PLATE_RGBA, joints=None)
+            self.boxes = [BoxObject(name=f"{side}_box", size=list(BOX_HALF), rgba=rgba, joints=None)
+                          for side, (_, rgba) in LANDMARKS.items()]
+            fixed = [(self.plate, (*PLATE_XY, TABLE_TOP_Z + PLATE_HALF))]
+            fixed += [(b, (*xy, TABLE_TOP_Z + BOX_HALF[2])) for b, (xy, _) in zip(self.boxes, LANDMARKS.values())]
+            for obj, xyz in fixed:  # static scenery: no joint, placed once in the model
+                obj.get_obj().set("pos", " ".join(f"{v:.4f}" for v in xyz))
+            self.model = ManipulationTask(mujoco_arena=arena, mujoco_robots=[r.robot_model for r in self.robots],
+                                          mujoco_objects=self.cubes + [self.plate] + self.boxes)
+
+        def _reset_internal(self):
+            super()._reset_internal()
+            for (x, y, yaw), cube in zip(initial_state(self.task_index, self.layout_seed), self.cubes):
+                quat = np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])  # wxyz about z
+                self.sim.data.set_joint_qpos(cube.joints[0], np.concatenate([[x, y, TABLE_TOP_Z + CUBE_HALF], quat]))
+
+        def reward(self, action=None):
+            return 0.0
+
+        def _check_success(self):
+            return False
+
+    return SpatialScene
+
+
+def _adapter_class():
+    from dill_cli.sim.robosuite_adapter import RobosuiteAdapter, make_env
+
+    class SpatialEnv(RobosuiteAdapter):
+        """The spatial scene for one commanded task, with cameras and the detector.
+
+        ``reset(seed)`` lays out the commanded task's initial state ``seed`` (training seeds
+        0..49, evaluation seeds 1000..1049); ``success()`` is the commanded task completed.
+        """
+
+        def __init__(self, task: int | str = 0, resolution: int = 64, cameras: dict[str, CameraPose] | None = None,
+                     robot_render: str = "collision"):
+            self.task = SUITE_TASKS[task] if isinstance(task, (int, np.integer)) else task_by_name(task)
+            env = make_env(_scene_class())
+            cams = {"view": suite_camera(NOMINAL_AZIMUTH)} if cameras is None else cameras
+            objects = {c: cube for c, cube in zip(CUBES, env.cubes)}
+            objects["plate"] = env.plate
+            objects.update({b.name: b for b in env.boxes})
+            super().__init__(env, self.task.name, self.task.instruction, resolution, cams, objects=objects,
+                             robot_render=robot_render)
+            self.detector = SpatialDetector()
+
+        def set_task(self, task: int | str) -> None:
+            """Command another task (its layout appears at the next reset; no rebuild)."""
+            self.task = SUITE_TASKS[task] if isinstance(task, (int, np.integer)) else task_by_name(task)
+            self.task_id, self.instruction = self.task.name, self.task.instruction
+
+        def reset(self, seed: int) -> None:
+            self.env.task_index, self.env.layout_seed = self.task.index, int(seed)
+            super().reset(seed)
+            self.detector.reset(self.task.index)
+            self.detector.update(self.privileged())
+
+        def step(self, action: np.ndarray):
+            result = super().step(action)
+            self.detector.update(self.privileged())
+            result.success = self.success()
+            result.info["executed_task"] = self.outcome().executed
+            return result
+
+        def outcome(self) -> EpisodeOutcome:
+            return self.detector.outcome()
+
+        def executed_task(self) -> int | None:
+            return self.outcome().executed
+
+        def success(self) -> bool:
+            return self.outcome().executed == self.task.index
+
+    return SpatialEnv
+
+
+def make_env(task: int | str = 0, resolution: int = 64, cameras: dict[str, CameraPose] | None = None):
+    """A live spatial scene (a :class:`~dill_cli.sim.robosuite_adapter.RobosuiteAdapter`)."""
+    return _adapter_class()(task, resolution=resolution, cameras=cameras)
+
+
+# --- episode source --------------------------------------------------------------------------------
+class SpatialSource(ExpertSource):
+    """Expert demonstrations of one spatial task (an :class:`~dill_cli.sim.recording.EpisodeSource`).
+
+    The collection seed of an episode is its training initial state (:func:`train_seed`)."""
+
+    simulator = "robosuite"
+    settle_steps = SETTLE_STEPS
+    scene_key = "spatial"
+
+    def __init__(self, task_name: str):
+        super().__init__()
+        self.task = task_by_name(task_name)
+        self.task_id, self.instruction = self.task.name, self.task.instruction
+        self.max_steps = MAX_STEPS[self.task.verb]
+
+    def camera_pose(self, azimuth: float, elevation: float | None = None, distance: float | None = None,
+                    roll: float = 0.0) -> CameraPose:
+        return suite_camera(azimuth, elevation, distance, roll)
+
+    def _make_adapter(self, cameras: dict[str, CameraPose], resolution: int):
+        return make_env(self.task.index, resolution=resolution, cameras=cameras)
+
+    def _retarget(self, env) -> None:
+        env.set_task(self.task.index)
+
+    def _expert(self):
+        from dill_cli.interface import RecedingHorizon
+
+        controller = RecedingHorizon(make_expert(), replan_every=1)
+        controller.reset()
+        return controller.act
+
+    def _episode_attrs(self, env) -> dict:
+        executed = env.executed_task()
+        return {"executed_task": -1 if executed is None else int(executed), "task_index": self.task.index}
+
+
+def make_source(task_name: str) -> SpatialSource:
+    """Episode source for spatial task ``task_name`` (see :data:`TASKS`)."""
+    return SpatialSource(task_name)
+
+
+# --- measurement -------------------------------------------------------------------------------------
+def measure_expert(seeds: tuple[int, ...] = TRAIN_SEEDS[:20], policy=None) -> list[dict]:
+    """Success and outcome of a scripted policy (default: the expert) per task, without rendering."""
+    from dill_cli.interface import RecedingHorizon
+
+    env = make_env(0, cameras={})
+    rows = []
+    try:
+        for task in SUITE_TASKS:
+            env.set_task(task.index)
+            t0, wins, steps = time.time(), 0, []
+            for seed in seeds:
+                ctl = RecedingHorizon(policy if policy is not None else make_expert(), replan_every=1)
+                ctl.reset()
+                env.reset(seed)
+                for t in range(MAX_STEPS[task.verb]):
+                    obs = Observation(frames={}, proprio=env.proprio(), privileged=env.privileged())
+                    env.step(ctl.act(obs, env.instruction))
+                    if env.success():
+                        break
+                wins += env.success()
+                steps.append(t + 1)
+            rows.append(dict(task=task.name, success=wins / len(seeds), n=len(seeds), mean_steps=float(np.mean(steps)),
+                             sec_per_episode=(time.time() - t0) / len(seeds)))
+    finally:
+        env.close()
+    return rows
