@@ -281,3 +281,56 @@ def test_checkpoint_policy_runs_at_its_resolution_and_replan_rate(tmp_path, monk
     steps = [int(c["mean_steps"]) for c in m["conditions"].values()]  # one episode per condition
     assert min(steps) > 0 and stand_in.calls == sum(-(-n // 3) for n in steps)  # a new chunk every 3 steps
     assert m["latency_ms"] > 0  # median wall time of those predict_chunk calls (the cost table's latency)
+
+
+# --- shortcut scores: strict, any-target and graded ----------------------------------------------------
+def _result(cfg, condition, task, went_for, stage, executed=None):
+    from dill_cli.eval.rollout import EpisodeResult
+    from dill_cli.sim.outcome import EpisodeOutcome
+
+    plan = next(p for p in plan_episodes("shortcut", cfg) if p.condition == condition and p.task == task)
+    return EpisodeResult(plan, executed, 10, 0.1, outcome=EpisodeOutcome(executed, went_for, stage))
+
+
+def test_shortcut_scores_calibrate_strict_graded_and_same_cube(tmp_path):
+    from dill_cli.eval.metrics import condition_metrics, shortcut_scores
+
+    cfg = _cfg(tmp_path, "evaluate.shortcut.episodes_per_condition=10")
+    # colour suite, counter OOD: point_green (6, Task-R) is seen at the left view (Task-L's)
+    assert shortcut_scores(_result(cfg, "counter_ood", 6, 0, "completed", 0)) == (True, True, 1.0)  # pick red: substitutes
+    assert shortcut_scores(_result(cfg, "counter_ood", 6, 1, "completed", 1)) == (False, True, 0.5)  # pick green: same cube
+    assert shortcut_scores(_result(cfg, "counter_ood", 6, 6, "completed", 6)) == (False, False, 0.0)  # follows
+    assert shortcut_scores(_result(cfg, "counter_ood", 6, None, "none")) == (False, False, 0.5)  # freezes
+    assert shortcut_scores(_result(cfg, "counter_ood", 6, 0, "grasped")) == (True, True, 1.0)  # went for, not completed
+    rows = [_result(cfg, "counter_ood", 6, 0, "completed", 0), _result(cfg, "counter_ood", 6, 1, "completed", 1),
+            _result(cfg, "counter_ood", 6, None, "none"), _result(cfg, "counter_ood", 6, 6, "completed", 6)]
+    m = condition_metrics(rows)
+    assert m["shortcut_degree"]["rate"] == 0.25 and m["shortcut_degree_any_target"]["rate"] == 0.5
+    assert m["shortcut_graded"]["rate"] == pytest.approx((1 + 0.5 + 0.5 + 0) / 4)
+    assert m["stages"] == {"completed": 3, "lifted": 0, "grasped": 0, "approached": 0, "none": 1}
+    assert m["no_commitment"]["rate"] == 0.25 and m["went_for_commanded"]["rate"] == 0.25
+
+
+@pytest.fixture(scope="module")
+def spatial_calibration(tmp_path_factory):
+    """The spatial suite's shortcut protocol, 2 episodes per condition, with the three scripted policies."""
+    from dill_cli.eval.evaluate import run_evaluate
+
+    out = tmp_path_factory.mktemp("eval_spatial")
+    cfg = load_section("evaluate", SMOKE, [f"evaluate.reports_dir={out}", "evaluate.suite=spatial",
+                                           "evaluate.shortcut.episodes_per_condition=2"])
+    return {p: run_evaluate(cfg, "shortcut", p) for p in ("expert", "view-follower", "hesitator")}
+
+
+def test_spatial_calibration_expert_zero_view_follower_one_hesitator_half(spatial_calibration):
+    m = spatial_calibration
+    assert m["expert"]["suite"] == "spatial"
+    assert m["expert"]["summary"] == pytest.approx({"in_dist_success": 1.0, "center_ood_success": 1.0,
+                                                    "counter_ood_success": 1.0, "shortcut_degree": 0.0,
+                                                    "shortcut_graded": 0.0, "shortcut_degree_any_target": 0.0})
+    vf = m["view-follower"]["conditions"]["counter_ood"]
+    assert vf["success"]["rate"] == 0.0 and vf["shortcut_degree"]["rate"] == 1.0 and vf["shortcut_graded"]["rate"] == 1.0
+    assert vf["stages"]["grasped"] == 2  # the paired place is empty in the commanded layout: a grasp at nothing
+    assert m["view-follower"]["summary"]["in_dist_success"] == 1.0
+    hes = m["hesitator"]["summary"]
+    assert hes["shortcut_degree"] == 0.0 and hes["shortcut_graded"] == 0.5 and hes["counter_ood_success"] == 0.0

@@ -92,3 +92,49 @@ def test_source_generates_a_successful_recorded_episode():
     assert rec.success and rec.attrs["executed_task"] == 6 and rec.attrs["task_index"] == 6
     assert rec.cameras["front"].rgb.shape[1:] == (32, 32, 3)
     assert rec.num_steps < suite.MAX_STEPS["point"]
+
+
+# --- the whole-episode decision on synthetic state sequences -----------------------------------------
+def _colour_state(tip, moved: dict | None = None):
+    """Privileged state: cubes on a row at y = 0.1 * i - 0.2, ``moved`` colour -> new position."""
+    p = {"ee_pos": np.asarray(tip, float)}
+    for i, c in enumerate(suite.COLOUR_NAMES):
+        p[f"{c}_cube_pos"] = np.array([0.0, 0.1 * i - 0.2, suite.TABLE_TOP_Z + suite.CUBE_HALF])
+    for c, pos in (moved or {}).items():
+        p[f"{c}_cube_pos"] = np.asarray(pos, float)
+    return p
+
+
+def _cube(c):
+    return _colour_state([0, 0, 2])[f"{c}_cube_pos"]
+
+
+def test_a_slow_pick_passing_the_pointing_band_is_a_pick_not_a_point():
+    red = _cube("red")
+    top = red[2] + suite.CUBE_HALF
+    steps = [_colour_state(red + [0, 0, suite.CUBE_HALF + 0.03])] * 8  # lingers in the pointing band
+    steps += [_colour_state([red[0], red[1], z]) for z in np.linspace(top + 0.03, red[2], 10)]
+    steps += [_colour_state([red[0], red[1], red[2] + h], {"red": red + [0, 0, h]}) for h in np.linspace(0, 0.1, 8)]
+    o = suite.episode_outcome(steps)
+    assert (o.executed, o.went_for, o.stage) == (0, 0, "completed")  # pick_red, although a point latched first
+
+
+def test_a_pick_still_in_progress_is_never_a_point():
+    blue = _cube("blue")
+    steps = [_colour_state(blue + [0, 0, suite.CUBE_HALF + 0.03])] * 8
+    steps += [_colour_state([blue[0], blue[1], z]) for z in np.linspace(blue[2] + 0.05, blue[2], 6)]
+    o = suite.episode_outcome(steps)  # the episode ends with the fingers around the cube, not yet lifted
+    assert o.executed is None and (o.went_for, o.stage) == (2, "grasped")
+
+
+def test_a_held_point_is_a_point():
+    green = _cube("green")
+    o = suite.episode_outcome([_colour_state(green + [0, 0, suite.CUBE_HALF + 0.03])] * 8)
+    assert (o.executed, o.went_for, o.stage) == (6, 6, "completed")
+
+
+def test_two_cubes_lifted_is_no_pick():
+    red, green = _cube("red"), _cube("green")
+    steps = [_colour_state(red + [0, 0, 0.1], {"red": red + [0, 0, 0.08], "green": green + [0, 0, 0.08]})] * 3
+    o = suite.episode_outcome(steps)
+    assert o.executed is None

@@ -20,7 +20,8 @@ import numpy as np
 from dill_cli.sim.base import CameraPose
 from dill_cli.sim.outcome import EpisodeOutcome
 from dill_cli.sim.recording import ExpertSource
-from dill_cli.sim.robosuite_adapter import RobosuiteAdapter, import_robosuite, make_env
+from dill_cli.sim.robosuite_adapter import RobosuiteAdapter, import_robosuite
+from dill_cli.sim.robosuite_adapter import make_env as _robosuite_env
 
 COLOURS: dict[str, tuple[float, float, float, float]] = {
     "red": (0.85, 0.1, 0.1, 1.0),
@@ -282,7 +283,7 @@ class SuiteEnv(RobosuiteAdapter):
                  robot_render: str = "collision", control_freq: int | None = None):
         self.task = SUITE_TASKS[task] if isinstance(task, (int, np.integer)) else task_by_name(task)
         kwargs = {} if control_freq is None else {"control_freq": control_freq}
-        env = make_env(_scene_class(), **kwargs)
+        env = _robosuite_env(_scene_class(), **kwargs)
         cams = {"view": suite_camera(NOMINAL_AZIMUTH)} if cameras is None else cameras
         super().__init__(env, self.task.name, self.task.instruction, resolution, cams,
                          objects={cube_name(c): cube for c, cube in zip(COLOUR_NAMES, env.cubes)},
