@@ -210,17 +210,20 @@ def test_shortcut_tables_show_our_rates_with_intervals_beside_the_papers(full):
     row = _cells(_row(md, "DILL", "## Shortcut diagnostic"))
     # counter OOD: 6 of 10 succeed; of the 10 (all eligible for the shortcut degree) 1 executed the view's group
     sd, ood = rate(1, EPISODES), rate(6, EPISODES)
-    assert row == ["DILL", f"{100 * sd['rate']:.0f}% [{100 * sd['low']:.0f}, {100 * sd['high']:.0f}]", "5%",
-                   "60% [31, 83]", "58%"]
+    # graded: 6 followed (0), 1 went for the view's group (1), 3 committed to nothing (0.5 each) -> 0.25
+    assert row[:2] + row[3:] == ["DILL", f"{100 * sd['rate']:.0f}% [{100 * sd['low']:.0f}, {100 * sd['high']:.0f}]",
+                                 "5%", "60% [31, 83]", "58%"]
+    assert row[2].startswith("25% [")
     assert ood["rate"] == 0.6
     base = _cells(_row(md, "Base VLA", "## Shortcut diagnostic"))
-    assert base[1].startswith("70% [") and base[2] == "73%" and base[3].startswith("0% [0, ") and base[4] == "0%"
+    assert base[1].startswith("70% [") and base[3] == "73%" and base[4].startswith("0% [0, ") and base[5] == "0%"
     # the ablation: in-dist / center / counter / avg / shortcut degree, ours then paper's
     abl = _cells(_row(md, "DILL w/o LA", "## Ablation"))
     avg = rate(5 + 6 + 6, 3 * EPISODES)
     assert abl[1:11] == ["50% [24, 76]", "50%", "60% [31, 83]", "62%", "60% [31, 83]", "62%",
                          f"57% [{100 * avg['low']:.0f}, {100 * avg['high']:.0f}]", "58%", "0% [0, 28]", "3%"]
-    assert abl[11] == "40%"  # counter OOD: 4 of 10 episodes executed nothing
+    assert abl[11].startswith("20% [")  # graded: 6 followed (0), 4 committed to nothing (0.5 each)
+    assert abl[12] == "40%"  # counter OOD: 4 of 10 episodes executed nothing
     cur = _cells(_row(md, "DILL-Current", "## Ablation"))
     assert cur[1] == "50% [24, 76]" and cur[2] == "—"  # ours, and no paper row
     assert "tab:real_world_main" in md and "83.3%" in md

@@ -106,7 +106,10 @@ def shortcut_numbers(m: dict | None) -> dict:
     """Our rate dicts of one shortcut.json: per condition, their average, the shortcut degree."""
     out: dict = {c: dig(m, "conditions", c, "success") for c, _ in SHORTCUT_CONDITIONS}
     out["shortcut_degree"] = dig(m, "conditions", "counter_ood", "shortcut_degree")
-    out["counter_nothing"] = dig(m, "conditions", "counter_ood", "no_execution")
+    out["shortcut_graded"] = dig(m, "conditions", "counter_ood", "shortcut_graded")
+    out["counter_nothing"] = dig(m, "conditions", "counter_ood", "no_commitment")
+    if out["counter_nothing"] is None:  # metrics written before the went-for detector
+        out["counter_nothing"] = dig(m, "conditions", "counter_ood", "no_execution")
     rates = [out[c] for c, _ in SHORTCUT_CONDITIONS]
     out["average"] = None
     if all(isinstance(r, dict) and number(r.get("k")) is not None and number(r.get("n")) for r in rates):
@@ -126,9 +129,10 @@ def shortcut_figure_table(inputs: Inputs, study_variants: Sequence[str]) -> str:
             if v in study_variants:
                 ours = shortcut_numbers(inputs.evaluation(v, "shortcut"))
                 sd, ood = fmt_rate(ours["shortcut_degree"]), fmt_rate(ours["counter_ood"])
+                graded = fmt_rate(ours["shortcut_graded"])
             else:
-                sd = ood = DASH
-            rows.append([label(v), sd, fmt_paper(p["shortcut_degree"]), ood, fmt_paper(p["counter_ood"])])
+                sd = ood = graded = DASH
+            rows.append([label(v), sd, graded, fmt_paper(p["shortcut_degree"]), ood, fmt_paper(p["counter_ood"])])
     notes = list(notes)
     skipped = [label(v) for v in ref["rows"] if v not in study_variants]
     if skipped:
@@ -136,10 +140,14 @@ def shortcut_figure_table(inputs: Inputs, study_variants: Sequence[str]) -> str:
     ext = "; ".join(f"{k}: shortcut degree {fmt_paper(x['shortcut_degree'])}, OOD success {fmt_paper(x['counter_ood'])}"
                     for k, x in ref["external"].items())
     notes.append(f"the paper's figure also shows external models ({ext})")
-    table = md_table(["Model", "Shortcut degree ↓ (ours)", "(paper)", "OOD success ↑ (ours)", "(paper)"], rows)
+    notes.append("strict: share of counter-OOD episodes that went for (completed, lifted or grasped at) a task of "
+                 "the view's group acting on another object; graded: Xing et al.'s 1 / 0.5 / 0 scale computed from "
+                 "the trajectory (freezing and hesitation score 0.5), which the paper's human-scored degree follows")
+    table = md_table(["Model", "Shortcut degree ↓ strict (ours)", "graded (ours)", "(paper)", "OOD success ↑ (ours)",
+                      "(paper)"], rows)
     intro = (f"Counter-OOD compositions (Task-R at the left view, Task-L at the right view). Paper: "
              f"`{ref['label']}` (Sec. 4.1; the numbers are printed in its TikZ source). Ours: "
-             f"`eval/<variant>/shortcut.json`, 95% Wilson intervals.")
+             f"`eval/<variant>/shortcut.json`, 95% Wilson intervals (graded: normal interval).")
     return section("Shortcut diagnostic (paper Figure `fig:libero_shortcut_bar`)", intro, table, notes)
 
 
@@ -156,6 +164,7 @@ def ablation_table(inputs: Inputs, study_variants: Sequence[str]) -> str:
             row = [label(v)]
             for key in ("in_dist", "center_ood", "counter_ood", "average", "shortcut_degree"):
                 row += [fmt_rate(o.get(key)), fmt_paper(p.get(key))]
+            row.append(fmt_rate(o.get("shortcut_graded")))
             row.append(fmt_rate(o.get("counter_nothing"), interval=False))
             rows.append(row)
     notes = list(notes)
@@ -169,12 +178,13 @@ def ablation_table(inputs: Inputs, study_variants: Sequence[str]) -> str:
                  f"(CTF {fmt_paper(rw['ctf'], 1)}, SD {fmt_paper(rw['sd'], 1)})") if rw else ""
         notes.append(f"{label(v)} is not in the paper's ablation table{extra}")
     notes.append("Avg: success pooled over the three conditions (equal episode counts, so their unweighted mean); "
-                 "counter nothing: counter-OOD episodes with no coherent execution (a policy that fails to act "
-                 "shows no shortcut, only incompetence)")
+                 "graded: Xing et al.'s scale from the trajectory (1 went for the view's group, 0.5 hesitated or "
+                 "froze, 0 followed the instruction); counter nothing: counter-OOD episodes that committed to no task "
+                 "(a policy that fails to act shows no strict shortcut, only incompetence; graded counts it 0.5)")
     header = ["Variant"]
     for title in ("In-dist SR ↑", "Center OOD SR ↑", "Counter OOD SR ↑", "Avg SR ↑", "Shortcut degree ↓"):
         header += [f"{title} (ours)", "(paper)"]
-    header.append("Counter: nothing done (ours)")
+    header += ["Shortcut graded ↓ (ours)", "Counter: nothing done (ours)"]
     intro = (f"Paper: `{paper.ABLATION['label']}` (App. B.2). Ours: `eval/<variant>/shortcut.json` of each variant "
              f"tuned on the confounded split.")
     return section("Ablation on the shortcut diagnostic (paper Table `tab:app_libero_shortcut_ablations`)",
@@ -216,7 +226,10 @@ def verb_outcome_table(inputs: Inputs, study_variants: Sequence[str]) -> str:
     rows = []
     with inputs.track() as notes:
         for v in ordered_variants(study_variants):
-            by_verb = verb_outcomes(inputs.evaluation(v, "shortcut"))
+            m = inputs.evaluation(v, "shortcut")
+            if isinstance(m, dict) and m.get("suite", "colour") != "colour":
+                continue  # verbs are the colour suite's; the spatial suite has one goal
+            by_verb = verb_outcomes(m)
             for verb in sorted(by_verb):
                 conds = by_verb[verb]
                 row = [label(v), verb]
