@@ -12,6 +12,7 @@ stages:
         - collect.resolution
         - collect.max_retries
         - collect.out_dir
+        - collect.suite
         - collect.${item}
       outs:
         - data/${item}.h5
@@ -189,6 +190,7 @@ stages:
         - dill_cli/sim
       params:
         - evaluate.seed
+        - evaluate.suite
         - evaluate.max_steps
         - evaluate.shortcut
       metrics:
@@ -204,6 +206,7 @@ stages:
         - dill_cli/sim
       params:
         - evaluate.seed
+        - evaluate.suite
         - evaluate.max_steps
         - evaluate.robustness
       metrics:

@@ -10,6 +10,7 @@ collect:
   max_retries: 5          # failed expert episodes are retried with a new seed, never stored
   out_dir: data
   sim_backend: cpu        # cpu | gpu | auto (gpu if CUDA): ManiSkill rendering, see docs/scaling.md
+  suite: spatial          # benchmark suite of the confounded and original splits: spatial | colour (docs/suites.md)
   source:                 # multi-view source collection for encoder/policy pretraining
     tasks:
       - maniskill/PickCube-v1
@@ -92,6 +93,7 @@ probe:                    # similarity diagnostics on unseen task-domain pairs
   threads: 2
   policy: data/policy/dill/confounded/policy.pt   # --repr final's default --policy
   final:                  # --repr final: the policy's action-conditioning latent on held-out suite scenes (~1 min)
+    suite: spatial        # = collect.suite (the suite the probed policies were tuned on)
     scenes: 20            # fresh layout seeds; Task-L and Task-R tasks alternately
     expert_steps: [0, 10] # observations after this many scripted-expert steps (0: reset state)
     batch: 64
@@ -183,13 +185,14 @@ study:                    # what dvc repro trains and evaluates
   probe_variants: [base, dill]                # final-latent diagnostics (confounded split)
 evaluate:                 # closed-loop rollouts in the benchmark suite (dill evaluate)
   seed: 0                 # initial states and perturbations derive from it, never from the policy
+  suite: spatial          # = collect.suite: spatial (LIBERO-Spatial-style) | colour (LIBERO-Goal-style)
   workers: 2
   resolution: 64          # scripted policies' images; a trained policy's own resolution wins
   scripted_replan_every: 1
   reports_dir: reports/eval
   video_fps: 10
   video_scale: 4
-  max_steps: {pick: 60, point: 40}   # control steps (10 Hz); the expert needs ~25 / ~12
+  max_steps: {pick: 60, point: 40, place: 80}   # control steps (10 Hz) by verb; the experts need ~25 / ~12 / ~45
   shortcut:               # paper Sec. 4.1 / App. B.1; ranges = collect.confounded's
     episodes_per_condition: 50        # x3 conditions (in_dist, center_ood, counter_ood)
     left_range: [10, 25]

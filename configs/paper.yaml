@@ -206,7 +206,7 @@ evaluate:
   reports_dir: reports/paper/eval
   video_fps: 10
   video_scale: 2
-  max_steps: {pick: 60, point: 40}
+  max_steps: {pick: 60, point: 40, place: 80}
   shortcut:
     episodes_per_condition: 50
     left_range: [10, 25]

@@ -64,7 +64,7 @@ evaluate:
   reports_dir: reports/eval
   video_fps: 10
   video_scale: 2
-  max_steps: {pick: 60, point: 40}
+  max_steps: {pick: 60, point: 40, place: 80}
   shortcut: {episodes_per_condition: 2, left_range: [10, 25], right_range: [55, 70], center_azimuth: 40, counter_left: 10, counter_right: 70}
   robustness:
     episodes_per_condition: 2

@@ -214,6 +214,7 @@ class FinalProbeConfig:
     """``dill probe --repr final``: diagnostics of a policy's action-conditioning latent
     (paper Sec. 4.3, Appendix C.1-C.3) on held-out suite scenes (``dill_cli.probe.final``)."""
 
+    suite: str = "colour"  # the benchmark suite of the held-out scenes (= collect.suite, that the policies saw)
     scenes: int = 20  # held-out suite scenes (fresh layout seeds); scene i commands Task-L / Task-R alternately
     #: observation times: control steps of the scripted expert after reset (0: the reset state)
     expert_steps: list[int] = field(default_factory=lambda: [0, 10])
@@ -256,6 +257,7 @@ class ProbeConfig:
         for key in ("batch", "views_per_bin"):
             _require(getattr(f, key) >= 1, f"probe.final.{key}", "must be >= 1")
         _require(f.scenes >= 2, "probe.final.scenes", "needs at least two scenes (one per task group)")
+        _require(f.suite in SUITE_NAMES, "probe.final.suite", f"must be one of {', '.join(SUITE_NAMES)}")
         _require(f.conditions >= 2, "probe.final.conditions", "task pairs need at least two conditions")
         _require(len(f.expert_steps) >= 1 and min(f.expert_steps) >= 0
                  and all(a < b for a, b in zip(f.expert_steps, f.expert_steps[1:])), "probe.final.expert_steps",

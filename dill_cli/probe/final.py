@@ -70,18 +70,19 @@ class Scene:
     index: int
     task: int
     seed: int
+    suite: str = "colour"  # the benchmark suite (dill_cli.sim.suites)
 
     @property
     def group(self) -> str:
-        from dill_cli.sim.suite import TASK_L
+        from dill_cli.sim.suites import get_suite
 
-        return "L" if self.task in TASK_L else "R"
+        return get_suite(self.suite).group_of(self.task)
 
     @property
     def instruction(self) -> str:
-        from dill_cli.sim.suite import SUITE_TASKS
+        from dill_cli.sim.suites import get_suite
 
-        return SUITE_TASKS[self.task].instruction
+        return get_suite(self.suite).tasks[self.task].instruction
 
 
 @dataclass(frozen=True)
@@ -148,16 +149,17 @@ def training_seeds(data_dir: str | Path) -> set[int]:
 def probe_scenes(cfg: ProbeConfig, exclude: set[int] | frozenset = frozenset()) -> list[Scene]:
     """``cfg.final.scenes`` scenes commanding Task-L and Task-R tasks alternately (every task in
     turn), with layout seeds drawn from ``cfg.seed`` that are not in ``exclude``."""
-    from dill_cli.sim.suite import TASK_L, TASK_R
+    from dill_cli.sim.suites import get_suite
 
-    order = [t for pair in zip(TASK_L, TASK_R) for t in pair]
+    groups = get_suite(cfg.final.suite).groups
+    order = [t for pair in zip(groups["L"], groups["R"]) for t in pair]
     scenes, draw = [], 0
     while len(scenes) < cfg.final.scenes:
         seed = int(np.random.SeedSequence([cfg.seed, _SALT, draw]).generate_state(1)[0] & 0x7FFFFFFF)
         draw += 1
         if seed in exclude or any(s.seed == seed for s in scenes):
             continue
-        scenes.append(Scene(len(scenes), order[len(scenes) % len(order)], seed))
+        scenes.append(Scene(len(scenes), order[len(scenes) % len(order)], seed, cfg.final.suite))
     return scenes
 
 
@@ -215,24 +217,24 @@ def noise_conditions(cfg: ProbeConfig) -> list:
 class ProbeScene:
     """One suite scene object that records item states and re-renders them under views."""
 
-    def __init__(self, resolution: int):
-        from dill_cli.sim.suite import SuiteEnv, suite_camera
+    def __init__(self, resolution: int, suite: str = "colour"):
+        from dill_cli.sim.suites import get_suite
 
-        self.resolution, self._camera = int(resolution), suite_camera
-        self.env = SuiteEnv(0, resolution=self.resolution, cameras={CAMERA: suite_camera(40.0)})
+        self.suite = get_suite(suite)
+        self.resolution, self._camera = int(resolution), self.suite.camera
+        self.env = self.suite.make_env(0, resolution=self.resolution, cameras={CAMERA: self.suite.camera(40.0)})
         self._textures: dict[tuple, np.ndarray] = {}
 
     def record(self, scenes: list[Scene], expert_steps: list[int], progress=None) -> Items:
         """Run the expert in every scene and keep the state after each of ``expert_steps`` steps."""
         from dill_cli.interface import RecedingHorizon
-        from dill_cli.sim.experts import SuiteExpert
 
         task = progress.add_task("probe scenes (expert)", total=len(scenes)) if progress else None
         states, proprio, owner, steps = [], [], [], []
         for scene in scenes:
             self.env.set_task(scene.task)
             self.env.reset(scene.seed)
-            controller = RecedingHorizon(SuiteExpert(), replan_every=1)
+            controller = RecedingHorizon(self.suite.make_expert(), replan_every=1)
             controller.reset()
             done = 0
             for target in expert_steps:
@@ -428,7 +430,7 @@ def run_probe_final(cfg: ProbeConfig, policy_path: str | Path, run: str | None =
     conditions = similarity_conditions(cfg)
     seconds: dict[str, float] = {}
     t = time.perf_counter()
-    scene = ProbeScene(policy.resolution)
+    scene = ProbeScene(policy.resolution, cfg.final.suite)
     try:
         seconds["scene_build"] = time.perf_counter() - t
         t = time.perf_counter()
