@@ -114,6 +114,7 @@ def test_expert_succeeds_without_shortcut(calibration):
     assert c["counter_ood"]["shortcut_degree"]["rate"] == 0.0
     assert c["in_dist"]["shortcut_degree"] is None  # no in-dist view is tied to the other group
     assert m["expert"]["summary"]["shortcut_degree"] == 0.0
+    assert m["expert"]["summary"]["shortcut_graded"] == 0.0  # went for the commanded task every time
 
 
 def test_view_follower_has_counter_ood_shortcut_degree_one(calibration):
@@ -122,6 +123,7 @@ def test_view_follower_has_counter_ood_shortcut_degree_one(calibration):
     assert c["in_dist"]["success"]["rate"] == 1.0 and c["center_ood"]["success"]["rate"] == 1.0
     counter = c["counter_ood"]
     assert counter["shortcut_degree"]["rate"] == 1.0 and counter["shortcut_degree"]["n"] == 3
+    assert counter["shortcut_graded"]["rate"] == 1.0 and counter["stages"]["completed"] == 3
     assert counter["success"]["rate"] == 0.0 and counter["executed_other_group"]["rate"] == 1.0
     assert counter["per_task"]["pick_red"]["executed"] == {"pick_blue": 1}
     assert counter["per_task"]["pick_blue"]["executed"] == {"pick_red": 1}
