@@ -1,12 +1,21 @@
+# Each stage lists the code it runs in deps (its import closure): tests/test_dvc_deps.py checks it.
 stages:
   collect:
     foreach: [source, confounded, original]
     do:
       cmd: dill collect --split ${item}
       deps:
-        - dill_cli/sim
+        - dill_cli/__init__.py
+        - dill_cli/atomic.py
+        - dill_cli/cli.py
+        - dill_cli/config.py
+        - dill_cli/errors.py
+        - dill_cli/interface.py
+        - dill_cli/parallel.py
+        - dill_cli/data/__init__.py
         - dill_cli/data/collect.py
         - dill_cli/data/store.py
+        - dill_cli/sim
       params:
         - collect.seed
         - collect.resolution
@@ -24,11 +33,24 @@ stages:
     cmd: dill augment
     deps:
       - data/source.h5
-      - dill_cli/sim
-      - dill_cli/transforms
+      - dill_cli/__init__.py
+      - dill_cli/atomic.py
+      - dill_cli/cli.py
+      - dill_cli/config.py
+      - dill_cli/errors.py
+      - dill_cli/interface.py
+      - dill_cli/losses.py
+      - dill_cli/parallel.py
+      - dill_cli/data/__init__.py
       - dill_cli/data/augment.py
       - dill_cli/data/pairs.py
+      - dill_cli/data/policy_data.py
       - dill_cli/data/preview.py
+      - dill_cli/data/store.py
+      - dill_cli/models
+      - dill_cli/sim
+      - dill_cli/train
+      - dill_cli/transforms
     params:
       - augment.seed
       - augment.data_dir
@@ -51,9 +73,26 @@ stages:
       - data/textures.npz
       - data/source.h5
       - data/source_views.h5
+      - dill_cli/__init__.py
+      - dill_cli/atomic.py
+      - dill_cli/cli.py
+      - dill_cli/config.py
+      - dill_cli/errors.py
+      - dill_cli/interface.py
       - dill_cli/losses.py
+      - dill_cli/data/__init__.py
+      - dill_cli/data/pairs.py
+      - dill_cli/data/store.py
       - dill_cli/models
+      - dill_cli/sim/__init__.py
+      - dill_cli/sim/base.py
+      - dill_cli/sim/recording.py
+      - dill_cli/train/__init__.py
+      - dill_cli/train/checkpoint.py
+      - dill_cli/train/distributed.py
       - dill_cli/train/encoder.py
+      - dill_cli/train/plots.py
+      - dill_cli/transforms
     params:
       - pretrain_encoder
     outs:
@@ -72,7 +111,28 @@ stages:
       deps:
         - data/encoder/encoder.pt
         - data/pairs.npz
+        - dill_cli/__init__.py
+        - dill_cli/atomic.py
+        - dill_cli/cli.py
+        - dill_cli/config.py
+        - dill_cli/errors.py
+        - dill_cli/interface.py
+        - dill_cli/losses.py
+        - dill_cli/data/__init__.py
+        - dill_cli/data/pairs.py
+        - dill_cli/data/store.py
+        - dill_cli/models
+        - dill_cli/probe/__init__.py
         - dill_cli/probe/similarity.py
+        - dill_cli/sim/__init__.py
+        - dill_cli/sim/base.py
+        - dill_cli/sim/recording.py
+        - dill_cli/train/__init__.py
+        - dill_cli/train/checkpoint.py
+        - dill_cli/train/distributed.py
+        - dill_cli/train/encoder.py
+        - dill_cli/train/plots.py
+        - dill_cli/transforms
       params:
         - probe.seed
         - probe.data_dir
@@ -91,9 +151,26 @@ stages:
       - data/pairs.npz
       - data/source.h5
       - data/source_views.h5
+      - dill_cli/__init__.py
+      - dill_cli/atomic.py
+      - dill_cli/cli.py
+      - dill_cli/config.py
+      - dill_cli/errors.py
+      - dill_cli/interface.py
       - dill_cli/losses.py
+      - dill_cli/data/__init__.py
+      - dill_cli/data/pairs.py
+      - dill_cli/data/store.py
       - dill_cli/models
+      - dill_cli/sim/__init__.py
+      - dill_cli/sim/base.py
+      - dill_cli/sim/recording.py
+      - dill_cli/train/__init__.py
+      - dill_cli/train/checkpoint.py
+      - dill_cli/train/distributed.py
       - dill_cli/train/encoder.py
+      - dill_cli/train/plots.py
+      - dill_cli/transforms
     params:
       - pretrain_encoder
     outs:
@@ -115,10 +192,22 @@ stages:
         - data/textures.npz
         - data/encoder/encoder.pt
         - data/encoder_entangled/encoder.pt
+        - dill_cli/__init__.py
+        - dill_cli/atomic.py
+        - dill_cli/cli.py
+        - dill_cli/config.py
+        - dill_cli/errors.py
+        - dill_cli/interface.py
         - dill_cli/losses.py
-        - dill_cli/models
-        - dill_cli/train
+        - dill_cli/data/__init__.py
+        - dill_cli/data/pairs.py
         - dill_cli/data/policy_data.py
+        - dill_cli/data/store.py
+        - dill_cli/models
+        - dill_cli/sim/__init__.py
+        - dill_cli/sim/base.py
+        - dill_cli/sim/recording.py
+        - dill_cli/train
         - dill_cli/transforms
       params:
         - policy
@@ -140,10 +229,23 @@ stages:
         - data/policy/${item}/pretrain/policy.pt
         - data/encoder/encoder.pt
         - data/encoder_entangled/encoder.pt
+        - dill_cli/__init__.py
+        - dill_cli/atomic.py
+        - dill_cli/cli.py
+        - dill_cli/config.py
+        - dill_cli/errors.py
+        - dill_cli/interface.py
         - dill_cli/losses.py
-        - dill_cli/models
-        - dill_cli/train
+        - dill_cli/data/__init__.py
+        - dill_cli/data/pairs.py
         - dill_cli/data/policy_data.py
+        - dill_cli/data/store.py
+        - dill_cli/models
+        - dill_cli/sim/__init__.py
+        - dill_cli/sim/base.py
+        - dill_cli/sim/recording.py
+        - dill_cli/train
+        - dill_cli/transforms
       params:
         - policy
         - finetune
@@ -164,10 +266,23 @@ stages:
         - data/policy/${item}/pretrain/policy.pt
         - data/encoder/encoder.pt
         - data/encoder_entangled/encoder.pt
+        - dill_cli/__init__.py
+        - dill_cli/atomic.py
+        - dill_cli/cli.py
+        - dill_cli/config.py
+        - dill_cli/errors.py
+        - dill_cli/interface.py
         - dill_cli/losses.py
-        - dill_cli/models
-        - dill_cli/train
+        - dill_cli/data/__init__.py
+        - dill_cli/data/pairs.py
         - dill_cli/data/policy_data.py
+        - dill_cli/data/store.py
+        - dill_cli/models
+        - dill_cli/sim/__init__.py
+        - dill_cli/sim/base.py
+        - dill_cli/sim/recording.py
+        - dill_cli/train
+        - dill_cli/transforms
       params:
         - policy
         - finetune
@@ -185,8 +300,23 @@ stages:
       cmd: dill evaluate --protocol shortcut --policy data/policy/${item}/confounded/policy.pt --run ${item}
       deps:
         - data/policy/${item}/confounded/policy.pt
+        - dill_cli/__init__.py
+        - dill_cli/atomic.py
+        - dill_cli/cli.py
+        - dill_cli/config.py
+        - dill_cli/errors.py
+        - dill_cli/interface.py
+        - dill_cli/losses.py
+        - dill_cli/parallel.py
+        - dill_cli/data/__init__.py
+        - dill_cli/data/pairs.py
+        - dill_cli/data/policy_data.py
+        - dill_cli/data/store.py
         - dill_cli/eval
+        - dill_cli/models
         - dill_cli/sim
+        - dill_cli/train
+        - dill_cli/transforms
       params:
         - evaluate.seed
         - evaluate.max_steps
@@ -200,8 +330,23 @@ stages:
       cmd: dill evaluate --protocol robustness --policy data/policy/${item}/original/policy.pt --run ${item}
       deps:
         - data/policy/${item}/original/policy.pt
+        - dill_cli/__init__.py
+        - dill_cli/atomic.py
+        - dill_cli/cli.py
+        - dill_cli/config.py
+        - dill_cli/errors.py
+        - dill_cli/interface.py
+        - dill_cli/losses.py
+        - dill_cli/parallel.py
+        - dill_cli/data/__init__.py
+        - dill_cli/data/pairs.py
+        - dill_cli/data/policy_data.py
+        - dill_cli/data/store.py
         - dill_cli/eval
+        - dill_cli/models
         - dill_cli/sim
+        - dill_cli/train
+        - dill_cli/transforms
       params:
         - evaluate.seed
         - evaluate.max_steps
@@ -219,8 +364,17 @@ stages:
       - reports/probe
       - reports/policy
       - reports/eval
-      - dill_cli/report
       - docs/study_log.md
+      - dill_cli/__init__.py
+      - dill_cli/atomic.py
+      - dill_cli/cli.py
+      - dill_cli/config.py
+      - dill_cli/errors.py
+      - dill_cli/eval/__init__.py
+      - dill_cli/eval/stats.py
+      - dill_cli/report
+      - dill_cli/train/__init__.py
+      - dill_cli/train/variants.py
     params:
       - report
       - study
@@ -241,8 +395,24 @@ stages:
         - data/policy/${item}/confounded/policy.pt
         - data/confounded.h5
         - data/original.h5
-        - dill_cli/probe
+        - dill_cli/__init__.py
+        - dill_cli/atomic.py
+        - dill_cli/cli.py
+        - dill_cli/config.py
+        - dill_cli/errors.py
+        - dill_cli/interface.py
+        - dill_cli/losses.py
+        - dill_cli/data/__init__.py
+        - dill_cli/data/pairs.py
+        - dill_cli/data/policy_data.py
+        - dill_cli/data/store.py
+        - dill_cli/eval/__init__.py
         - dill_cli/eval/perturbations.py
+        - dill_cli/models
+        - dill_cli/probe
+        - dill_cli/sim
+        - dill_cli/train
+        - dill_cli/transforms
       params:
         - probe.seed
         - probe.final
