@@ -324,7 +324,7 @@ stages:
       metrics:
         - reports/eval/${item}/shortcut.json:
             cache: false
-  evaluate-robustness:    # zero-shot visual robustness of the variants tuned on the original split
+  evaluate-robustness:    # visual robustness of the variants tuned on the original split (Noise: the SA transforms, not zero-shot)
     foreach: ${study.robustness_variants}
     do:
       cmd: dill evaluate --protocol robustness --policy data/policy/${item}/original/policy.pt --run ${item}

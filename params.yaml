@@ -168,9 +168,6 @@ finetune:                 # the same objective on a downstream split, from the v
   tau: 0.1
   sigreg_directions: 64    # M random directions per step (resampled every step)
   sigreg_sigma: 1.0
-  sa_conditions: 3
-  sa_max_parts: 2
-  sa_transforms: null
   replan_every: 4
   shift: 4                # random-shift augmentation of o_t, pixels
   l_ground: 2.0           # grounding auxiliary weight (not in the paper: our backbone has no pretrained grounding)
@@ -197,7 +194,7 @@ evaluate:                 # closed-loop rollouts in the benchmark suite (dill ev
     center_azimuth: 40
     counter_left: 10      # Task-R evaluated here
     counter_right: 70     # Task-L evaluated here
-  robustness:             # paper Sec. 4.2 / App. B.3, LIBERO-Plus style, zero-shot
+  robustness:             # paper Sec. 4.2 / App. B.3, LIBERO-Plus style; Noise reuses the SA transforms (not zero-shot)
     episodes_per_condition: 10        # x(1 + 4 categories x 3 severities) = 130 episodes
     nominal_azimuth: 40   # collect.original.azimuth
     severities: [0.33, 0.67, 1.0]

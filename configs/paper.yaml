@@ -185,9 +185,6 @@ finetune:
   tau: 0.1
   sigreg_directions: 256
   sigreg_sigma: 1.0
-  sa_conditions: 3
-  sa_max_parts: 2
-  sa_transforms: null
   replan_every: 25
   shift: 0                # random shift: off at paper scale
   l_ground: 0.0           # the grounding auxiliary is for the from-scratch small backbone

@@ -75,33 +75,34 @@ evaluate:
     bg: {regions: [wall, floor, table], texture_seed: 7919, textures_per_region: 10, texture_size: 64}
     noise: {types: [sensor_noise, gaussian_blur, motion_blur, fog, jpeg], iso: [400, 6400], blur_sigma: [0.5, 2.0], motion_length: [2, 9], fog_density: [0.15, 0.6], jpeg_quality: [40, 8]}
 policy: {backbone: small, d_model: 16, channels: 8, backbone_layers: 1, backbone_heads: 2, max_text_len: 16, proprio_dim: 8, keypoints: 4, d_z: 16, num_queries: 2, num_heads: 2, head_layers: 2, action_hidden: 32, action_blocks: 1, chunk: 4}
-pretrain_policy: &policy_train
-  seed: 0
-  data_dir: data/smoke
-  encoder: data/smoke/encoder/encoder.pt
-  entangled_encoder: data/smoke/encoder_entangled/encoder.pt
-  out_dir: data/smoke/policy
-  reports_dir: reports/policy
-  init: pretrain
-  steps: 4
-  batch: 8
-  lr: 0.001
-  weight_decay: 0.01
-  warmup_steps: 1
-  l_act: 1.0
-  l_look: 0.5
-  l_dis: 0.5
-  tau: 0.1
-  sigreg_directions: 16
-  sigreg_sigma: 1.0
+pretrain_policy:
+  <<: &policy_train       # the fields finetune shares (finetune: *policy_train)
+    seed: 0
+    data_dir: data/smoke
+    encoder: data/smoke/encoder/encoder.pt
+    entangled_encoder: data/smoke/encoder_entangled/encoder.pt
+    out_dir: data/smoke/policy
+    reports_dir: reports/policy
+    init: pretrain
+    steps: 4
+    batch: 8
+    lr: 0.001
+    weight_decay: 0.01
+    warmup_steps: 1
+    l_act: 1.0
+    l_look: 0.5
+    l_dis: 0.5
+    tau: 0.1
+    sigreg_directions: 16
+    sigreg_sigma: 1.0
+    replan_every: 2
+    shift: 2
+    l_ground: 1.0
+    checkpoint_every: 2
+    threads: 1
   sa_conditions: 1
   sa_max_parts: 1
   sa_transforms: null
-  replan_every: 2
-  shift: 2
-  l_ground: 1.0
-  checkpoint_every: 2
-  threads: 1
 finetune: *policy_train
 study:
   variants: [base, dill]

@@ -326,7 +326,8 @@ class BackgroundShiftConfig:
 @dataclass
 class NoiseShiftConfig:
     """Noise category: sensor effects on the rendered image (``dill_cli.transforms``), one type
-    per episode; every range is [value at severity 0, value at severity 1]."""
+    per episode; every range is [value at severity 0, value at severity 1]. Not zero-shot: these
+    are transform types that source augmentation (``pretrain_policy.sa_*``) trains on."""
 
     types: list[str] = field(default_factory=lambda: ["sensor_noise", "gaussian_blur", "motion_blur", "fog", "jpeg"])
     iso: list[float] = field(default_factory=lambda: [400.0, 6400.0])  # sensor_noise (log-interpolated)
@@ -431,9 +432,8 @@ class PolicyModelConfig:
 
 
 @dataclass
-class TrainPolicyConfig:
-    """One policy training stage: ``pretrain_policy`` (source collection) or ``finetune``
-    (a downstream split of the suite). The variant is chosen per run (``--variant``)."""
+class _PolicyTrainingHead:
+    """The leading fields of a policy training stage (see :class:`TrainPolicyConfig`)."""
 
     seed: int = 0
     data_dir: str = "data"
@@ -453,9 +453,22 @@ class TrainPolicyConfig:
     tau: float = 0.1
     sigreg_directions: int = 128
     sigreg_sigma: float = 1.0
-    sa_conditions: int = 3  # source augmentation: augmented versions per sample (plus the plain one)
+
+
+@dataclass
+class _SourceAugmentation(_PolicyTrainingHead):
+    """Source augmentation (SA) of the ``base_sa`` and DILL variants: pretraining only, since
+    only the multi-view source collection is augmented (a finetune split never is)."""
+
+    sa_conditions: int = 3  # augmented versions per sample (plus the plain one)
     sa_max_parts: int = 2
     sa_transforms: list[str] | None = None  # null: every transform type
+
+
+@dataclass
+class _PolicyTrainingTail:
+    """The trailing fields of a policy training stage (see :class:`TrainPolicyConfig`)."""
+
     replan_every: int = 4  # actions of each predicted chunk executed before re-planning (inference)
     shift: int = 0  # random-shift augmentation of o_t, in pixels (0: off)
     l_ground: float = 0.0  # grounding auxiliary weight: keypoints -> objects' image positions (0: off)
@@ -463,8 +476,18 @@ class TrainPolicyConfig:
     checkpoint_every: int = 50
     threads: int = 2
 
+
+# The fields come in three pieces so that pretrain_policy keeps its SA fields where they always were:
+# dataclass fields follow the reversed MRO, which is head, tail for finetune and (since the SA piece
+# derives from the head) head, SA, tail for pretrain_policy. The config recorded in pretrain_policy's
+# checkpoints (to_dict) stays the same, key order included.
+@dataclass
+class TrainPolicyConfig(_PolicyTrainingTail, _PolicyTrainingHead):
+    """One policy training stage: ``pretrain_policy`` (source collection) or ``finetune``
+    (a downstream split of the suite). The variant is chosen per run (``--variant``)."""
+
     def _validate(self, section: str) -> None:
-        for key in ("steps", "batch", "checkpoint_every", "threads", "sa_conditions", "sa_max_parts", "replan_every"):
+        for key in ("steps", "batch", "checkpoint_every", "threads", "replan_every"):
             _require(getattr(self, key) >= 1, f"{section}.{key}", "must be >= 1")
         _require(self.shift >= 0, f"{section}.shift", "must be >= 0")
         _require(self.ground_target in ("objects", "instructed"), f"{section}.ground_target",
@@ -473,6 +496,16 @@ class TrainPolicyConfig:
         _require(self.lr > 0 and self.tau > 0, f"{section}.lr", "lr and tau must be > 0")
         _require(min(self.l_act, self.l_look, self.l_dis, self.l_ground) >= 0, f"{section}.l_act", "loss weights must be >= 0")
         _require(self.init in ("pretrain", "scratch"), f"{section}.init", "must be 'pretrain' or 'scratch'")
+
+
+@dataclass
+class PretrainPolicyConfig(TrainPolicyConfig, _SourceAugmentation):
+    """``pretrain_policy``: the shared fields plus source augmentation (``sa_*``)."""
+
+    def validate(self) -> None:
+        self._validate("pretrain_policy")
+        for key in ("sa_conditions", "sa_max_parts"):
+            _require(getattr(self, key) >= 1, f"pretrain_policy.{key}", "must be >= 1")
         if self.sa_transforms is not None:
             from dill_cli.transforms import check_types
 
@@ -480,13 +513,9 @@ class TrainPolicyConfig:
 
 
 @dataclass
-class PretrainPolicyConfig(TrainPolicyConfig):
-    def validate(self) -> None:
-        self._validate("pretrain_policy")
-
-
-@dataclass
 class FinetuneConfig(TrainPolicyConfig):
+    """``finetune``: the shared fields (no source augmentation: a downstream split is never augmented)."""
+
     def validate(self) -> None:
         self._validate("finetune")
 

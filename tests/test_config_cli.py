@@ -66,3 +66,17 @@ def test_bad_source_task_is_one_line(tmp_path):
 def test_help_lists_stages():
     r = _dill("--help")
     assert r.returncode == 0 and "collect" in r.stdout
+
+
+@pytest.mark.parametrize("params", ["params.yaml", "configs/smoke.yaml", "configs/paper.yaml"])
+def test_source_augmentation_is_a_pretraining_parameter(params):
+    """SA augments the source collection only: pretrain_policy has sa_*, finetune rejects them
+    (a value there would do nothing but invalidate the finetune stages)."""
+    pre = load_section("pretrain_policy", REPO / params)
+    fin = load_section("finetune", REPO / params)
+    assert pre.sa_conditions >= 1 and not hasattr(fin, "sa_conditions")
+    for key in ("sa_conditions=2", "sa_max_parts=1", "sa_transforms=[blur]"):
+        with pytest.raises(ConfigError, match=f"unknown parameter 'finetune.{key.split('=')[0]}'"):
+            load_section("finetune", REPO / params, [f"finetune.{key}"])
+    with pytest.raises(ConfigError, match="pretrain_policy.sa_conditions"):
+        load_section("pretrain_policy", REPO / params, ["pretrain_policy.sa_conditions=0"])

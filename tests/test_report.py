@@ -269,6 +269,9 @@ def test_robustness_table_categories_drops_and_paper_rows(full):
     assert drops[9:11] == ["15 pt", "12.5 pt"]  # 80% - 65%
     base = _cells(_row(md, "Base VLA", "## Visual robustness"))
     assert base[1].startswith("50% [") and base[2] == "—"  # the paper has no plain Base VLA row
+    # the Noise category reuses the source-augmentation transforms: the table must not call itself zero-shot
+    section = md.split("## Visual robustness", 1)[1].split("\n## ", 1)[0]
+    assert "Noise is not zero-shot" in section and "Zero-shot" not in section
 
 
 def test_latent_and_linear_probe_tables(full):

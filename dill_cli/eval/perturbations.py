@@ -1,6 +1,7 @@
 """The robustness protocol's perturbation categories, drawn at a severity in (0, 1].
 
-LIBERO-Plus style (paper Sec. 4.2, App. B.3), zero-shot: nothing here is seen in training.
+LIBERO-Plus style (paper Sec. 4.2, App. B.3). Camera, Light and BG are made in the simulator;
+Noise is not zero-shot: it reuses the domain transforms that source augmentation trains on.
 
 * **Camera** — the third-person camera moved off the nominal pose (azimuth, elevation,
   distance, roll), re-rendered by the simulator;
@@ -9,7 +10,8 @@ LIBERO-Plus style (paper Sec. 4.2, App. B.3), zero-shot: nothing here is seen in
 * **BG** — wall / floor / table textures repainted in the simulator with procedural textures
   of a seed that the training pool does not use;
 * **Noise** — sensor effects on the rendered image, by the existing domain transforms
-  (sensor noise, Gaussian and motion blur, fog, JPEG).
+  (sensor noise, Gaussian and motion blur, fog, JPEG): the same types that the source
+  augmentation of ``base_sa`` / ``dill`` and the encoder's pair mining train on.
 
 At severity ``s`` every continuous change has magnitude ``s * u * max`` with ``u`` drawn
 from U(0.5, 1) per episode (and a random sign where a change has two directions): levels

@@ -62,7 +62,7 @@ def _figures(cfg: ReportConfig, study: StudyConfig, inputs: Inputs) -> list[tupl
         o = tables.robustness_numbers(inputs.evaluation(v, "robustness"))
         rob_rows.append({"variant": v, "label": tables.label(v), **{k: o[k] for k, _ in groups},
                          "paper": paper.ROBUSTNESS["rows"].get(v, {})})
-    written.append(("Zero-shot visual robustness per category (diamonds: the paper's LIBERO-Plus numbers)",
+    written.append(("Visual robustness per category (diamonds: the paper's LIBERO-Plus numbers)",
                     figures.grouped_bars(rob_rows, groups, out / "robustness.png",
                                          "Visual robustness: success per category (ours, 95% CI)")))
     return written

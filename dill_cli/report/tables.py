@@ -281,7 +281,9 @@ def robustness_tables(inputs: Inputs, robustness_variants: Sequence[str]) -> str
     dheader = ["Variant"]
     for _, title in cols[1:]:
         dheader += [f"{title} drop (ours)", "(paper)"]
-    intro = (f"Zero-shot, policies tuned on the original split. Paper: `{paper.ROBUSTNESS['label']}` "
+    intro = (f"Policies tuned on the original split. Camera, Light and BG are changed in the simulator; Noise is not "
+             f"zero-shot: its effects are the domain transforms that source augmentation (Base VLA + SA, DILL) trains on. "
+             f"Paper: `{paper.ROBUSTNESS['label']}` "
              f"(Sec. 4.2, LIBERO-Plus; its baseline row is Base VLA + SA). Ours: `eval/<variant>/robustness.json`.")
     body = md_table(header, success_rows) + "\n\nDrop from Original:\n\n" + md_table(dheader, drop_rows)
     return section("Visual robustness (paper Table `tab:liberoplus_visual_only`)", intro, body, notes)
