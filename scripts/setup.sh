@@ -24,9 +24,18 @@ if command -v dpkg-query >/dev/null && ! mesa_ok; then
     log "installing Mesa (lavapipe >= 24.3, EGL) for CPU rendering"
     apt_t=()
     if grep -qs 'bookworm' /etc/os-release; then
-      ls /etc/apt/sources.list.d/*backports* >/dev/null 2>&1 || grep -rqs bookworm-backports /etc/apt/sources.list /etc/apt/sources.list.d/ \
-        || echo "deb http://deb.debian.org/debian bookworm-backports main" > /etc/apt/sources.list.d/bookworm-backports.list
-      apt_t=(-t bookworm-backports)
+      # backports from the mirror this machine's own bookworm entry uses (scripts/apt_sources.sh)
+      . scripts/apt_sources.sh
+      if has_backports; then
+        apt_t=(-t bookworm-backports)
+      elif mirror=$(debian_mirror); then
+        log "adding bookworm-backports from $mirror"
+        echo "deb $mirror bookworm-backports main" > /etc/apt/sources.list.d/bookworm-backports.list
+        apt_t=(-t bookworm-backports)
+      else
+        log "WARNING: no bookworm main entry in /etc/apt/sources.list{,.d}: cannot add bookworm-backports;"
+        log "  installing the stock Mesa (ManiSkill rendering needs lavapipe >= 24.3)"
+      fi
     fi
     export DEBIAN_FRONTEND=noninteractive
     apt-get update -qq
