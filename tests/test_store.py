@@ -107,3 +107,45 @@ def test_inconsistent_record_is_refused(tmp_path, record_factory):
         with EpisodeWriter(tmp_path / "d.h5") as w:
             w.append(rec)
     assert not (tmp_path / "d.h5").exists()
+
+
+def _damage_chunk(path, dataset: str, chunk: int = 0) -> None:
+    """Overwrite one compressed chunk of ``dataset`` with bytes that no gzip stream starts with."""
+    with h5py.File(path, "r") as f:
+        info = f[dataset].id.get_chunk_info(chunk)
+    with open(path, "r+b") as fh:
+        fh.seek(info.byte_offset)
+        fh.write(b"\xff" * info.size)
+
+
+@pytest.fixture
+def damaged_store(tmp_path, record_factory):
+    """A valid two-episode store whose episode 1 has one damaged RGB chunk (frame 2 of camera az045)."""
+    path = tmp_path / "d.h5"
+    _write(path, [record_factory(seed=s) for s in range(2)])
+    _damage_chunk(path, "episodes/ep_000001/cameras/az045/rgb", chunk=2)
+    return path
+
+
+def test_damaged_chunk_is_a_data_error_naming_file_and_episode(damaged_store):
+    with EpisodeStore(damaged_store) as store:  # opening reads the layout only: it still succeeds
+        store.episode(0)
+        store.frames(1, "az045", 0, 2)  # the chunks before the damaged one still read
+        for read in (lambda: store.episode(1), lambda: store.frames(1, "az045"), lambda: list(store)):
+            with pytest.raises(DataError) as e:
+                read()
+            msg = str(e.value)
+            assert str(damaged_store) in msg and "episode 1 (ep_000001)" in msg and "camera az045" in msg
+            assert "\n" not in msg
+
+
+def test_cli_export_of_a_damaged_chunk_is_one_line(damaged_store, tmp_path):
+    from conftest import run_dill
+
+    r = run_dill("export", "lerobot", str(damaged_store), str(tmp_path / "out"), timeout=300)
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == 1, r.stderr[-2000:]
+    assert "Traceback" not in r.stderr
+    errors = [ln for ln in lines if ln.startswith("error:")]
+    assert len(errors) == 1 and str(damaged_store) in errors[0] and "episode 1 (ep_000001)" in errors[0], r.stderr
+    assert not (tmp_path / "out").exists()  # nothing half-written left behind

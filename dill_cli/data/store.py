@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
@@ -192,15 +193,29 @@ class EpisodeStore:
                            view_azimuth=float(a["view_azimuth"]), num_steps=int(a["num_steps"]),
                            cameras=tuple(g["cameras"].keys()), extra=json.loads(a.get("extra", "{}")))
 
+    @contextmanager
+    def _reading(self, index: int, what: str) -> Iterator[None]:
+        """Turn h5py's OSError on a read (a damaged compressed chunk: its filter fails) into one
+        DataError naming the file and the episode. Opening validates only the layout: chunks are
+        read, and found damaged, when an episode's arrays are."""
+        try:
+            yield
+        except OSError as e:
+            reason = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+            raise DataError(f"{self.path}: episode {index} ({_episode_key(index)}) is damaged: cannot read its "
+                            f"{what} ({reason})") from None
+
     def frames(self, index: int, camera: str, start: int = 0, stop: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """RGB (n, H, W, 3) and semantic segmentation (n, H, W) of one camera for steps [start, stop)."""
         c = self._group(index)["cameras"][camera]
-        return c["rgb"][start:stop], c["seg"][start:stop]
+        with self._reading(index, f"camera {camera} images"):
+            return c["rgb"][start:stop], c["seg"][start:stop]
 
     def arrays(self, index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Actions (T, 7), proprioception (T, P) and states (T, S) of one episode, without its images."""
         g = self._group(index)
-        return g["actions"][()], g["proprio"][()], g["states"][()]
+        with self._reading(index, "actions, proprioception and states"):
+            return g["actions"][()], g["proprio"][()], g["states"][()]
 
     def segmentation_labels(self, index: int) -> dict[int, str]:
         """Segmentation id -> name of one episode (``background``, ``table``, ``red_cube``, ...)."""
@@ -212,11 +227,13 @@ class EpisodeStore:
         info = self.infos[index]
         cams = {}
         for name, c in g["cameras"].items():
-            cams[name] = CameraTrack(CameraPose.from_dict(json.loads(c.attrs["pose"])), c["rgb"][()], c["seg"][()])
+            with self._reading(index, f"camera {name} images"):
+                cams[name] = CameraTrack(CameraPose.from_dict(json.loads(c.attrs["pose"])), c["rgb"][()], c["seg"][()])
         labels = self.segmentation_labels(index)
+        actions, proprio, states = self.arrays(index)
         return EpisodeRecord(simulator=info.simulator, task_id=info.task_id, instruction=info.instruction,
-                             seed=info.seed, success=info.success, actions=g["actions"][()], proprio=g["proprio"][()],
-                             states=g["states"][()], cameras=cams, segmentation_labels=labels,
+                             seed=info.seed, success=info.success, actions=actions, proprio=proprio,
+                             states=states, cameras=cams, segmentation_labels=labels,
                              view_azimuth=info.view_azimuth, attrs=info.extra)
 
     def __iter__(self) -> Iterator[EpisodeRecord]:
