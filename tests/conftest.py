@@ -83,14 +83,29 @@ def smoke_encoders(smoke_augmented):
 
 
 SMOKE_FIXTURES = ("smoke_collect", "smoke_augmented", "smoke_encoders")
+#: fixtures that start a simulator (or run rollouts in one): a test that uses one is marked ``sim``
+SIM_FIXTURES = SMOKE_FIXTURES + (
+    "adapter", "source",        # test_maniskill: a ManiSkill3 adapter / episode source
+    "env",                      # test_robosuite_adapter, test_suite: a robosuite scene
+    "scene", "calibration",     # test_eval: a suite scene; expert and view-follower rollouts
+    "probe_scene",              # test_probe_final: a suite scene
+)
 
 
 def pytest_collection_modifyitems(config, items):
-    """Groups for `pytest -n` (pytest-xdist, ``--dist loadgroup``): every test that needs the
+    """Markers and groups.
+
+    ``sim``: the test starts a simulator (through a fixture of ``SIM_FIXTURES`` or its own
+    ``@pytest.mark.sim``); ``pytest -m "not sim"`` is the fast inner loop of unit tests.
+
+    Groups for `pytest -n` (pytest-xdist, ``--dist loadgroup``): every test that needs the
     session-scoped smoke collection runs in one worker, so that it is built once; every other
     test runs with the rest of its module, so that module-scoped fixtures are built once too."""
     for item in items:
-        uses_smoke = any(name in SMOKE_FIXTURES for name in getattr(item, "fixturenames", ()))
+        fixtures = getattr(item, "fixturenames", ())
+        if any(name in SIM_FIXTURES for name in fixtures):
+            item.add_marker(pytest.mark.sim)
+        uses_smoke = any(name in SMOKE_FIXTURES for name in fixtures)
         item.add_marker(pytest.mark.xdist_group("smoke" if uses_smoke else item.nodeid.split("::")[0]))
 
 

@@ -29,6 +29,7 @@ def test_seeds_differ_per_coordinate():
     assert len(seeds) == 2 * 3 * 3 * 2
 
 
+@pytest.mark.sim
 def test_run_job_is_reproducible():
     cfg = load_section("collect", SMOKE)
     job = plan_jobs(cfg, "confounded")[0]
@@ -59,6 +60,7 @@ def test_smoke_collect_writes_valid_splits(smoke_collect):
     assert metrics["episodes"] == 4 and 0 < metrics["expert_success_rate"] <= 1
 
 
+@pytest.mark.sim
 @pytest.mark.parametrize("name", ["suite/pick_red", "maniskill/PickCube-v1", "robosuite/Lift"])
 def test_render_states_reproduces_recorded_frames(name):
     """Re-rendering stored states from the recording camera gives the recorded images back,

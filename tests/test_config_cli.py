@@ -54,6 +54,7 @@ def test_cli_errors_are_one_line_exit_2(args, needle):
     assert len(lines) == 1 and needle in lines[0] and "Traceback" not in r.stderr
 
 
+@pytest.mark.sim
 def test_bad_source_task_is_one_line(tmp_path):
     params = tmp_path / "p.yaml"
     params.write_text((REPO / "params.yaml").read_text())

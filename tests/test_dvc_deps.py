@@ -19,6 +19,7 @@ imports (``VALIDATION_ONLY``).
 from __future__ import annotations
 
 import ast
+import functools
 import re
 import shlex
 from pathlib import Path
@@ -110,6 +111,15 @@ def _with_parents(module: str) -> set[str]:
     return {".".join(parts[:i]) for i in range(1, len(parts) + 1)}
 
 
+@functools.lru_cache(maxsize=None)
+def _module_imports(path: Path, module: str, root: Path) -> frozenset[str]:
+    """The dill_cli imports of one module file (parsed once per test session: every stage reuses them)."""
+    tree = ast.parse(path.read_text(), str(path))
+    if module in VALIDATION_ONLY:
+        tree.body = [n for n in tree.body if not isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef))]
+    return frozenset(imported_modules(tree, module, path.name == "__init__.py", root))
+
+
 def import_closure(start: set[str], root: Path = REPO, leaves: frozenset[str] = frozenset({CLI})) -> set[Path]:
     """Every source file reached from the modules ``start`` by following ``dill_cli`` imports.
 
@@ -125,10 +135,7 @@ def import_closure(start: set[str], root: Path = REPO, leaves: frozenset[str] = 
         path = module_file(m, root)
         if path is None or m in leaves:
             continue
-        tree = ast.parse(path.read_text(), str(path))
-        if m in VALIDATION_ONLY:
-            tree.body = [n for n in tree.body if not isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef))]
-        for dep in imported_modules(tree, m, path.name == "__init__.py", root):
+        for dep in _module_imports(path, m, root):
             todo.update(_with_parents(dep) - seen)
     return {module_file(m, root) for m in seen if module_file(m, root)}
 

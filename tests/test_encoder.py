@@ -74,6 +74,7 @@ def test_training_is_deterministic(smoke_augmented, tmp_path):
     assert all(torch.equal(a[k], b[k]) for k in a)
 
 
+@pytest.mark.slow
 def test_probe_bad_repr_and_missing_encoder(tmp_path):
     r = run_dill("probe", "--repr", "colour", "--params", str(SMOKE), cwd=tmp_path)
     assert r.returncode == 2 and "unknown representation 'colour'" in r.stderr

@@ -229,6 +229,7 @@ def test_cli_missing_policy_file_is_one_line(tmp_path):
     assert not (tmp_path / "reports").exists()
 
 
+@pytest.mark.sim
 def test_cli_robustness_with_the_expert(tmp_path):
     r = run_dill("evaluate", "--protocol", "robustness", "--policy", "expert", "--params", str(SMOKE),
                  "--set", f"evaluate.reports_dir={tmp_path}", "--set", "evaluate.robustness.episodes_per_condition=1",
@@ -264,6 +265,7 @@ class _StandInPolicy:
         return self.expert.predict_chunk(observation, instruction)
 
 
+@pytest.mark.sim
 def test_checkpoint_policy_runs_at_its_resolution_and_replan_rate(tmp_path, monkeypatch, one_torch_thread):
     policy_io = pytest.importorskip("dill_cli.train.policy_io")
     from dill_cli.eval.evaluate import run_evaluate

@@ -404,6 +404,7 @@ def _one_line_error(r, code, *needles):
         assert n in errors[0], errors[0]
 
 
+@pytest.mark.slow
 def test_cli_import_and_errors(tmp_path):
     ok = write_robomimic(tmp_path / "ok.hdf5", demos=2)
     r = run_dill("import", "robomimic", str(ok), "--out", str(tmp_path / "ok.h5"), cwd=tmp_path)

@@ -130,6 +130,7 @@ def test_sigreg_gradients_flow_and_are_finite() -> None:
         assert u.grad.abs().sum() > 0
 
 
+@pytest.mark.slow
 def test_sigreg_descent_moves_batch_toward_standard_normal() -> None:
     # (Moderate start: EP's gradient vanishes on samples many sigma from all others.)
     u = (1.8 * torch.randn(128, 4, generator=_gen(6)) + 1.0).requires_grad_()

@@ -126,6 +126,7 @@ def test_encoder_deterministic_for_fixed_seed() -> None:
     assert torch.equal(ta, tb) and torch.equal(da, db)
 
 
+@pytest.mark.slow
 def test_info_nce_training_steps_reduce_loss() -> None:
     torch.manual_seed(0)
     enc = build_encoder(_small_conv_cfg())
@@ -164,6 +165,7 @@ def test_vjepa_missing_extra_is_a_one_line_dill_error(monkeypatch: pytest.Monkey
     assert isinstance(e.value, DillError) and "\n" not in str(e.value)
 
 
+@pytest.mark.slow
 def test_vjepa_unloadable_weights_offline() -> None:
     pytest.importorskip("transformers")
     pytest.importorskip("peft")
@@ -175,6 +177,7 @@ def test_vjepa_unloadable_weights_offline() -> None:
     assert "\n" not in str(e.value) and "/nonexistent/vjepa2" in str(e.value)
 
 
+@pytest.mark.slow
 def test_tiny_vjepa_lora_encoder() -> None:
     pytest.importorskip("transformers")
     pytest.importorskip("peft")

@@ -98,6 +98,7 @@ def test_action_stats_round_trip():
         np.testing.assert_allclose(st.denormalize(nt).numpy(), a, atol=1e-4)
 
 
+@pytest.mark.slow
 def test_cached_targets_match_fresh_encoder_outputs(data):
     _, store, enc = data
     s = PolicySamples.build(store, K_A, T_V, multi_view=True)
@@ -120,6 +121,7 @@ def test_cached_targets_match_fresh_encoder_outputs(data):
     assert not np.allclose(tg["task"], tg["task_current"])
 
 
+@pytest.mark.slow
 def test_target_cache_is_reused_and_invalidated(data, tmp_path):
     d, _, _ = data
     src = _write_store(tmp_path / "source.h5")
@@ -201,6 +203,7 @@ def test_augmentation_is_deterministic_and_changes_images(data):
     assert torch.equal(a4, a1.flip(0))
 
 
+@pytest.mark.slow
 def test_augmented_targets_share_the_frames_domain_condition(data):
     """Cached targets of version k are the encoder on the k-th condition of the future chunk,
     the same condition make_batch applies to the current frame."""

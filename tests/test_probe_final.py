@@ -228,6 +228,7 @@ def test_default_params_load_and_run_name(tiny_policy):
 
 
 # --- the CLI ----------------------------------------------------------------------------------------------
+@pytest.mark.sim
 def test_cli_end_to_end_writes_json_and_png(tmp_path, tiny_policy):
     r = run_dill("probe", "--repr", "final", "--policy", str(tiny_policy), "--params", str(SMOKE),
                  "--set", f"probe.reports_dir={tmp_path}", "--set", f"probe.data_dir={tmp_path}", cwd=tmp_path)
@@ -267,6 +268,7 @@ def _main(monkeypatch, capsys, *args) -> tuple[int, str]:
     return code, capsys.readouterr().err
 
 
+@pytest.mark.sim
 def test_cli_run_option_names_the_report(tmp_path, tiny_policy, monkeypatch, capsys):
     code, err = _main(monkeypatch, capsys, "probe", "--repr", "final", "--policy", str(tiny_policy), "--run", "mine",
                       "--params", str(SMOKE), "--set", f"probe.reports_dir={tmp_path}",
@@ -284,6 +286,7 @@ def _one_error_line(err: str) -> str:
     return lines[0]
 
 
+@pytest.mark.slow
 def test_cli_errors_are_one_line(tmp_path, tiny_policy, monkeypatch, capsys):
     base = ["probe", "--repr", "final", "--params", str(SMOKE), "--set", f"probe.reports_dir={tmp_path}"]
     foreign, garbage = tmp_path / "foreign.pt", tmp_path / "garbage.pt"

@@ -310,6 +310,7 @@ def test_cost_and_wall_time_tables(full):
     assert _cells(_row(md, "Entangled LA", "Per variant:"))[3] == ""  # not a robustness variant
 
 
+@pytest.mark.slow
 def test_cost_table_without_the_benchmark_uses_the_pipeline_records(tmp_path):
     """A plain ``dvc repro`` runs no benchmark: peak memory comes from the tuning metrics, latency from evaluation."""
     reports = build_tree(tmp_path / "reports", STUDY)
@@ -375,6 +376,7 @@ def test_report_is_deterministic(full):
 
 # --- missing inputs -------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_missing_and_corrupt_inputs_become_dashes_and_warnings(tmp_path):
     reports = build_tree(tmp_path / "reports", STUDY)
     (reports / "eval" / "base_sa" / "shortcut.json").unlink()
@@ -414,6 +416,7 @@ def test_empty_reports_dir_still_writes_the_report(tmp_path):
         assert Path(p).read_bytes()[:8] == PNG_MAGIC
 
 
+@pytest.mark.slow
 def test_default_run_names_are_accepted(tmp_path):
     """``dill evaluate`` without --run writes eval/<variant>_<split>/; the probe without --run final_<variant>_<split>."""
     study = StudyConfig(variants=["dill"], robustness_variants=["dill"], probe_variants=["dill"])
@@ -441,6 +444,7 @@ def test_report_section_validation(tmp_path):
         load_section("report", SMOKE, ["report.final_probe_split=source"])
 
 
+@pytest.mark.slow
 def test_cli_writes_results_md_and_lists_what_is_missing(tmp_path):
     study = StudyConfig(variants=["base", "dill"], robustness_variants=["dill"])
     reports = build_tree(tmp_path / "reports", study)

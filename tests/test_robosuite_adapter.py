@@ -107,6 +107,7 @@ def test_proprio_and_privileged(env):
         assert p[f"{c}_cube_pos"][2] == pytest.approx(suite.TABLE_TOP_Z + suite.CUBE_HALF, abs=0.005)
 
 
+@pytest.mark.sim
 @pytest.mark.parametrize("task", robosuite_tasks.TASKS)
 def test_robosuite_task_expert_succeeds_with_masks(task):
     src = robosuite_tasks.make_source(task)
@@ -122,6 +123,7 @@ def test_robosuite_task_expert_succeeds_with_masks(task):
     assert {2, 3} <= ids and set(range(FIRST_OBJECT_LABEL, FIRST_OBJECT_LABEL + n_obj)) <= ids
 
 
+@pytest.mark.sim
 def test_scene_build_is_reproducible_across_instances():
     """Two fresh Lift sources give the same episode for a seed (the cube size is drawn at build)."""
     from dill_cli.sim.registry import make_source

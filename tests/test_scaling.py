@@ -106,6 +106,7 @@ def test_qwen_policy_trains_through_the_trainer(smoke_encoders, tmp_path):
     assert type(model.backbone).__name__ == "QwenVLBackbone" and meta["model_config"]["backbone"] == "qwen2_5_vl"
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not NO_CUDA, reason="checks the error of a machine without CUDA")
 def test_cuda_without_cuda_is_one_line(tmp_path):
     from dill_cli.data.collect import resolve_sim_backend

@@ -83,6 +83,7 @@ def test_hovering_between_cubes_executes_nothing(env):
     assert env.executed_task() is None and not env.success()
 
 
+@pytest.mark.sim
 def test_source_generates_a_successful_recorded_episode():
     src = suite.make_source("point_green")
     try:
