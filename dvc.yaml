@@ -10,6 +10,7 @@ stages:
         - dill_cli/cli.py
         - dill_cli/config.py
         - dill_cli/errors.py
+        - dill_cli/names.py
         - dill_cli/interface.py
         - dill_cli/parallel.py
         - dill_cli/data/__init__.py
@@ -38,6 +39,7 @@ stages:
       - dill_cli/cli.py
       - dill_cli/config.py
       - dill_cli/errors.py
+      - dill_cli/names.py
       - dill_cli/interface.py
       - dill_cli/losses.py
       - dill_cli/parallel.py
@@ -78,6 +80,7 @@ stages:
       - dill_cli/cli.py
       - dill_cli/config.py
       - dill_cli/errors.py
+      - dill_cli/names.py
       - dill_cli/interface.py
       - dill_cli/losses.py
       - dill_cli/data/__init__.py
@@ -116,6 +119,7 @@ stages:
         - dill_cli/cli.py
         - dill_cli/config.py
         - dill_cli/errors.py
+        - dill_cli/names.py
         - dill_cli/interface.py
         - dill_cli/losses.py
         - dill_cli/data/__init__.py
@@ -156,6 +160,7 @@ stages:
       - dill_cli/cli.py
       - dill_cli/config.py
       - dill_cli/errors.py
+      - dill_cli/names.py
       - dill_cli/interface.py
       - dill_cli/losses.py
       - dill_cli/data/__init__.py
@@ -197,6 +202,7 @@ stages:
         - dill_cli/cli.py
         - dill_cli/config.py
         - dill_cli/errors.py
+        - dill_cli/names.py
         - dill_cli/interface.py
         - dill_cli/losses.py
         - dill_cli/data/__init__.py
@@ -234,6 +240,7 @@ stages:
         - dill_cli/cli.py
         - dill_cli/config.py
         - dill_cli/errors.py
+        - dill_cli/names.py
         - dill_cli/interface.py
         - dill_cli/losses.py
         - dill_cli/data/__init__.py
@@ -271,6 +278,7 @@ stages:
         - dill_cli/cli.py
         - dill_cli/config.py
         - dill_cli/errors.py
+        - dill_cli/names.py
         - dill_cli/interface.py
         - dill_cli/losses.py
         - dill_cli/data/__init__.py
@@ -305,6 +313,7 @@ stages:
         - dill_cli/cli.py
         - dill_cli/config.py
         - dill_cli/errors.py
+        - dill_cli/names.py
         - dill_cli/interface.py
         - dill_cli/losses.py
         - dill_cli/parallel.py
@@ -335,6 +344,7 @@ stages:
         - dill_cli/cli.py
         - dill_cli/config.py
         - dill_cli/errors.py
+        - dill_cli/names.py
         - dill_cli/interface.py
         - dill_cli/losses.py
         - dill_cli/parallel.py
@@ -370,6 +380,7 @@ stages:
       - dill_cli/cli.py
       - dill_cli/config.py
       - dill_cli/errors.py
+      - dill_cli/names.py
       - dill_cli/eval/__init__.py
       - dill_cli/eval/stats.py
       - dill_cli/report
@@ -400,6 +411,7 @@ stages:
         - dill_cli/cli.py
         - dill_cli/config.py
         - dill_cli/errors.py
+        - dill_cli/names.py
         - dill_cli/interface.py
         - dill_cli/losses.py
         - dill_cli/data/__init__.py

@@ -18,6 +18,7 @@ from typing import Any, TypeVar
 
 import yaml
 
+from dill_cli import names
 from dill_cli.errors import ConfigError
 
 T = TypeVar("T")
@@ -141,9 +142,7 @@ class AugmentConfig:
         _require(min(self.textures.table, self.textures.floor, self.textures.wall) >= 1, "augment.textures",
                  "every region needs at least one texture")
         if self.pairs.transforms is not None:
-            from dill_cli.transforms import check_types
-
-            check_types(self.pairs.transforms)
+            check_transform_types(self.pairs.transforms)
 
 
 @dataclass
@@ -188,9 +187,8 @@ class PretrainEncoderConfig:
     model: EncoderModelConfig = field(default_factory=EncoderModelConfig)
 
     def validate(self) -> None:
-        from dill_cli.models.encoders import BACKBONES
-
-        _require(self.model.backbone in BACKBONES, "pretrain_encoder.model.backbone", f"must be one of {BACKBONES}")
+        backbones = names.ENCODER_BACKBONES
+        _require(self.model.backbone in backbones, "pretrain_encoder.model.backbone", f"must be one of {backbones}")
         for key in ("steps", "task_batch", "domain_batch", "checkpoint_every", "threads"):
             _require(getattr(self, key) >= 1, f"pretrain_encoder.{key}", "must be >= 1")
         _require(self.task_batch >= 2 and self.domain_batch >= 1, "pretrain_encoder.task_batch",
@@ -257,18 +255,15 @@ class ProbeConfig:
         _require(len(f.view_bins) >= 3 and all(a < b for a, b in zip(f.view_bins, f.view_bins[1:])),
                  "probe.final.view_bins", "must list at least three increasing bin edges (two bins)")
         _require(len(f.probe_cs) >= 1 and min(f.probe_cs) > 0, "probe.final.probe_cs", "must list values > 0")
-        from dill_cli.probe.final import IN_SIMULATOR_TYPES, LIGHTS, NOISES
-
-        for key, known in (("lights", LIGHTS), ("noises", NOISES)):
-            names = getattr(f, key)
-            _require(len(names) >= 2 and len(set(names)) == len(names) and set(names) <= set(known),
+        in_simulator = names.PROBE_IN_SIMULATOR_TYPES
+        for key, known in (("lights", names.PROBE_LIGHTS), ("noises", names.PROBE_NOISES)):
+            chosen = getattr(f, key)
+            _require(len(chosen) >= 2 and len(set(chosen)) == len(chosen) and set(chosen) <= set(known),
                      f"probe.final.{key}", f"must name at least two distinct settings among {', '.join(known)}")
         if f.image_types is not None:
-            from dill_cli.transforms import check_types
-
-            check_types(f.image_types)
-            _require(len(f.image_types) >= 1 and not set(f.image_types) & set(IN_SIMULATOR_TYPES),
-                     "probe.final.image_types", f"must name at least one type, none of {', '.join(IN_SIMULATOR_TYPES)} "
+            check_transform_types(f.image_types)
+            _require(len(f.image_types) >= 1 and not set(f.image_types) & set(in_simulator),
+                     "probe.final.image_types", f"must name at least one type, none of {', '.join(in_simulator)} "
                                                 "(those are done in the simulator)")
 
 
@@ -382,16 +377,14 @@ class EvaluateConfig:
         _require(rb.camera.distance_scale >= 1, "evaluate.robustness.camera.distance_scale", "must be >= 1")
         _require(0 <= rb.light.colour <= 1, "evaluate.robustness.light.colour", "must be in [0, 1]")
         _require(rb.light.intensity >= 0, "evaluate.robustness.light.intensity", "must be >= 0")
-        from dill_cli.sim.robosuite_adapter import TEXTURE_REGIONS
-
-        _require(len(rb.bg.regions) >= 1 and set(rb.bg.regions) <= set(TEXTURE_REGIONS), "evaluate.robustness.bg.regions",
-                 f"must name regions among {', '.join(TEXTURE_REGIONS)}")
+        regions = names.TEXTURE_REGIONS
+        _require(len(rb.bg.regions) >= 1 and set(rb.bg.regions) <= set(regions), "evaluate.robustness.bg.regions",
+                 f"must name regions among {', '.join(regions)}")
         _require(rb.bg.textures_per_region >= 1 and rb.bg.texture_size >= 8, "evaluate.robustness.bg",
                  "textures_per_region must be >= 1 and texture_size >= 8")
-        from dill_cli.eval.perturbations import NOISE_TYPES
-
-        _require(len(rb.noise.types) >= 1 and set(rb.noise.types) <= set(NOISE_TYPES), "evaluate.robustness.noise.types",
-                 f"must name types among {', '.join(NOISE_TYPES)}")
+        noise_types = names.NOISE_TYPES
+        _require(len(rb.noise.types) >= 1 and set(rb.noise.types) <= set(noise_types), "evaluate.robustness.noise.types",
+                 f"must name types among {', '.join(noise_types)}")
         for key in ("iso", "blur_sigma", "motion_length", "fog_density", "jpeg_quality"):
             _require(len(getattr(rb.noise, key)) == 2, f"evaluate.robustness.noise.{key}",
                      "must be [at severity 0, at severity 1]")
@@ -507,9 +500,7 @@ class PretrainPolicyConfig(TrainPolicyConfig, _SourceAugmentation):
         for key in ("sa_conditions", "sa_max_parts"):
             _require(getattr(self, key) >= 1, f"pretrain_policy.{key}", "must be >= 1")
         if self.sa_transforms is not None:
-            from dill_cli.transforms import check_types
-
-            check_types(self.sa_transforms)
+            check_transform_types(self.sa_transforms)
 
 
 @dataclass
@@ -532,8 +523,6 @@ class StudyConfig:
     probe_variants: list[str] = field(default_factory=lambda: ["base", "dill"])
 
     def validate(self) -> None:
-        from dill_cli.train.variants import check_variant
-
         for v in self.variants + self.robustness_variants + self.probe_variants:
             check_variant(v)
 
@@ -555,11 +544,10 @@ class ReportConfig:
     study_log: str | None = "docs/study_log.md"
 
     def validate(self) -> None:
-        from dill_cli.train.variants import SPLITS, check_variant
-
         for v in self.final_probe_variants or []:
             check_variant(v)
-        _require(self.final_probe_split in SPLITS, "report.final_probe_split", f"must be one of {', '.join(SPLITS)}")
+        _require(self.final_probe_split in names.SPLITS, "report.final_probe_split",
+                 f"must be one of {', '.join(names.SPLITS)}")
         _require(self.out.endswith(".md"), "report.out", "must be a markdown file (.md)")
 
 
@@ -571,6 +559,22 @@ SECTIONS: dict[str, type] = {"collect": CollectConfig, "augment": AugmentConfig,
 
 
 # --- loading -------------------------------------------------------------------------------------
+
+def check_transform_types(values: list[str] | tuple[str, ...] | str) -> None:
+    """Raise :class:`ConfigError` naming the first unknown transform type in ``values``
+    (what ``dill_cli.transforms.check_types`` does, from the name list alone)."""
+    for t in [values] if isinstance(values, str) else values:
+        if t not in names.TRANSFORM_TYPES:
+            raise ConfigError(f"unknown transform {t!r} (known: {', '.join(names.TRANSFORM_TYPES)})")
+
+
+def check_variant(name: str) -> str:
+    """``name`` if it is a policy variant, else :class:`ConfigError` listing them
+    (what ``dill_cli.train.variants.check_variant`` does, from the name list alone)."""
+    if name not in names.VARIANTS:
+        raise ConfigError(f"unknown variant '{name}' (known: {', '.join(names.VARIANTS)})")
+    return name
+
 
 def _require(ok: bool, key: str, why: str) -> None:
     if not ok:
@@ -662,10 +666,10 @@ def _check_value(value: Any, tp: Any, key: str) -> Any:
 
 def _build(cls: type[T], data: dict, prefix: str) -> T:
     hints = typing.get_type_hints(cls)
-    names = [f.name for f in dataclasses.fields(cls)]
-    unknown = sorted(set(data) - set(names))
+    fields = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(set(data) - set(fields))
     if unknown:
-        raise ConfigError(f"unknown parameter '{prefix}.{unknown[0]}' (known in '{prefix}': {', '.join(names)})")
+        raise ConfigError(f"unknown parameter '{prefix}.{unknown[0]}' (known in '{prefix}': {', '.join(fields)})")
     kwargs = {k: _check_value(v, hints[k], f"{prefix}.{k}") for k, v in data.items()}
     return cls(**kwargs)
 

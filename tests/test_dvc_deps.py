@@ -11,9 +11,8 @@ the imports inside the command's function and inside the ``cli.py`` helpers it c
 from there every ``dill_cli`` import of every reached module (module level, function level,
 and module names written as strings for ``importlib``), plus the ``__init__.py`` of every
 package on the way (Python runs them on import). It over-approximates on purpose: a
-function-level import counts even if the stage never calls that function. The exceptions:
-the ``probe`` command's ``--repr final`` branch (``BRANCHES``), and config.py's validation
-imports (``VALIDATION_ONLY``).
+function-level import counts even if the stage never calls that function. The one branch
+it knows about is the ``probe`` command's ``--repr final`` (``BRANCHES``).
 """
 
 from __future__ import annotations
@@ -37,9 +36,6 @@ _TYPE_CHECKING = {"TYPE_CHECKING", "typing.TYPE_CHECKING"}
 BRANCHES = {
     "_probe_final": lambda args: _option(args, "--repr") == "final",
 }
-#: modules whose function-level imports only fetch name lists to validate params: they decide
-#: whether a stage starts, never what it writes, so only their module-level imports count
-VALIDATION_ONLY = frozenset({f"{PACKAGE}.config"})
 _MODULE_STRING = re.compile(rf"^{PACKAGE}(\.[A-Za-z_][A-Za-z0-9_]*)+$")
 
 
@@ -115,8 +111,6 @@ def _with_parents(module: str) -> set[str]:
 def _module_imports(path: Path, module: str, root: Path) -> frozenset[str]:
     """The dill_cli imports of one module file (parsed once per test session: every stage reuses them)."""
     tree = ast.parse(path.read_text(), str(path))
-    if module in VALIDATION_ONLY:
-        tree.body = [n for n in tree.body if not isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef))]
     return frozenset(imported_modules(tree, module, path.name == "__init__.py", root))
 
 

@@ -21,10 +21,9 @@ from torch import Tensor, nn
 
 from dill_cli.models.backbones import ConvVideoBackbone
 from dill_cli.models.pooling import AttentionPooling
+from dill_cli.names import ENCODER_BACKBONES as BACKBONES  # the list lives in the leaf module config.py validates with
 
 __all__ = ["EncoderConfig", "VideoEncoder", "TaskDomainEncoder", "build_encoder", "BACKBONES"]
-
-BACKBONES = ("conv", "vjepa2")
 
 
 @dataclass(frozen=True)

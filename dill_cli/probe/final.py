@@ -44,11 +44,12 @@ import numpy as np
 
 from dill_cli.config import BackgroundShiftConfig, LightShiftConfig, NoiseShiftConfig, ProbeConfig
 from dill_cli.errors import DataError
+# the name lists that config.py validates probe.final with live in the leaf module
+from dill_cli.names import PROBE_IN_SIMULATOR_TYPES as IN_SIMULATOR_TYPES  # types the probe changes in the simulator
+from dill_cli.names import PROBE_NOISES as NOISES  # the noise probe's settings: Noise effects at NOISE_SEVERITY
 from dill_cli.sim.base import Lighting
 
-#: transform types whose factor the probe changes in the simulator instead
-IN_SIMULATOR_TYPES: tuple[str, ...] = ("rendered_view", "background_replacement", "lighting")
-#: the lighting probe's discrete settings (None: the scene's own lights)
+#: the lighting probe's discrete settings (None: the scene's own lights); keys: names.PROBE_LIGHTS
 LIGHTS: dict[str, Lighting | None] = {
     "nominal": None,
     "dim": Lighting(intensity=0.45),
@@ -56,8 +57,6 @@ LIGHTS: dict[str, Lighting | None] = {
     "side_cool": Lighting(colour=(0.65, 0.8, 1.0), tilt=50.0, tilt_azimuth=90.0),
     "red_tint": Lighting(colour=(1.0, 0.5, 0.5)),
 }
-#: the noise probe's discrete settings: a Noise effect of the robustness protocol at NOISE_SEVERITY
-NOISES: tuple[str, ...] = ("clean", "sensor_noise", "gaussian_blur", "motion_blur", "fog", "jpeg")
 NOISE_SEVERITY = 0.67
 CAMERA = "main"
 _SALT = 0xF17A  # keeps the probe's seeds apart from collection's and evaluation's

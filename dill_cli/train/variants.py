@@ -34,11 +34,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from dill_cli.errors import ConfigError
+from dill_cli.names import SPLITS  # downstream splits of the suite that ``dill finetune`` tunes on
 
 __all__ = ["Variant", "VARIANTS", "SPLITS", "get_variant", "check_variant"]
-
-#: downstream splits of the suite that ``dill finetune`` tunes on
-SPLITS = ("confounded", "original")
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,40 @@
+"""Name lists that parameter validation needs, in a leaf module that imports nothing.
+
+``config.py`` checks params against these; the modules that own the things named import
+their list from here (or, where the list is the keys of a richer table they must keep,
+assert that their keys match it, see tests/test_names.py). So validating a params file
+never imports a model, a simulator adapter or a probe, and nothing imports config.py back
+through a name list (DESIGN.md: the bottom modules import nothing above them).
+"""
+
+from __future__ import annotations
+
+#: every transform type of ``dill_cli.transforms``, in registry order (viewpoint, environment
+#: appearance, camera heterogeneity, visual degradation; ``transforms.registry`` asserts it)
+TRANSFORM_TYPES: tuple[str, ...] = (
+    "rendered_view", "random_crop", "focal_change", "radial_distortion", "perspective_warp", "affine_warp",
+    "background_replacement", "lighting", "colour_shift",
+    "camera_pipeline", "sensor_noise", "colour_response", "vignetting",
+    "gaussian_blur", "motion_blur", "defocus_blur", "fog", "rain", "snow", "jpeg", "pixelate", "contrast_loss",
+    "dead_pixels", "impulse_noise", "elastic",
+)
+
+#: video backbones of the Task-Domain Encoder (``dill_cli.models.encoders``)
+ENCODER_BACKBONES: tuple[str, ...] = ("conv", "vjepa2")
+
+#: the policy variants (``dill_cli.train.variants.VARIANTS``, same order)
+VARIANTS: tuple[str, ...] = ("base", "base_sa", "entangled_la", "dill_wo_ch", "dill_wo_la", "dill", "dill_current")
+#: the downstream splits of the benchmark suite that a policy is tuned on
+SPLITS: tuple[str, ...] = ("confounded", "original")
+
+#: scene regions whose textures the simulator repaints (``dill_cli.sim.robosuite_adapter.TEXTURE_REGIONS``' keys)
+TEXTURE_REGIONS: tuple[str, ...] = ("wall", "floor", "table")
+#: image effects of the robustness protocol's Noise category (``dill_cli.eval.perturbations``)
+NOISE_TYPES: tuple[str, ...] = ("sensor_noise", "gaussian_blur", "motion_blur", "fog", "jpeg")
+
+#: ``dill probe --repr final``: transform types whose factor the probe changes in the simulator instead
+PROBE_IN_SIMULATOR_TYPES: tuple[str, ...] = ("rendered_view", "background_replacement", "lighting")
+#: its lighting probe's settings (``dill_cli.probe.final.LIGHTS``' keys)
+PROBE_LIGHTS: tuple[str, ...] = ("nominal", "dim", "bright_warm", "side_cool", "red_tint")
+#: its noise probe's settings
+PROBE_NOISES: tuple[str, ...] = ("clean", "sensor_noise", "gaussian_blur", "motion_blur", "fog", "jpeg")
