@@ -10,8 +10,8 @@ stages:
         - dill_cli/cli.py
         - dill_cli/config.py
         - dill_cli/errors.py
-        - dill_cli/names.py
         - dill_cli/interface.py
+        - dill_cli/names.py
         - dill_cli/parallel.py
         - dill_cli/data/__init__.py
         - dill_cli/data/collect.py
@@ -38,20 +38,17 @@ stages:
       - dill_cli/atomic.py
       - dill_cli/cli.py
       - dill_cli/config.py
+      - dill_cli/digest.py
       - dill_cli/errors.py
-      - dill_cli/names.py
       - dill_cli/interface.py
-      - dill_cli/losses.py
+      - dill_cli/names.py
       - dill_cli/parallel.py
       - dill_cli/data/__init__.py
       - dill_cli/data/augment.py
       - dill_cli/data/pairs.py
-      - dill_cli/data/policy_data.py
       - dill_cli/data/preview.py
       - dill_cli/data/store.py
-      - dill_cli/models
       - dill_cli/sim
-      - dill_cli/train
       - dill_cli/transforms
     params:
       - augment.seed
@@ -80,9 +77,9 @@ stages:
       - dill_cli/cli.py
       - dill_cli/config.py
       - dill_cli/errors.py
-      - dill_cli/names.py
       - dill_cli/interface.py
       - dill_cli/losses.py
+      - dill_cli/names.py
       - dill_cli/data/__init__.py
       - dill_cli/data/pairs.py
       - dill_cli/data/store.py
@@ -119,9 +116,9 @@ stages:
         - dill_cli/cli.py
         - dill_cli/config.py
         - dill_cli/errors.py
-        - dill_cli/names.py
         - dill_cli/interface.py
         - dill_cli/losses.py
+        - dill_cli/names.py
         - dill_cli/data/__init__.py
         - dill_cli/data/pairs.py
         - dill_cli/data/store.py
@@ -160,9 +157,9 @@ stages:
       - dill_cli/cli.py
       - dill_cli/config.py
       - dill_cli/errors.py
-      - dill_cli/names.py
       - dill_cli/interface.py
       - dill_cli/losses.py
+      - dill_cli/names.py
       - dill_cli/data/__init__.py
       - dill_cli/data/pairs.py
       - dill_cli/data/store.py
@@ -201,10 +198,11 @@ stages:
         - dill_cli/atomic.py
         - dill_cli/cli.py
         - dill_cli/config.py
+        - dill_cli/digest.py
         - dill_cli/errors.py
-        - dill_cli/names.py
         - dill_cli/interface.py
         - dill_cli/losses.py
+        - dill_cli/names.py
         - dill_cli/data/__init__.py
         - dill_cli/data/pairs.py
         - dill_cli/data/policy_data.py
@@ -239,10 +237,11 @@ stages:
         - dill_cli/atomic.py
         - dill_cli/cli.py
         - dill_cli/config.py
+        - dill_cli/digest.py
         - dill_cli/errors.py
-        - dill_cli/names.py
         - dill_cli/interface.py
         - dill_cli/losses.py
+        - dill_cli/names.py
         - dill_cli/data/__init__.py
         - dill_cli/data/pairs.py
         - dill_cli/data/policy_data.py
@@ -277,10 +276,11 @@ stages:
         - dill_cli/atomic.py
         - dill_cli/cli.py
         - dill_cli/config.py
+        - dill_cli/digest.py
         - dill_cli/errors.py
-        - dill_cli/names.py
         - dill_cli/interface.py
         - dill_cli/losses.py
+        - dill_cli/names.py
         - dill_cli/data/__init__.py
         - dill_cli/data/pairs.py
         - dill_cli/data/policy_data.py
@@ -312,10 +312,11 @@ stages:
         - dill_cli/atomic.py
         - dill_cli/cli.py
         - dill_cli/config.py
+        - dill_cli/digest.py
         - dill_cli/errors.py
-        - dill_cli/names.py
         - dill_cli/interface.py
         - dill_cli/losses.py
+        - dill_cli/names.py
         - dill_cli/parallel.py
         - dill_cli/data/__init__.py
         - dill_cli/data/pairs.py
@@ -343,10 +344,11 @@ stages:
         - dill_cli/atomic.py
         - dill_cli/cli.py
         - dill_cli/config.py
+        - dill_cli/digest.py
         - dill_cli/errors.py
-        - dill_cli/names.py
         - dill_cli/interface.py
         - dill_cli/losses.py
+        - dill_cli/names.py
         - dill_cli/parallel.py
         - dill_cli/data/__init__.py
         - dill_cli/data/pairs.py
@@ -410,10 +412,11 @@ stages:
         - dill_cli/atomic.py
         - dill_cli/cli.py
         - dill_cli/config.py
+        - dill_cli/digest.py
         - dill_cli/errors.py
-        - dill_cli/names.py
         - dill_cli/interface.py
         - dill_cli/losses.py
+        - dill_cli/names.py
         - dill_cli/data/__init__.py
         - dill_cli/data/pairs.py
         - dill_cli/data/policy_data.py

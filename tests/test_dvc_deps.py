@@ -291,3 +291,13 @@ def test_closure_follows_function_level_relative_and_string_imports(tmp_path: Pa
     assert tmp_path / "dill_cli/never.py" in final
     assert missing_deps(["dill_cli/pkg", "dill_cli/a.py"], {tmp_path / "dill_cli/pkg/c.py", tmp_path / "dill_cli/b.py"},
                         tmp_path) == ["dill_cli/b.py"]
+
+
+@pytest.mark.parametrize("stage", sorted(STAGES))
+def test_stage_code_deps_are_code_it_runs(stage: str) -> None:
+    """The other direction: a dep on dill_cli code the stage never reaches makes it re-run for nothing."""
+    s = STAGES[stage]
+    reached = {str(f.resolve().relative_to(REPO.resolve())) for f in stage_code(s["cmd"])}
+    unused = [d for d in s["deps"] if d.startswith(PACKAGE)
+              and not any(r == d.rstrip("/") or r.startswith(d.rstrip("/") + "/") for r in reached)]
+    assert not unused, f"dvc.yaml stage {stage} ({s['cmd']}) lists code it does not run: {unused}"

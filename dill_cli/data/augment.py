@@ -23,6 +23,7 @@ import numpy as np
 
 from dill_cli.config import AugmentConfig, to_dict
 from dill_cli.data.store import EpisodeStore, EpisodeWriter
+from dill_cli.digest import file_sha256
 from dill_cli.errors import DataError
 from dill_cli.parallel import ordered_map
 from dill_cli.sim.recording import EpisodeRecord
@@ -70,7 +71,6 @@ def render_view_job(job: ViewJob) -> EpisodeRecord:
 def views_key(cfg: AugmentConfig, source_path: Path) -> dict:
     """Everything the re-rendered views are a function of: the source file's bytes, the seed
     and the view parameters (not the workers, the pair mining or the data directory)."""
-    from dill_cli.data.policy_data import file_sha256
 
     return {"source_sha256": file_sha256(source_path), "seed": int(cfg.seed), "views": to_dict(cfg.views)}
 

@@ -36,7 +36,7 @@ from typing import Iterator
 
 import numpy as np
 
-from dill_cli.data.importers import ImportOptions, Reader, imported_record, instruction_from_name, pick_cameras
+from dill_cli.data.import_common import ImportOptions, Reader, imported_record, instruction_from_name, pick_cameras
 from dill_cli.errors import ConfigError, DataError
 from dill_cli.interface import ACTION_DIM
 from dill_cli.sim.recording import EpisodeRecord

@@ -42,6 +42,7 @@ from torch import Tensor
 from dill_cli.atomic import atomic_output
 from dill_cli.data.pairs import FrameBank, batch_indices
 from dill_cli.data.store import EpisodeStore
+from dill_cli.digest import file_sha256  # re-exported (__all__): it lived here before dill_cli.digest
 from dill_cli.errors import DataError
 from dill_cli.interface import ACTION_DIM
 
@@ -436,23 +437,6 @@ def cache_targets(encoder: torch.nn.Module, bank_or_store: FrameSource, samples:
         return {k: np.concatenate(v).astype(np.float32) for k, v in out.items()}
     finally:
         encoder.train(was_training)
-
-
-_HASHES: dict[tuple[str, int, int], str] = {}
-
-
-def file_sha256(path: str | os.PathLike) -> str:
-    """SHA-256 of a file's bytes (memoised per path, size and mtime within the process)."""
-    p = Path(path).resolve()
-    st = p.stat()
-    key = (str(p), st.st_size, st.st_mtime_ns)
-    if key not in _HASHES:
-        h = hashlib.sha256()
-        with open(p, "rb") as fh:
-            for block in iter(lambda: fh.read(1 << 20), b""):
-                h.update(block)
-        _HASHES[key] = h.hexdigest()
-    return _HASHES[key]
 
 
 def target_fingerprint(encoder_path: str | os.PathLike, dataset_paths: Sequence[str | os.PathLike],
