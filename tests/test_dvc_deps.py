@@ -214,11 +214,12 @@ def dvc_stages(root: Path = REPO) -> dict[str, dict]:
             for n, s in stages.items()}
 
 
-def stage_code(cmd: str, root: Path = REPO) -> set[Path]:
+@functools.lru_cache(maxsize=None)
+def stage_code(cmd: str, root: Path = REPO) -> frozenset[Path]:
     """The ``dill_cli`` source files that a stage's ``dill <command> ...`` runs."""
     argv = shlex.split(cmd)
     assert argv[0] == "dill", f"{cmd!r}: a stage runs something other than dill"
-    return import_closure(command_entry_modules(argv[1], argv[2:], root), root)
+    return frozenset(import_closure(command_entry_modules(argv[1], argv[2:], root), root))
 
 
 def missing_deps(deps: list[str], files: set[Path], root: Path = REPO) -> list[str]:
