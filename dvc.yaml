@@ -1,12 +1,22 @@
+# Each stage lists the code it runs in deps (its import closure): tests/test_dvc_deps.py checks it.
 stages:
   collect:
     foreach: [source, confounded, original]
     do:
       cmd: dill collect --split ${item}
       deps:
-        - dill_cli/sim
+        - dill_cli/__init__.py
+        - dill_cli/atomic.py
+        - dill_cli/cli.py
+        - dill_cli/config.py
+        - dill_cli/errors.py
+        - dill_cli/interface.py
+        - dill_cli/names.py
+        - dill_cli/parallel.py
+        - dill_cli/data/__init__.py
         - dill_cli/data/collect.py
         - dill_cli/data/store.py
+        - dill_cli/sim
       params:
         - collect.seed
         - collect.resolution
@@ -25,11 +35,22 @@ stages:
     cmd: dill augment
     deps:
       - data/source.h5
-      - dill_cli/sim
-      - dill_cli/transforms
+      - dill_cli/__init__.py
+      - dill_cli/atomic.py
+      - dill_cli/cli.py
+      - dill_cli/config.py
+      - dill_cli/digest.py
+      - dill_cli/errors.py
+      - dill_cli/interface.py
+      - dill_cli/names.py
+      - dill_cli/parallel.py
+      - dill_cli/data/__init__.py
       - dill_cli/data/augment.py
       - dill_cli/data/pairs.py
       - dill_cli/data/preview.py
+      - dill_cli/data/store.py
+      - dill_cli/sim
+      - dill_cli/transforms
     params:
       - augment.seed
       - augment.data_dir
@@ -52,9 +73,27 @@ stages:
       - data/textures.npz
       - data/source.h5
       - data/source_views.h5
+      - dill_cli/__init__.py
+      - dill_cli/atomic.py
+      - dill_cli/cli.py
+      - dill_cli/config.py
+      - dill_cli/errors.py
+      - dill_cli/interface.py
       - dill_cli/losses.py
+      - dill_cli/names.py
+      - dill_cli/data/__init__.py
+      - dill_cli/data/pairs.py
+      - dill_cli/data/store.py
       - dill_cli/models
+      - dill_cli/sim/__init__.py
+      - dill_cli/sim/base.py
+      - dill_cli/sim/recording.py
+      - dill_cli/train/__init__.py
+      - dill_cli/train/checkpoint.py
+      - dill_cli/train/distributed.py
       - dill_cli/train/encoder.py
+      - dill_cli/train/plots.py
+      - dill_cli/transforms
     params:
       - pretrain_encoder
     outs:
@@ -73,7 +112,29 @@ stages:
       deps:
         - data/encoder/encoder.pt
         - data/pairs.npz
+        - dill_cli/__init__.py
+        - dill_cli/atomic.py
+        - dill_cli/cli.py
+        - dill_cli/config.py
+        - dill_cli/errors.py
+        - dill_cli/interface.py
+        - dill_cli/losses.py
+        - dill_cli/names.py
+        - dill_cli/data/__init__.py
+        - dill_cli/data/pairs.py
+        - dill_cli/data/store.py
+        - dill_cli/models
+        - dill_cli/probe/__init__.py
         - dill_cli/probe/similarity.py
+        - dill_cli/sim/__init__.py
+        - dill_cli/sim/base.py
+        - dill_cli/sim/recording.py
+        - dill_cli/train/__init__.py
+        - dill_cli/train/checkpoint.py
+        - dill_cli/train/distributed.py
+        - dill_cli/train/encoder.py
+        - dill_cli/train/plots.py
+        - dill_cli/transforms
       params:
         - probe.seed
         - probe.data_dir
@@ -92,9 +153,27 @@ stages:
       - data/pairs.npz
       - data/source.h5
       - data/source_views.h5
+      - dill_cli/__init__.py
+      - dill_cli/atomic.py
+      - dill_cli/cli.py
+      - dill_cli/config.py
+      - dill_cli/errors.py
+      - dill_cli/interface.py
       - dill_cli/losses.py
+      - dill_cli/names.py
+      - dill_cli/data/__init__.py
+      - dill_cli/data/pairs.py
+      - dill_cli/data/store.py
       - dill_cli/models
+      - dill_cli/sim/__init__.py
+      - dill_cli/sim/base.py
+      - dill_cli/sim/recording.py
+      - dill_cli/train/__init__.py
+      - dill_cli/train/checkpoint.py
+      - dill_cli/train/distributed.py
       - dill_cli/train/encoder.py
+      - dill_cli/train/plots.py
+      - dill_cli/transforms
     params:
       - pretrain_encoder
     outs:
@@ -116,10 +195,24 @@ stages:
         - data/textures.npz
         - data/encoder/encoder.pt
         - data/encoder_entangled/encoder.pt
+        - dill_cli/__init__.py
+        - dill_cli/atomic.py
+        - dill_cli/cli.py
+        - dill_cli/config.py
+        - dill_cli/digest.py
+        - dill_cli/errors.py
+        - dill_cli/interface.py
         - dill_cli/losses.py
-        - dill_cli/models
-        - dill_cli/train
+        - dill_cli/names.py
+        - dill_cli/data/__init__.py
+        - dill_cli/data/pairs.py
         - dill_cli/data/policy_data.py
+        - dill_cli/data/store.py
+        - dill_cli/models
+        - dill_cli/sim/__init__.py
+        - dill_cli/sim/base.py
+        - dill_cli/sim/recording.py
+        - dill_cli/train
         - dill_cli/transforms
       params:
         - policy
@@ -141,10 +234,25 @@ stages:
         - data/policy/${item}/pretrain/policy.pt
         - data/encoder/encoder.pt
         - data/encoder_entangled/encoder.pt
+        - dill_cli/__init__.py
+        - dill_cli/atomic.py
+        - dill_cli/cli.py
+        - dill_cli/config.py
+        - dill_cli/digest.py
+        - dill_cli/errors.py
+        - dill_cli/interface.py
         - dill_cli/losses.py
-        - dill_cli/models
-        - dill_cli/train
+        - dill_cli/names.py
+        - dill_cli/data/__init__.py
+        - dill_cli/data/pairs.py
         - dill_cli/data/policy_data.py
+        - dill_cli/data/store.py
+        - dill_cli/models
+        - dill_cli/sim/__init__.py
+        - dill_cli/sim/base.py
+        - dill_cli/sim/recording.py
+        - dill_cli/train
+        - dill_cli/transforms
       params:
         - policy
         - finetune
@@ -165,10 +273,25 @@ stages:
         - data/policy/${item}/pretrain/policy.pt
         - data/encoder/encoder.pt
         - data/encoder_entangled/encoder.pt
+        - dill_cli/__init__.py
+        - dill_cli/atomic.py
+        - dill_cli/cli.py
+        - dill_cli/config.py
+        - dill_cli/digest.py
+        - dill_cli/errors.py
+        - dill_cli/interface.py
         - dill_cli/losses.py
-        - dill_cli/models
-        - dill_cli/train
+        - dill_cli/names.py
+        - dill_cli/data/__init__.py
+        - dill_cli/data/pairs.py
         - dill_cli/data/policy_data.py
+        - dill_cli/data/store.py
+        - dill_cli/models
+        - dill_cli/sim/__init__.py
+        - dill_cli/sim/base.py
+        - dill_cli/sim/recording.py
+        - dill_cli/train
+        - dill_cli/transforms
       params:
         - policy
         - finetune
@@ -186,8 +309,25 @@ stages:
       cmd: dill evaluate --protocol shortcut --policy data/policy/${item}/confounded/policy.pt --run ${item}
       deps:
         - data/policy/${item}/confounded/policy.pt
+        - dill_cli/__init__.py
+        - dill_cli/atomic.py
+        - dill_cli/cli.py
+        - dill_cli/config.py
+        - dill_cli/digest.py
+        - dill_cli/errors.py
+        - dill_cli/interface.py
+        - dill_cli/losses.py
+        - dill_cli/names.py
+        - dill_cli/parallel.py
+        - dill_cli/data/__init__.py
+        - dill_cli/data/pairs.py
+        - dill_cli/data/policy_data.py
+        - dill_cli/data/store.py
         - dill_cli/eval
+        - dill_cli/models
         - dill_cli/sim
+        - dill_cli/train
+        - dill_cli/transforms
       params:
         - evaluate.seed
         - evaluate.suite
@@ -196,14 +336,31 @@ stages:
       metrics:
         - reports/eval/${item}/shortcut.json:
             cache: false
-  evaluate-robustness:    # zero-shot visual robustness of the variants tuned on the original split
+  evaluate-robustness:    # visual robustness of the variants tuned on the original split (Noise: the SA transforms, not zero-shot)
     foreach: ${study.robustness_variants}
     do:
       cmd: dill evaluate --protocol robustness --policy data/policy/${item}/original/policy.pt --run ${item}
       deps:
         - data/policy/${item}/original/policy.pt
+        - dill_cli/__init__.py
+        - dill_cli/atomic.py
+        - dill_cli/cli.py
+        - dill_cli/config.py
+        - dill_cli/digest.py
+        - dill_cli/errors.py
+        - dill_cli/interface.py
+        - dill_cli/losses.py
+        - dill_cli/names.py
+        - dill_cli/parallel.py
+        - dill_cli/data/__init__.py
+        - dill_cli/data/pairs.py
+        - dill_cli/data/policy_data.py
+        - dill_cli/data/store.py
         - dill_cli/eval
+        - dill_cli/models
         - dill_cli/sim
+        - dill_cli/train
+        - dill_cli/transforms
       params:
         - evaluate.seed
         - evaluate.suite
@@ -222,8 +379,18 @@ stages:
       - reports/probe
       - reports/policy
       - reports/eval
-      - dill_cli/report
       - docs/study_log.md
+      - dill_cli/__init__.py
+      - dill_cli/atomic.py
+      - dill_cli/cli.py
+      - dill_cli/config.py
+      - dill_cli/errors.py
+      - dill_cli/names.py
+      - dill_cli/eval/__init__.py
+      - dill_cli/eval/stats.py
+      - dill_cli/report
+      - dill_cli/train/__init__.py
+      - dill_cli/train/variants.py
     params:
       - report
       - study
@@ -244,8 +411,26 @@ stages:
         - data/policy/${item}/confounded/policy.pt
         - data/confounded.h5
         - data/original.h5
-        - dill_cli/probe
+        - dill_cli/__init__.py
+        - dill_cli/atomic.py
+        - dill_cli/cli.py
+        - dill_cli/config.py
+        - dill_cli/digest.py
+        - dill_cli/errors.py
+        - dill_cli/interface.py
+        - dill_cli/losses.py
+        - dill_cli/names.py
+        - dill_cli/data/__init__.py
+        - dill_cli/data/pairs.py
+        - dill_cli/data/policy_data.py
+        - dill_cli/data/store.py
+        - dill_cli/eval/__init__.py
         - dill_cli/eval/perturbations.py
+        - dill_cli/models
+        - dill_cli/probe
+        - dill_cli/sim
+        - dill_cli/train
+        - dill_cli/transforms
       params:
         - probe.seed
         - probe.final

@@ -18,6 +18,7 @@ from typing import Any, TypeVar
 
 import yaml
 
+from dill_cli import names
 from dill_cli.errors import ConfigError
 
 #: the benchmark suites (dill_cli.sim.suites.SUITES; kept here so that config imports nothing above it)
@@ -151,9 +152,7 @@ class AugmentConfig:
         _require(min(self.textures.table, self.textures.floor, self.textures.wall) >= 1, "augment.textures",
                  "every region needs at least one texture")
         if self.pairs.transforms is not None:
-            from dill_cli.transforms import check_types
-
-            check_types(self.pairs.transforms)
+            check_transform_types(self.pairs.transforms)
 
 
 @dataclass
@@ -198,9 +197,8 @@ class PretrainEncoderConfig:
     model: EncoderModelConfig = field(default_factory=EncoderModelConfig)
 
     def validate(self) -> None:
-        from dill_cli.models.encoders import BACKBONES
-
-        _require(self.model.backbone in BACKBONES, "pretrain_encoder.model.backbone", f"must be one of {BACKBONES}")
+        backbones = names.ENCODER_BACKBONES
+        _require(self.model.backbone in backbones, "pretrain_encoder.model.backbone", f"must be one of {backbones}")
         for key in ("steps", "task_batch", "domain_batch", "checkpoint_every", "threads"):
             _require(getattr(self, key) >= 1, f"pretrain_encoder.{key}", "must be >= 1")
         _require(self.task_batch >= 2 and self.domain_batch >= 1, "pretrain_encoder.task_batch",
@@ -269,18 +267,15 @@ class ProbeConfig:
         _require(len(f.view_bins) >= 3 and all(a < b for a, b in zip(f.view_bins, f.view_bins[1:])),
                  "probe.final.view_bins", "must list at least three increasing bin edges (two bins)")
         _require(len(f.probe_cs) >= 1 and min(f.probe_cs) > 0, "probe.final.probe_cs", "must list values > 0")
-        from dill_cli.probe.final import IN_SIMULATOR_TYPES, LIGHTS, NOISES
-
-        for key, known in (("lights", LIGHTS), ("noises", NOISES)):
-            names = getattr(f, key)
-            _require(len(names) >= 2 and len(set(names)) == len(names) and set(names) <= set(known),
+        in_simulator = names.PROBE_IN_SIMULATOR_TYPES
+        for key, known in (("lights", names.PROBE_LIGHTS), ("noises", names.PROBE_NOISES)):
+            chosen = getattr(f, key)
+            _require(len(chosen) >= 2 and len(set(chosen)) == len(chosen) and set(chosen) <= set(known),
                      f"probe.final.{key}", f"must name at least two distinct settings among {', '.join(known)}")
         if f.image_types is not None:
-            from dill_cli.transforms import check_types
-
-            check_types(f.image_types)
-            _require(len(f.image_types) >= 1 and not set(f.image_types) & set(IN_SIMULATOR_TYPES),
-                     "probe.final.image_types", f"must name at least one type, none of {', '.join(IN_SIMULATOR_TYPES)} "
+            check_transform_types(f.image_types)
+            _require(len(f.image_types) >= 1 and not set(f.image_types) & set(in_simulator),
+                     "probe.final.image_types", f"must name at least one type, none of {', '.join(in_simulator)} "
                                                 "(those are done in the simulator)")
 
 
@@ -340,7 +335,8 @@ class BackgroundShiftConfig:
 @dataclass
 class NoiseShiftConfig:
     """Noise category: sensor effects on the rendered image (``dill_cli.transforms``), one type
-    per episode; every range is [value at severity 0, value at severity 1]."""
+    per episode; every range is [value at severity 0, value at severity 1]. Not zero-shot: these
+    are transform types that source augmentation (``pretrain_policy.sa_*``) trains on."""
 
     types: list[str] = field(default_factory=lambda: ["sensor_noise", "gaussian_blur", "motion_blur", "fog", "jpeg"])
     iso: list[float] = field(default_factory=lambda: [400.0, 6400.0])  # sensor_noise (log-interpolated)
@@ -398,16 +394,14 @@ class EvaluateConfig:
         _require(rb.camera.distance_scale >= 1, "evaluate.robustness.camera.distance_scale", "must be >= 1")
         _require(0 <= rb.light.colour <= 1, "evaluate.robustness.light.colour", "must be in [0, 1]")
         _require(rb.light.intensity >= 0, "evaluate.robustness.light.intensity", "must be >= 0")
-        from dill_cli.sim.robosuite_adapter import TEXTURE_REGIONS
-
-        _require(len(rb.bg.regions) >= 1 and set(rb.bg.regions) <= set(TEXTURE_REGIONS), "evaluate.robustness.bg.regions",
-                 f"must name regions among {', '.join(TEXTURE_REGIONS)}")
+        regions = names.TEXTURE_REGIONS
+        _require(len(rb.bg.regions) >= 1 and set(rb.bg.regions) <= set(regions), "evaluate.robustness.bg.regions",
+                 f"must name regions among {', '.join(regions)}")
         _require(rb.bg.textures_per_region >= 1 and rb.bg.texture_size >= 8, "evaluate.robustness.bg",
                  "textures_per_region must be >= 1 and texture_size >= 8")
-        from dill_cli.eval.perturbations import NOISE_TYPES
-
-        _require(len(rb.noise.types) >= 1 and set(rb.noise.types) <= set(NOISE_TYPES), "evaluate.robustness.noise.types",
-                 f"must name types among {', '.join(NOISE_TYPES)}")
+        noise_types = names.NOISE_TYPES
+        _require(len(rb.noise.types) >= 1 and set(rb.noise.types) <= set(noise_types), "evaluate.robustness.noise.types",
+                 f"must name types among {', '.join(noise_types)}")
         for key in ("iso", "blur_sigma", "motion_length", "fog_density", "jpeg_quality"):
             _require(len(getattr(rb.noise, key)) == 2, f"evaluate.robustness.noise.{key}",
                      "must be [at severity 0, at severity 1]")
@@ -448,9 +442,8 @@ class PolicyModelConfig:
 
 
 @dataclass
-class TrainPolicyConfig:
-    """One policy training stage: ``pretrain_policy`` (source collection) or ``finetune``
-    (a downstream split of the suite). The variant is chosen per run (``--variant``)."""
+class _PolicyTrainingHead:
+    """The leading fields of a policy training stage (see :class:`TrainPolicyConfig`)."""
 
     seed: int = 0
     data_dir: str = "data"
@@ -470,9 +463,22 @@ class TrainPolicyConfig:
     tau: float = 0.1
     sigreg_directions: int = 128
     sigreg_sigma: float = 1.0
-    sa_conditions: int = 3  # source augmentation: augmented versions per sample (plus the plain one)
+
+
+@dataclass
+class _SourceAugmentation(_PolicyTrainingHead):
+    """Source augmentation (SA) of the ``base_sa`` and DILL variants: pretraining only, since
+    only the multi-view source collection is augmented (a finetune split never is)."""
+
+    sa_conditions: int = 3  # augmented versions per sample (plus the plain one)
     sa_max_parts: int = 2
     sa_transforms: list[str] | None = None  # null: every transform type
+
+
+@dataclass
+class _PolicyTrainingTail:
+    """The trailing fields of a policy training stage (see :class:`TrainPolicyConfig`)."""
+
     replan_every: int = 4  # actions of each predicted chunk executed before re-planning (inference)
     shift: int = 0  # random-shift augmentation of o_t, in pixels (0: off)
     l_ground: float = 0.0  # grounding auxiliary weight: keypoints -> objects' image positions (0: off)
@@ -480,8 +486,18 @@ class TrainPolicyConfig:
     checkpoint_every: int = 50
     threads: int = 2
 
+
+# The fields come in three pieces so that pretrain_policy keeps its SA fields where they always were:
+# dataclass fields follow the reversed MRO, which is head, tail for finetune and (since the SA piece
+# derives from the head) head, SA, tail for pretrain_policy. The config recorded in pretrain_policy's
+# checkpoints (to_dict) stays the same, key order included.
+@dataclass
+class TrainPolicyConfig(_PolicyTrainingTail, _PolicyTrainingHead):
+    """One policy training stage: ``pretrain_policy`` (source collection) or ``finetune``
+    (a downstream split of the suite). The variant is chosen per run (``--variant``)."""
+
     def _validate(self, section: str) -> None:
-        for key in ("steps", "batch", "checkpoint_every", "threads", "sa_conditions", "sa_max_parts", "replan_every"):
+        for key in ("steps", "batch", "checkpoint_every", "threads", "replan_every"):
             _require(getattr(self, key) >= 1, f"{section}.{key}", "must be >= 1")
         _require(self.shift >= 0, f"{section}.shift", "must be >= 0")
         _require(self.ground_target in ("objects", "instructed"), f"{section}.ground_target",
@@ -490,20 +506,24 @@ class TrainPolicyConfig:
         _require(self.lr > 0 and self.tau > 0, f"{section}.lr", "lr and tau must be > 0")
         _require(min(self.l_act, self.l_look, self.l_dis, self.l_ground) >= 0, f"{section}.l_act", "loss weights must be >= 0")
         _require(self.init in ("pretrain", "scratch"), f"{section}.init", "must be 'pretrain' or 'scratch'")
-        if self.sa_transforms is not None:
-            from dill_cli.transforms import check_types
-
-            check_types(self.sa_transforms)
 
 
 @dataclass
-class PretrainPolicyConfig(TrainPolicyConfig):
+class PretrainPolicyConfig(TrainPolicyConfig, _SourceAugmentation):
+    """``pretrain_policy``: the shared fields plus source augmentation (``sa_*``)."""
+
     def validate(self) -> None:
         self._validate("pretrain_policy")
+        for key in ("sa_conditions", "sa_max_parts"):
+            _require(getattr(self, key) >= 1, f"pretrain_policy.{key}", "must be >= 1")
+        if self.sa_transforms is not None:
+            check_transform_types(self.sa_transforms)
 
 
 @dataclass
 class FinetuneConfig(TrainPolicyConfig):
+    """``finetune``: the shared fields (no source augmentation: a downstream split is never augmented)."""
+
     def validate(self) -> None:
         self._validate("finetune")
 
@@ -520,8 +540,6 @@ class StudyConfig:
     probe_variants: list[str] = field(default_factory=lambda: ["base", "dill"])
 
     def validate(self) -> None:
-        from dill_cli.train.variants import check_variant
-
         for v in self.variants + self.robustness_variants + self.probe_variants:
             check_variant(v)
 
@@ -543,11 +561,10 @@ class ReportConfig:
     study_log: str | None = "docs/study_log.md"
 
     def validate(self) -> None:
-        from dill_cli.train.variants import SPLITS, check_variant
-
         for v in self.final_probe_variants or []:
             check_variant(v)
-        _require(self.final_probe_split in SPLITS, "report.final_probe_split", f"must be one of {', '.join(SPLITS)}")
+        _require(self.final_probe_split in names.SPLITS, "report.final_probe_split",
+                 f"must be one of {', '.join(names.SPLITS)}")
         _require(self.out.endswith(".md"), "report.out", "must be a markdown file (.md)")
 
 
@@ -559,6 +576,22 @@ SECTIONS: dict[str, type] = {"collect": CollectConfig, "augment": AugmentConfig,
 
 
 # --- loading -------------------------------------------------------------------------------------
+
+def check_transform_types(values: list[str] | tuple[str, ...] | str) -> None:
+    """Raise :class:`ConfigError` naming the first unknown transform type in ``values``
+    (what ``dill_cli.transforms.check_types`` does, from the name list alone)."""
+    for t in [values] if isinstance(values, str) else values:
+        if t not in names.TRANSFORM_TYPES:
+            raise ConfigError(f"unknown transform {t!r} (known: {', '.join(names.TRANSFORM_TYPES)})")
+
+
+def check_variant(name: str) -> str:
+    """``name`` if it is a policy variant, else :class:`ConfigError` listing them
+    (what ``dill_cli.train.variants.check_variant`` does, from the name list alone)."""
+    if name not in names.VARIANTS:
+        raise ConfigError(f"unknown variant '{name}' (known: {', '.join(names.VARIANTS)})")
+    return name
+
 
 def _require(ok: bool, key: str, why: str) -> None:
     if not ok:
@@ -650,10 +683,10 @@ def _check_value(value: Any, tp: Any, key: str) -> Any:
 
 def _build(cls: type[T], data: dict, prefix: str) -> T:
     hints = typing.get_type_hints(cls)
-    names = [f.name for f in dataclasses.fields(cls)]
-    unknown = sorted(set(data) - set(names))
+    fields = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(set(data) - set(fields))
     if unknown:
-        raise ConfigError(f"unknown parameter '{prefix}.{unknown[0]}' (known in '{prefix}': {', '.join(names)})")
+        raise ConfigError(f"unknown parameter '{prefix}.{unknown[0]}' (known in '{prefix}': {', '.join(fields)})")
     kwargs = {k: _check_value(v, hints[k], f"{prefix}.{k}") for k, v in data.items()}
     return cls(**kwargs)
 

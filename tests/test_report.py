@@ -272,6 +272,9 @@ def test_robustness_table_categories_drops_and_paper_rows(full):
     assert drops[9:11] == ["15 pt", "12.5 pt"]  # 80% - 65%
     base = _cells(_row(md, "Base VLA", "## Visual robustness"))
     assert base[1].startswith("50% [") and base[2] == "—"  # the paper has no plain Base VLA row
+    # the Noise category reuses the source-augmentation transforms: the table must not call itself zero-shot
+    section = md.split("## Visual robustness", 1)[1].split("\n## ", 1)[0]
+    assert "Noise is not zero-shot" in section and "Zero-shot" not in section
 
 
 def test_latent_and_linear_probe_tables(full):
@@ -310,6 +313,7 @@ def test_cost_and_wall_time_tables(full):
     assert _cells(_row(md, "Entangled LA", "Per variant:"))[3] == ""  # not a robustness variant
 
 
+@pytest.mark.slow
 def test_cost_table_without_the_benchmark_uses_the_pipeline_records(tmp_path):
     """A plain ``dvc repro`` runs no benchmark: peak memory comes from the tuning metrics, latency from evaluation."""
     reports = build_tree(tmp_path / "reports", STUDY)
@@ -375,6 +379,7 @@ def test_report_is_deterministic(full):
 
 # --- missing inputs -------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_missing_and_corrupt_inputs_become_dashes_and_warnings(tmp_path):
     reports = build_tree(tmp_path / "reports", STUDY)
     (reports / "eval" / "base_sa" / "shortcut.json").unlink()
@@ -414,6 +419,7 @@ def test_empty_reports_dir_still_writes_the_report(tmp_path):
         assert Path(p).read_bytes()[:8] == PNG_MAGIC
 
 
+@pytest.mark.slow
 def test_default_run_names_are_accepted(tmp_path):
     """``dill evaluate`` without --run writes eval/<variant>_<split>/; the probe without --run final_<variant>_<split>."""
     study = StudyConfig(variants=["dill"], robustness_variants=["dill"], probe_variants=["dill"])
@@ -441,6 +447,7 @@ def test_report_section_validation(tmp_path):
         load_section("report", SMOKE, ["report.final_probe_split=source"])
 
 
+@pytest.mark.slow
 def test_cli_writes_results_md_and_lists_what_is_missing(tmp_path):
     study = StudyConfig(variants=["base", "dill"], robustness_variants=["dill"])
     reports = build_tree(tmp_path / "reports", study)

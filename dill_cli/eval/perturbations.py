@@ -1,6 +1,7 @@
 """The robustness protocol's perturbation categories, drawn at a severity in (0, 1].
 
-LIBERO-Plus style (paper Sec. 4.2, App. B.3), zero-shot: nothing here is seen in training.
+LIBERO-Plus style (paper Sec. 4.2, App. B.3). Camera, Light and BG are made in the simulator;
+Noise is not zero-shot: it reuses the domain transforms that source augmentation trains on.
 
 * **Camera** — the third-person camera moved off the nominal pose (azimuth, elevation,
   distance, roll), re-rendered by the simulator;
@@ -9,7 +10,8 @@ LIBERO-Plus style (paper Sec. 4.2, App. B.3), zero-shot: nothing here is seen in
 * **BG** — wall / floor / table textures repainted in the simulator with procedural textures
   of a seed that the training pool does not use;
 * **Noise** — sensor effects on the rendered image, by the existing domain transforms
-  (sensor noise, Gaussian and motion blur, fog, JPEG).
+  (sensor noise, Gaussian and motion blur, fog, JPEG): the same types that the source
+  augmentation of ``base_sa`` / ``dill`` and the encoder's pair mining train on.
 
 At severity ``s`` every continuous change has magnitude ``s * u * max`` with ``u`` drawn
 from U(0.5, 1) per episode (and a random sign where a change has two directions): levels
@@ -34,7 +36,7 @@ from dill_cli.transforms.camera import sensor_noise_params
 CATEGORIES: tuple[str, ...] = ("camera", "light", "bg", "noise")
 CATEGORY_TITLES: dict[str, str] = {"camera": "Camera", "light": "Light", "bg": "BG", "noise": "Noise"}
 #: image effects of the Noise category (names of ``dill_cli.transforms`` types)
-NOISE_TYPES: tuple[str, ...] = ("sensor_noise", "gaussian_blur", "motion_blur", "fog", "jpeg")
+from dill_cli.names import NOISE_TYPES  # noqa: E402  (the list lives in the leaf module config.py validates with)
 #: effects that draw a fresh pattern every frame (the others are static within an episode)
 _PER_FRAME_NOISE = ("sensor_noise",)
 
