@@ -21,9 +21,6 @@ import yaml
 from dill_cli import names
 from dill_cli.errors import ConfigError
 
-#: the benchmark suites (dill_cli.sim.suites.SUITES; kept here so that config imports nothing above it)
-SUITE_NAMES: tuple[str, ...] = ("colour", "spatial")
-
 T = TypeVar("T")
 
 
@@ -81,7 +78,7 @@ class CollectConfig:
         _require(self.workers >= 1, "collect.workers", "must be >= 1")
         _require(self.max_retries >= 0, "collect.max_retries", "must be >= 0")
         _require(self.sim_backend in ("auto", "cpu", "gpu"), "collect.sim_backend", "must be auto, cpu or gpu")
-        _require(self.suite in SUITE_NAMES, "collect.suite", f"must be one of {', '.join(SUITE_NAMES)}")
+        _require(self.suite in names.SUITE_NAMES, "collect.suite", f"must be one of {', '.join(names.SUITE_NAMES)}")
         if self.suite == "spatial":  # demos start from the tasks' 50 fixed training initial states
             for name in ("confounded", "original"):
                 _require(getattr(self, name).episodes_per_task <= 50, f"collect.{name}.episodes_per_task",
@@ -255,7 +252,7 @@ class ProbeConfig:
         for key in ("batch", "views_per_bin"):
             _require(getattr(f, key) >= 1, f"probe.final.{key}", "must be >= 1")
         _require(f.scenes >= 2, "probe.final.scenes", "needs at least two scenes (one per task group)")
-        _require(f.suite in SUITE_NAMES, "probe.final.suite", f"must be one of {', '.join(SUITE_NAMES)}")
+        _require(f.suite in names.SUITE_NAMES, "probe.final.suite", f"must be one of {', '.join(names.SUITE_NAMES)}")
         _require(f.conditions >= 2, "probe.final.conditions", "task pairs need at least two conditions")
         _require(len(f.expert_steps) >= 1 and min(f.expert_steps) >= 0
                  and all(a < b for a, b in zip(f.expert_steps, f.expert_steps[1:])), "probe.final.expert_steps",
@@ -381,7 +378,7 @@ class EvaluateConfig:
         _require(self.resolution >= 16, "evaluate.resolution", "must be >= 16")
         _require(min(self.max_steps.pick, self.max_steps.point, self.max_steps.place) >= 1, "evaluate.max_steps",
                  "must be >= 1")
-        _require(self.suite in SUITE_NAMES, "evaluate.suite", f"must be one of {', '.join(SUITE_NAMES)}")
+        _require(self.suite in names.SUITE_NAMES, "evaluate.suite", f"must be one of {', '.join(names.SUITE_NAMES)}")
         sc, rb = self.shortcut, self.robustness
         _require(sc.episodes_per_condition >= 1, "evaluate.shortcut.episodes_per_condition", "must be >= 1")
         _require(rb.episodes_per_condition >= 1, "evaluate.robustness.episodes_per_condition", "must be >= 1")

@@ -24,6 +24,8 @@ ENCODER_BACKBONES: tuple[str, ...] = ("conv", "vjepa2")
 
 #: the policy variants (``dill_cli.train.variants.VARIANTS``, same order)
 VARIANTS: tuple[str, ...] = ("base", "base_sa", "entangled_la", "dill_wo_ch", "dill_wo_la", "dill", "dill_current")
+#: the benchmark suites (``dill_cli.sim.suites.SUITES``' keys)
+SUITE_NAMES: tuple[str, ...] = ("colour", "spatial")
 #: the downstream splits of the benchmark suite that a policy is tuned on
 SPLITS: tuple[str, ...] = ("confounded", "original")
 

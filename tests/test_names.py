@@ -50,3 +50,9 @@ def test_config_and_names_import_nothing_above_them():
         assert got <= allowed, f"dill_cli/{module}.py imports {sorted(got - allowed)}"
         if module == "config":
             assert "from dill_cli import names" in (REPO / "dill_cli" / "config.py").read_text()
+
+
+def test_suite_names_are_the_suites():
+    from dill_cli.sim.suites import FAMILIES, SUITES
+
+    assert tuple(SUITES) == names.SUITE_NAMES and tuple(FAMILIES) == names.SUITE_NAMES
