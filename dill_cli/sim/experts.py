@@ -12,14 +12,12 @@ so the same object can be evaluated as a policy (``RecedingHorizon(expert, 1)``)
 Each is a small phase machine advanced once per ``predict_chunk`` call (run it with
 ``replan_every=1``); a chunk of K > 1 extrapolates the current phase open loop.
 
-``python -m dill_cli.sim.experts --measure [--seeds N]`` prints the success table.
+``python benchmarks/bench_suites.py --seeds N`` prints the success table.
 """
 
 from __future__ import annotations
 
-import argparse
 import re
-import time
 
 import numpy as np
 
@@ -213,74 +211,3 @@ class SuiteExpert:
 #: The robosuite source tasks use the same expert: their instructions name the cubes.
 LiftExpert = SuiteExpert
 StackExpert = SuiteExpert
-
-
-# --- measurement -------------------------------------------------------------------------------------
-def run_expert_episode(env, seed: int, max_steps: int, stop_on_success: bool = True) -> tuple[bool, int]:
-    """Roll the expert out in an adapter without rendering; (success, steps taken)."""
-    from dill_cli.interface import RecedingHorizon
-
-    ctl = RecedingHorizon(SuiteExpert(), replan_every=1)
-    ctl.reset()
-    env.reset(seed)
-    for t in range(max_steps):
-        obs = Observation(frames={}, proprio=env.proprio(), privileged=env.privileged())
-        env.step(ctl.act(obs, env.instruction))
-        if env.success() and stop_on_success:
-            return True, t + 1
-    return env.success(), max_steps
-
-
-def measure_expert_success(seeds_per_task: int = 20, first_seed: int = 1000, include_robosuite: bool = True) -> list[dict]:
-    """Expert success per task (10 suite tasks, then Lift and Stack), without rendering."""
-    from dill_cli.sim import suite
-
-    rows = []
-    env = suite.SuiteEnv(0, cameras={})
-    try:
-        for task in suite.SUITE_TASKS:
-            env.set_task(task.index)
-            t0, wins, steps = time.time(), 0, []
-            for seed in range(first_seed, first_seed + seeds_per_task):
-                ok, n = run_expert_episode(env, seed, suite.MAX_STEPS[task.verb])
-                wins += ok
-                steps.append(n)
-            rows.append(dict(task=task.name, success=wins / seeds_per_task, n=seeds_per_task,
-                             mean_steps=float(np.mean(steps)), sec_per_episode=(time.time() - t0) / seeds_per_task))
-    finally:
-        env.close()
-    if include_robosuite:
-        from dill_cli.sim import robosuite_tasks
-
-        for name in robosuite_tasks.TASKS:
-            env = robosuite_tasks.make_adapter(name, cameras={})
-            try:
-                t0, wins, steps = time.time(), 0, []
-                for seed in range(first_seed, first_seed + seeds_per_task):
-                    ok, n = run_expert_episode(env, seed, robosuite_tasks.MAX_STEPS[name])
-                    wins += ok
-                    steps.append(n)
-                rows.append(dict(task=name, success=wins / seeds_per_task, n=seeds_per_task,
-                                 mean_steps=float(np.mean(steps)), sec_per_episode=(time.time() - t0) / seeds_per_task))
-            finally:
-                env.close()
-    return rows
-
-
-def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--measure", action="store_true", help="print the expert success table")
-    ap.add_argument("--seeds", type=int, default=20, help="seeds per task")
-    ap.add_argument("--no-robosuite", action="store_true", help="only the ten suite tasks")
-    args = ap.parse_args(argv)
-    if not args.measure:
-        ap.print_help()
-        return
-    rows = measure_expert_success(args.seeds, include_robosuite=not args.no_robosuite)
-    print(f"{'task':14s} {'success':>8s} {'n':>4s} {'steps/ep':>9s} {'s/ep':>6s}  (no rendering)")
-    for r in rows:
-        print(f"{r['task']:14s} {r['success']:8.2f} {r['n']:4d} {r['mean_steps']:9.1f} {r['sec_per_episode']:6.2f}")
-
-
-if __name__ == "__main__":
-    main()

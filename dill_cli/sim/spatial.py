@@ -26,7 +26,6 @@ the blue box and place it on the plate"), as LIBERO-Spatial names its bowls' pla
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -447,32 +446,3 @@ class SpatialSource(ExpertSource):
 def make_source(task_name: str) -> SpatialSource:
     """Episode source for spatial task ``task_name`` (see :data:`TASKS`)."""
     return SpatialSource(task_name)
-
-
-# --- measurement -------------------------------------------------------------------------------------
-def measure_expert(seeds: tuple[int, ...] = TRAIN_SEEDS[:20], policy=None) -> list[dict]:
-    """Success and outcome of a scripted policy (default: the expert) per task, without rendering."""
-    from dill_cli.interface import RecedingHorizon
-
-    env = make_env(0, cameras={})
-    rows = []
-    try:
-        for task in SUITE_TASKS:
-            env.set_task(task.index)
-            t0, wins, steps = time.time(), 0, []
-            for seed in seeds:
-                ctl = RecedingHorizon(policy if policy is not None else make_expert(), replan_every=1)
-                ctl.reset()
-                env.reset(seed)
-                for t in range(MAX_STEPS[task.verb]):
-                    obs = Observation(frames={}, proprio=env.proprio(), privileged=env.privileged())
-                    env.step(ctl.act(obs, env.instruction))
-                    if env.success():
-                        break
-                wins += env.success()
-                steps.append(t + 1)
-            rows.append(dict(task=task.name, success=wins / len(seeds), n=len(seeds), mean_steps=float(np.mean(steps)),
-                             sec_per_episode=(time.time() - t0) / len(seeds)))
-    finally:
-        env.close()
-    return rows
