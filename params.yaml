@@ -29,6 +29,10 @@ collect:
   original:               # robustness split: all tasks at one nominal view
     episodes_per_task: 20
     azimuth: 40
+  colour_view:            # paper's real-world protocol (Sec. 4.4): always the colour suite, whatever suite says
+    episodes_per_task: 20   # x4 tasks: pick_red, point_red (left views only), pick_blue, point_blue (right only)
+    left_range: [10, 25]    # red targets' views
+    right_range: [55, 70]   # blue targets' views
 augment:
   seed: 0
   workers: 2
@@ -183,6 +187,9 @@ study:                    # what dvc repro trains and evaluates
   variants: [base, base_sa, entangled_la, dill_wo_ch, dill_wo_la, dill]  # shortcut diagnostic + ablation (confounded split)
   robustness_variants: [base_sa, dill]        # visual robustness (original split; paper Table 1's rows)
   probe_variants: [base, dill]                # final-latent diagnostics (confounded split)
+  colour_view_variants: [base, dill, dill_current]   # colour-view protocol (paper Table tab:real_world_main's rows)
+  # pretrain-policy's list: every variant above (dill_current is tuned only on the colour-view split)
+  pretrain_variants: [base, base_sa, entangled_la, dill_wo_ch, dill_wo_la, dill, dill_current]
 evaluate:                 # closed-loop rollouts in the benchmark suite (dill evaluate)
   seed: 0                 # initial states and perturbations derive from it, never from the policy
   suite: spatial          # = collect.suite: spatial (LIBERO-Spatial-style) | colour (LIBERO-Goal-style)
@@ -214,6 +221,12 @@ evaluate:                 # closed-loop rollouts in the benchmark suite (dill ev
       motion_length: [2, 9]
       fog_density: [0.15, 0.6]
       jpeg_quality: [40, 8]
+  colour_view:            # paper Sec. 4.4 / App. D, always the colour suite; ranges = collect.colour_view's
+    episodes_per_condition: 40        # x2 conditions (in_dist, swapped); tasks cycle pick_red, point_red, pick_blue, point_blue
+    left_range: [10, 25]
+    right_range: [55, 70]
+    left_azimuth: 10      # swapped: blue targets evaluated here
+    right_azimuth: 70     # swapped: red targets evaluated here
 report:                   # dill report: reports/results.md + reports/figures/*.png, ours beside the paper's numbers
   reports_dir: reports    # the stages' metrics (collect/ augment/ encoder/ probe/ policy/ eval/ costs.json)
   out: reports/results.md

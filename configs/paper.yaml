@@ -40,6 +40,10 @@ collect:
   original:
     episodes_per_task: 50
     azimuth: 40
+  colour_view:            # the paper's real-world protocol: 50 demonstrations per task (App. D)
+    episodes_per_task: 50
+    left_range: [10, 25]
+    right_range: [55, 70]
 augment:
   seed: 0
   workers: 16
@@ -198,6 +202,8 @@ study:
   variants: [base, base_sa, entangled_la, dill_wo_ch, dill_wo_la, dill, dill_current]
   robustness_variants: [base, base_sa, dill]
   probe_variants: [base, dill]
+  colour_view_variants: [base, dill, dill_current]
+  pretrain_variants: [base, base_sa, entangled_la, dill_wo_ch, dill_wo_la, dill, dill_current]
 evaluate:
   seed: 0
   workers: 16
@@ -228,6 +234,12 @@ evaluate:
       motion_length: [2, 9]
       fog_density: [0.15, 0.6]
       jpeg_quality: [40, 8]
+  colour_view:
+    episodes_per_condition: 40
+    left_range: [10, 25]
+    right_range: [55, 70]
+    left_azimuth: 10
+    right_azimuth: 70
 report:
   reports_dir: reports/paper   # collect/ and augment/ metrics are written to reports/ whatever the profile
   out: reports/paper/results.md

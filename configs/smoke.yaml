@@ -18,6 +18,7 @@ collect:
   original:
     episodes_per_task: 1
     azimuth: 40
+  colour_view: {episodes_per_task: 1, left_range: [10, 25], right_range: [55, 70]}
 augment:
   seed: 0
   workers: 1
@@ -74,6 +75,7 @@ evaluate:
     light: {intensity: 1.0, colour: 0.5, tilt: 60}
     bg: {regions: [wall, floor, table], texture_seed: 7919, textures_per_region: 10, texture_size: 64}
     noise: {types: [sensor_noise, gaussian_blur, motion_blur, fog, jpeg], iso: [400, 6400], blur_sigma: [0.5, 2.0], motion_length: [2, 9], fog_density: [0.15, 0.6], jpeg_quality: [40, 8]}
+  colour_view: {episodes_per_condition: 4, left_range: [10, 25], right_range: [55, 70], left_azimuth: 10, right_azimuth: 70}
 policy: {backbone: small, d_model: 16, channels: 8, backbone_layers: 1, backbone_heads: 2, max_text_len: 16, proprio_dim: 8, keypoints: 4, d_z: 16, num_queries: 2, num_heads: 2, head_layers: 2, action_hidden: 32, action_blocks: 1, chunk: 4}
 pretrain_policy: &policy_train
   seed: 0
@@ -107,6 +109,7 @@ study:
   variants: [base, dill]
   robustness_variants: [dill]
   probe_variants: [dill]
+  colour_view_variants: [dill]
 report:
   reports_dir: reports
   out: reports/results.md

@@ -108,7 +108,7 @@ def _human_bytes(n: float) -> str:
 
 @app.command()
 def collect(
-    split: List[str] = typer.Option(None, "--split", help="source, confounded or original (repeatable; default all)."),
+    split: List[str] = typer.Option(None, "--split", help="source, confounded, original or colour_view (repeatable; default all)."),
     params: Path = ParamsOpt,
     overrides: Optional[List[str]] = SetOpt,
 ) -> None:
@@ -273,8 +273,9 @@ def pretrain_policy(variant: str = VariantOpt, resume: bool = ResumeOpt, device:
 
 @app.command()
 def finetune(variant: str = VariantOpt,
-             split: str = typer.Option("confounded", "--split", help="confounded (shortcut diagnostic) or original "
-                                                                      "(visual robustness)."),
+             split: str = typer.Option("confounded", "--split", help="confounded (shortcut diagnostic), original "
+                                                                      "(visual robustness) or colour_view (colour-view "
+                                                                      "protocol)."),
              resume: bool = ResumeOpt, device: str = DeviceOpt, params: Path = ParamsOpt,
              overrides: Optional[List[str]] = SetOpt) -> None:
     """Tune a pretrained policy variant on a downstream split of the benchmark suite.
@@ -362,7 +363,7 @@ def _rate_cell(r: dict | None, interval: bool = True) -> str:
 
 @app.command()
 def evaluate(
-    protocol: str = typer.Option(..., "--protocol", help="shortcut (task-view diagnostic) or robustness (visual shifts)."),
+    protocol: str = typer.Option(..., "--protocol", help="shortcut (task-view diagnostic), robustness (visual shifts) or colour_view (the paper's real-world colour-view protocol)."),
     policy: str = typer.Option(..., "--policy", help="A trained policy file, or expert / view-follower / hesitator (scripted calibration)."),
     run: Optional[str] = typer.Option(None, "--run", help="Report folder name (default: <variant>_<folder> of the "
                                                           "policy file, or expert / view-follower / hesitator)."),
@@ -370,7 +371,7 @@ def evaluate(
     params: Path = ParamsOpt,
     overrides: Optional[List[str]] = SetOpt,
 ) -> None:
-    """Closed-loop rollouts in the benchmark suite: shortcut diagnostic or visual robustness."""
+    """Closed-loop rollouts in the benchmark suite: shortcut diagnostic, visual robustness or colour-view protocol."""
     from dill_cli.config import load_section
     from dill_cli.eval.evaluate import run_evaluate
     from dill_cli.eval.perturbations import CATEGORIES, CATEGORY_TITLES
@@ -395,6 +396,20 @@ def evaluate(
                          "episodes whose view is tied to the other group; graded: Xing's 1 / 0.5 / 0 scale over "
                          "them (freezing 0.5); went for cmd / other group: committed to the commanded task / to the "
                          "other group's; nothing: committed to no task")
+    elif protocol == "colour_view":
+        for col in ("condition", "success", "SD strict", "SD graded", "went for cmd", "nothing", "steps"):
+            table.add_column(col, justify="left" if col == "condition" else "right", no_wrap=True)
+        for name, c in m["conditions"].items():
+            table.add_row(name, _rate_cell(c["success"]), _rate_cell(c["shortcut_degree"]),
+                          _rate_cell(c["shortcut_graded"]), _rate_cell(c["went_for_commanded"], False),
+                          _rate_cell(c["no_commitment"], False), f"{c['mean_steps']:.0f}")
+        summ = m["summary"]
+        pct = (lambda x: "—" if x is None else f"{100 * x:.0f}%")
+        table.caption = (f"CTF success (swapped) {pct(summ.get('ctf_success'))}, shortcut degree "
+                         f"{pct(summ.get('shortcut_degree'))} (graded {pct(summ.get('shortcut_graded'))}), in-dist "
+                         f"{pct(summ.get('in_dist_success'))}\nswapped: red targets at the right view, blue at the "
+                         "left; SD strict: went for a cube of the view's training colour; graded: 1 / 0.5 / 0 "
+                         "(view colour / anything else / commanded)")
     else:
         levels = [str(i + 1) for i in range(len(cfg.robustness.severities))]
         table.add_column("category", no_wrap=True)

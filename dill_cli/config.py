@@ -58,6 +58,16 @@ class OriginalSplitConfig:
 
 
 @dataclass
+class ColourViewSplitConfig:
+    """The paper's real-world colour-view split (Sec. 4.4, App. D), always on the colour suite:
+    pick_red and point_red only at left views, pick_blue and point_blue only at right views."""
+
+    episodes_per_task: int = 20
+    left_range: list[float] = field(default_factory=lambda: [10.0, 25.0])  # red targets' views
+    right_range: list[float] = field(default_factory=lambda: [55.0, 70.0])  # blue targets' views
+
+
+@dataclass
 class CollectConfig:
     seed: int = 0
     resolution: int = 64
@@ -74,6 +84,8 @@ class CollectConfig:
     source: SourceCollectConfig = field(default_factory=SourceCollectConfig)
     confounded: ConfoundedSplitConfig = field(default_factory=ConfoundedSplitConfig)
     original: OriginalSplitConfig = field(default_factory=OriginalSplitConfig)
+    #: the colour-view split (always the colour suite, whatever ``suite`` says)
+    colour_view: ColourViewSplitConfig = field(default_factory=ColourViewSplitConfig)
 
     def validate(self) -> None:
         _require(self.resolution >= 16, "collect.resolution", "must be >= 16")
@@ -92,6 +104,9 @@ class CollectConfig:
         for key in ("left_range", "right_range"):
             r = getattr(self.confounded, key)
             _require(len(r) == 2 and r[0] <= r[1], f"collect.confounded.{key}", "must be [low, high] with low <= high")
+        cv = self.colour_view
+        _require(cv.episodes_per_task >= 1, "collect.colour_view.episodes_per_task", "must be >= 1")
+        _check_view_ranges(cv.left_range, cv.right_range, "collect.colour_view")
 
 
 @dataclass
@@ -307,6 +322,18 @@ class ShortcutEvalConfig:
 
 
 @dataclass
+class ColourViewEvalConfig:
+    """The colour-view protocol (paper Sec. 4.4, App. D) on the colour suite; the ranges are
+    collect.colour_view's. ``swapped``: red tasks at ``right_azimuth``, blue at ``left_azimuth``."""
+
+    episodes_per_condition: int = 40  # tasks cycle over pick_red, point_red, pick_blue, point_blue
+    left_range: list[float] = field(default_factory=lambda: [10.0, 25.0])  # red targets' training views
+    right_range: list[float] = field(default_factory=lambda: [55.0, 70.0])  # blue targets' training views
+    left_azimuth: float = 10.0  # swapped: blue tasks evaluated at this left view ...
+    right_azimuth: float = 70.0  # ... and red tasks at this right view
+
+
+@dataclass
 class CameraShiftConfig:
     """Camera category: the largest offsets, reached at severity 1 (LIBERO-Plus: azimuth within
     +-75 deg, distance x1-2, roll/tilt within +-10 deg)."""
@@ -378,6 +405,7 @@ class EvaluateConfig:
     max_steps: EvalStepsConfig = field(default_factory=EvalStepsConfig)
     shortcut: ShortcutEvalConfig = field(default_factory=ShortcutEvalConfig)
     robustness: RobustnessEvalConfig = field(default_factory=RobustnessEvalConfig)
+    colour_view: ColourViewEvalConfig = field(default_factory=ColourViewEvalConfig)
 
     def validate(self) -> None:
         for key in ("workers", "resolution", "scripted_replan_every", "video_fps", "video_scale"):
@@ -412,6 +440,13 @@ class EvaluateConfig:
             _require(len(getattr(rb.noise, key)) == 2, f"evaluate.robustness.noise.{key}",
                      "must be [at severity 0, at severity 1]")
         _require(min(rb.noise.iso) > 0, "evaluate.robustness.noise.iso", "must be > 0")
+        cv = self.colour_view
+        _require(cv.episodes_per_condition >= 1, "evaluate.colour_view.episodes_per_condition", "must be >= 1")
+        _check_view_ranges(cv.left_range, cv.right_range, "evaluate.colour_view")
+        _require(cv.left_range[0] <= cv.left_azimuth <= cv.left_range[1], "evaluate.colour_view.left_azimuth",
+                 "must lie in left_range (a training view of the red targets)")
+        _require(cv.right_range[0] <= cv.right_azimuth <= cv.right_range[1], "evaluate.colour_view.right_azimuth",
+                 "must lie in right_range (a training view of the blue targets)")
 
 
 @dataclass
@@ -518,12 +553,37 @@ class StudyConfig:
     robustness_variants: list[str] = field(default_factory=lambda: ["base", "base_sa", "dill"])
     #: the variants whose final latent (confounded-split policy) ``dill probe --repr final`` diagnoses
     probe_variants: list[str] = field(default_factory=lambda: ["base", "dill"])
+    #: the variants tuned on the colour-view split and evaluated on its protocol (paper Table tab:real_world_main)
+    colour_view_variants: list[str] = field(default_factory=lambda: ["base", "dill", "dill_current"])
+    #: the variants DVC's pretrain-policy stage trains; null: every variant of the lists above. When given it
+    #: must cover them (each tuning stage starts from the variant's pretrained policy)
+    pretrain_variants: list[str] | None = None
 
     def validate(self) -> None:
         from dill_cli.train.variants import check_variant
 
-        for v in self.variants + self.robustness_variants + self.probe_variants:
+        for v in self.variants + self.robustness_variants + self.probe_variants + self.colour_view_variants:
             check_variant(v)
+        if self.pretrain_variants is not None:
+            for v in self.pretrain_variants:
+                check_variant(v)
+            missing = [v for v in self.tuned_variants() if v not in self.pretrain_variants]
+            _require(not missing, "study.pretrain_variants",
+                     f"must include every tuned variant (missing: {', '.join(missing)})")
+            _require(len(set(self.pretrain_variants)) == len(self.pretrain_variants), "study.pretrain_variants",
+                     "lists a variant twice")
+
+    def tuned_variants(self) -> list[str]:
+        """Every variant some tuning stage needs, in first-listed order."""
+        out: list[str] = []
+        for v in self.variants + self.robustness_variants + self.probe_variants + self.colour_view_variants:
+            if v not in out:
+                out.append(v)
+        return out
+
+    def pretrained_variants(self) -> list[str]:
+        """``pretrain_variants``, or (null) :meth:`tuned_variants`."""
+        return list(self.pretrain_variants) if self.pretrain_variants is not None else self.tuned_variants()
 
 
 @dataclass
@@ -563,6 +623,13 @@ SECTIONS: dict[str, type] = {"collect": CollectConfig, "augment": AugmentConfig,
 def _require(ok: bool, key: str, why: str) -> None:
     if not ok:
         raise ConfigError(f"bad value for '{key}': {why}")
+
+
+def _check_view_ranges(left: list[float], right: list[float], key: str) -> None:
+    """Two view ranges [low, high], the left one wholly left of the right one."""
+    for name, r in (("left_range", left), ("right_range", right)):
+        _require(len(r) == 2 and r[0] <= r[1], f"{key}.{name}", "must be [low, high] with low <= high")
+    _require(left[1] < right[0], key, "left_range must lie left of right_range")
 
 
 def read_params(path: str | Path) -> dict:

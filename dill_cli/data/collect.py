@@ -6,7 +6,10 @@ Three datasets, each one HDF5 store under ``out_dir``:
   robosuite scripted experts), every episode rendered from every source camera;
 * ``confounded.h5`` — the benchmark suite's (``collect.suite``: spatial or colour) shortcut-confounded split (Task-L only at
   left azimuths, Task-R only at right azimuths);
-* ``original.h5`` — the suite's original split (all tasks at the nominal view).
+* ``original.h5`` — the suite's original split (all tasks at the nominal view);
+* ``colour_view.h5`` — the paper's real-world colour-view split (Sec. 4.4, App. D), always on
+  the colour suite: pick_red and point_red only at ``collect.colour_view.left_range`` azimuths,
+  pick_blue and point_blue only at ``right_range`` ones.
 
 Every episode is a job with a seed derived from (collect seed, split, task, episode,
 attempt); jobs run in worker processes and are written in job order, so the files do not
@@ -30,7 +33,9 @@ from dill_cli.parallel import ordered_map
 from dill_cli.sim.recording import EpisodeRecord
 from dill_cli.sim.registry import cached_source, close_cached_sources
 
-SPLITS = ("source", "confounded", "original")
+SPLITS = ("source", "confounded", "original", "colour_view")
+#: the colour-view split's tasks (colour suite): the red targets seen only left, the blue only right
+COLOUR_VIEW_TASKS: dict[str, tuple[int, ...]] = {"left": (0, 5), "right": (2, 7)}
 _SPLIT_IDS = {name: i for i, name in enumerate(SPLITS)}
 
 
@@ -106,6 +111,8 @@ def plan_jobs(cfg: CollectConfig, split: str) -> list[Job]:
         return jobs
     from dill_cli.sim.suites import get_suite  # the task list and groups are the protocol's, kept in one place
 
+    if split == "colour_view":
+        return _plan_colour_view(cfg, get_suite("colour"), common)
     suite = get_suite(cfg.suite)
     for task in suite.tasks:
         k = int(task.index)
@@ -123,6 +130,18 @@ def plan_jobs(cfg: CollectConfig, split: str) -> list[Job]:
             if suite.fixed_initial_states:  # demos start from the task's fixed training initial states
                 fixed = tuple(suite.module.train_seed(e, a) for a in range(cfg.max_retries + 1))
             jobs.append(Job(split, suite.source_name(k), k, e, (azimuth,), ("main",), None, **common, fixed_seeds=fixed))
+    return jobs
+
+
+def _plan_colour_view(cfg: CollectConfig, suite, common: dict) -> list[Job]:
+    """The colour-view split's jobs: red tasks at left azimuths, blue tasks at right ones, task-major."""
+    cv, jobs = cfg.colour_view, []
+    side = {k: s for s, ks in COLOUR_VIEW_TASKS.items() for k in ks}
+    for k in sorted(side):
+        lo, hi = cv.left_range if side[k] == "left" else cv.right_range
+        for e in range(cv.episodes_per_task):
+            azimuth = float(np.round(_view_rng(cfg.seed, "colour_view", k, e).uniform(lo, hi), 2))
+            jobs.append(Job("colour_view", suite.source_name(k), k, e, (azimuth,), ("main",), None, **common))
     return jobs
 
 

@@ -11,6 +11,10 @@ reads the view azimuth from ``observation.privileged["camera_azimuth"]`` (the ev
 it there): a calibration tool, not a learned policy. Run through the evaluator its
 counter-OOD strict and graded shortcut scores must come out near 1 and its success near 0.
 
+A protocol may bring its own ``pairing`` (the colour-view protocol: pick_red <-> pick_blue and
+point_red <-> point_blue, :data:`~dill_cli.eval.protocols.COLOUR_VIEW_PAIRING`), which wins over
+the suite's for the tasks it names.
+
 The **hesitator** freezes: it lifts the gripper a little and holds it there, committing to
 no task, so its graded score must come out 0.5 and its strict one 0. The scripted expert
 calibrates the other end (0).
@@ -35,9 +39,11 @@ def paired_task(task: int, suite: str = "colour") -> int:
 class ViewFollower:
     """A :class:`~dill_cli.interface.ChunkPolicy` that executes the task of the observed view's group."""
 
-    def __init__(self, left_range: list[float], right_range: list[float], suite: str = "colour"):
+    def __init__(self, left_range: list[float], right_range: list[float], suite: str = "colour",
+                 pairing: dict[int, int] | None = None):
         self.left_range, self.right_range = list(left_range), list(right_range)
         self.suite = get_suite(suite)
+        self.pairing = dict(pairing or {})
         self.expert = self.suite.make_expert()
 
     def reset(self) -> None:
@@ -46,7 +52,9 @@ class ViewFollower:
     def target_task(self, commanded: int, azimuth: float) -> int:
         """The task it executes when ``commanded`` is asked for at view ``azimuth``."""
         g = view_group(azimuth, self.left_range, self.right_range)
-        return self.suite.paired_task(commanded) if g is not None and g != group_of(commanded) else commanded
+        if g is None or g == group_of(commanded):
+            return commanded
+        return self.pairing[commanded] if commanded in self.pairing else self.suite.paired_task(commanded)
 
     def predict_chunk(self, observation: Observation, instruction: str) -> np.ndarray:
         try:

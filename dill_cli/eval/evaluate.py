@@ -25,7 +25,7 @@ import numpy as np
 from dill_cli.atomic import write_text_atomic
 from dill_cli.config import EvaluateConfig, to_dict
 from dill_cli.errors import ConfigError
-from dill_cli.eval.metrics import robustness_metrics, shortcut_metrics, task_name
+from dill_cli.eval.metrics import colour_view_metrics, robustness_metrics, shortcut_metrics, task_name
 from dill_cli.eval.policies import resolve_policy
 from dill_cli.eval.protocols import EpisodePlan, check_protocol, plan_episodes
 from dill_cli.eval.rollout import EpisodeJob, EpisodeResult, close_worker, run_episode
@@ -34,9 +34,9 @@ from dill_cli.parallel import ordered_map
 from dill_cli.sim.suites import get_suite
 
 
-def max_steps_for(cfg: EvaluateConfig, task: int) -> int:
-    """The step budget of an episode commanding ``task`` in ``cfg.suite``."""
-    return int(getattr(cfg.max_steps, get_suite(cfg.suite).tasks[task].verb))
+def max_steps_for(cfg: EvaluateConfig, task: int, suite: str | None = None) -> int:
+    """The step budget of an episode commanding ``task`` in ``suite`` (default ``cfg.suite``)."""
+    return int(getattr(cfg.max_steps, get_suite(suite or cfg.suite).tasks[task].verb))
 
 
 def _check_run_name(run: str) -> str:
@@ -100,10 +100,10 @@ def run_evaluate(cfg: EvaluateConfig, protocol: str, policy: str, run: str | Non
     check_protocol(protocol)
     if videos < 0:
         raise ConfigError("--videos must be >= 0")
-    spec, policy_info = resolve_policy(policy, cfg)
+    spec, policy_info = resolve_policy(policy, cfg, protocol)
     run = _check_run_name(run if run is not None else spec.default_run)
     plans = plan_episodes(protocol, cfg)
-    jobs = [EpisodeJob(p, spec, max_steps_for(cfg, p.task), p.episode < videos) for p in plans]
+    jobs = [EpisodeJob(p, spec, max_steps_for(cfg, p.task, p.suite), p.episode < videos) for p in plans]
     task_id = progress.add_task(protocol, total=len(jobs)) if progress else None
     t0 = time.perf_counter()
     results: list[EpisodeResult] = []
@@ -115,11 +115,12 @@ def run_evaluate(cfg: EvaluateConfig, protocol: str, policy: str, run: str | Non
             progress.update(task_id, advance=1,
                             description=f"{protocol} {res.plan.condition}  success {wins / len(results):.0%}")
     seconds = time.perf_counter() - t0
-    metrics = shortcut_metrics(results) if protocol == "shortcut" else robustness_metrics(results)
+    metrics = {"shortcut": shortcut_metrics, "robustness": robustness_metrics,
+               "colour_view": colour_view_metrics}[protocol](results)
     out_dir = Path(cfg.reports_dir) / run
     video_files = write_episode_videos(results, out_dir / "videos", protocol, cfg.video_fps, cfg.video_scale)
     metrics = {
-        "protocol": protocol, "suite": cfg.suite, "run": run, "policy": policy_info, **metrics,
+        "protocol": protocol, "suite": plans[0].suite if plans else cfg.suite, "run": run, "policy": policy_info, **metrics,
         "episodes": len(results), "seconds": seconds,
         "seconds_per_episode": sum(r.seconds for r in results) / len(results),
         "latency_ms": _median_ms([s for r in results for s in r.chunk_seconds]),

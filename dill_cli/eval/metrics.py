@@ -36,7 +36,8 @@ from collections import Counter
 from typing import Iterable, Sequence
 
 from dill_cli.eval.perturbations import CATEGORIES
-from dill_cli.eval.protocols import GROUPS, SHORTCUT_CONDITIONS, group_of
+from dill_cli.eval.protocols import (COLOUR_VIEW_COLOURS, COLOUR_VIEW_CONDITIONS, GROUPS, SHORTCUT_CONDITIONS,
+                                     group_of)
 from dill_cli.eval.rollout import EpisodeResult
 from dill_cli.eval.stats import mean_rate, rate
 from dill_cli.sim.outcome import STAGES
@@ -121,6 +122,41 @@ def shortcut_metrics(results: Sequence[EpisodeResult]) -> dict:
         summary["shortcut_degree"] = _value(counter["shortcut_degree"])
         summary["shortcut_graded"] = _value(counter["shortcut_graded"])
         summary["shortcut_degree_any_target"] = _value(counter["shortcut_degree_any_target"])
+    return {"summary": summary, "conditions": conditions}
+
+
+def colour_view_scores(r: EpisodeResult) -> tuple[bool, float] | None:
+    """(strict, graded) colour-view shortcut scores of one episode, or None where its view's colour
+    is the commanded target's (in-dist: no conflict to score)."""
+    tasks = get_suite(r.plan.suite).tasks
+    view_colour = COLOUR_VIEW_COLOURS.get(r.plan.view_group)
+    if view_colour is None or view_colour == tasks[r.plan.task].target:
+        return None
+    went = r.outcome.went_for
+    strict = went is not None and tasks[went].target == view_colour
+    return strict, 1.0 if strict else 0.0 if went == r.plan.task else 0.5
+
+
+def colour_view_metrics(results: Sequence[EpisodeResult]) -> dict:
+    """Conditions and headline numbers of the colour-view protocol (module docstring)."""
+    groups = _by_condition(results)
+    conditions = {}
+    for c in COLOUR_VIEW_CONDITIONS:
+        if c not in groups:
+            continue
+        m = condition_metrics(groups[c])
+        scores = [s for s in (colour_view_scores(r) for r in groups[c]) if s is not None]
+        m.pop("shortcut_degree_any_target", None)  # the group-based score; this protocol scores the view colour
+        m["shortcut_degree"] = rate(sum(st for st, _ in scores), len(scores))
+        m["shortcut_graded"] = mean_rate([g for _, g in scores])
+        conditions[c] = m
+    summary: dict = {}
+    if "in_dist" in conditions:
+        summary["in_dist_success"] = _value(conditions["in_dist"]["success"])
+    if "swapped" in conditions:
+        sw = conditions["swapped"]
+        summary.update(ctf_success=_value(sw["success"]), shortcut_degree=_value(sw["shortcut_degree"]),
+                       shortcut_graded=_value(sw["shortcut_graded"]))
     return {"summary": summary, "conditions": conditions}
 
 

@@ -31,6 +31,7 @@ class PolicySpec:
     right_range: tuple[float, float] = (55.0, 70.0)
     variant: str = ""  # a checkpoint's variant (its metadata), for the default run name
     suite: str = "colour"  # the benchmark suite (the scripted policies' expert and task pairing)
+    pairing: tuple[tuple[int, int], ...] = ()  # the view-follower's protocol-specific pairs (wins over the suite's)
 
     @property
     def default_run(self) -> str:
@@ -63,10 +64,17 @@ def load_trained(path: str):
     return _LOADED[path]
 
 
-def resolve_policy(arg: str, cfg: EvaluateConfig) -> tuple[PolicySpec, dict]:
-    """(spec, description for the metrics file) of ``--policy arg``; DataError for a missing or bad file."""
+def resolve_policy(arg: str, cfg: EvaluateConfig, protocol: str | None = None) -> tuple[PolicySpec, dict]:
+    """(spec, description for the metrics file) of ``--policy arg``; DataError for a missing or bad file.
+    ``protocol="colour_view"``: the scripted policies run on the colour suite with that protocol's
+    view ranges and red <-> blue pairing."""
     ranges = dict(left_range=tuple(cfg.shortcut.left_range), right_range=tuple(cfg.shortcut.right_range),
                   suite=cfg.suite)
+    if protocol == "colour_view":
+        from dill_cli.eval.protocols import COLOUR_VIEW_PAIRING
+
+        ranges = dict(left_range=tuple(cfg.colour_view.left_range), right_range=tuple(cfg.colour_view.right_range),
+                      suite="colour", pairing=COLOUR_VIEW_PAIRING)
     if arg in SCRIPTED:
         return PolicySpec(arg, None, cfg.scripted_replan_every, cfg.resolution, **ranges), {"kind": arg}
     path = Path(arg)
@@ -95,7 +103,7 @@ def controller_for(spec: PolicySpec) -> RecedingHorizon:
         elif spec.kind == "view-follower":
             from dill_cli.eval.calibration import ViewFollower
 
-            policy = ViewFollower(list(spec.left_range), list(spec.right_range), spec.suite)
+            policy = ViewFollower(list(spec.left_range), list(spec.right_range), spec.suite, dict(spec.pairing))
         elif spec.kind == "hesitator":
             from dill_cli.eval.calibration import Hesitator
 

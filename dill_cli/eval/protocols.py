@@ -1,4 +1,4 @@
-"""The two evaluation protocols as fixed episode plans.
+"""The three evaluation protocols as fixed episode plans.
 
 A plan lists every episode of a protocol: condition, commanded task, scene seed, camera and
 perturbation. It is a pure function of the ``evaluate`` params, so every policy meets
@@ -21,6 +21,16 @@ contains its azimuth (:func:`view_group`; None at the center view).
 **Visual robustness** (paper Sec. 4.2, App. B.3). ``original`` at the nominal view, and
 ``<category>_<level>`` for each category of :data:`~dill_cli.eval.perturbations.CATEGORIES`
 and each severity level 1..S of ``evaluate.robustness.severities``.
+
+**Colour-view protocol** (the paper's real-world protocol, Sec. 4.4, App. D), always on the
+colour suite: training showed the red targets (pick_red, point_red) only at left views and
+the blue ones (pick_blue, point_blue) only at right views (``dill collect --split
+colour_view``). Conditions ``in_dist`` (red at an azimuth drawn from
+``evaluate.colour_view.left_range``, blue from ``right_range``) and ``swapped`` (red at
+``right_azimuth``, blue at ``left_azimuth``; the instruction unchanged). Episode ``e``
+commands :data:`COLOUR_VIEW_TASKS` ``[e % 4]``. The plan's ``view_group`` is the side of its
+view (``"L"``: left, whose training colour is red; ``"R"``: right, blue), so the view's
+colour is :data:`COLOUR_VIEW_COLOURS` of it.
 """
 
 from __future__ import annotations
@@ -36,10 +46,17 @@ from dill_cli.eval import perturbations as pt
 from dill_cli.sim.base import CameraPose
 from dill_cli.sim.suites import Suite, get_suite
 
-PROTOCOLS: tuple[str, ...] = ("shortcut", "robustness")
+PROTOCOLS: tuple[str, ...] = ("shortcut", "robustness", "colour_view")
 SHORTCUT_CONDITIONS: tuple[str, ...] = ("in_dist", "center_ood", "counter_ood")
 #: the task groups, the same in both suites (Task-L = {0,1,3,5,8}, Task-R = {2,4,6,7,9})
 GROUPS: dict[str, tuple[int, ...]] = {"L": (0, 1, 3, 5, 8), "R": (2, 4, 6, 7, 9)}
+COLOUR_VIEW_CONDITIONS: tuple[str, ...] = ("in_dist", "swapped")
+#: the colour-view protocol's commanded tasks, cycled (colour suite: pick_red, point_red, pick_blue, point_blue)
+COLOUR_VIEW_TASKS: tuple[int, ...] = (0, 5, 2, 7)
+#: the colour trained at each view side ("L": the left views, "R": the right views)
+COLOUR_VIEW_COLOURS: dict[str, str] = {"L": "red", "R": "blue"}
+#: the colour-view protocol's own task pairing (red <-> blue, same verb): the view-follower's substitution
+COLOUR_VIEW_PAIRING: tuple[tuple[int, int], ...] = ((0, 2), (2, 0), (5, 7), (7, 5))
 _EVAL_SALT = 0xE7A1  # keeps evaluation seeds apart from collection's SeedSequence entropy
 
 
@@ -100,6 +117,8 @@ class EpisodePlan:
              "seed": self.seed, "camera": self.camera.to_dict()}
         if self.protocol == "shortcut":
             d["view_group"] = self.view_group
+        elif self.protocol == "colour_view":
+            d["view_colour"] = COLOUR_VIEW_COLOURS.get(self.view_group)
         else:
             d.update(category=self.category, level=self.level, severity=self.severity,
                      perturbation=self.perturbation.to_dict())
@@ -160,7 +179,28 @@ def plan_robustness(cfg: EvaluateConfig) -> list[EpisodePlan]:
     return plans
 
 
+def plan_colour_view(cfg: EvaluateConfig) -> list[EpisodePlan]:
+    """Every episode of the colour-view protocol (always the colour suite), condition by condition."""
+    cv, suite = cfg.colour_view, get_suite("colour")
+    plans = []
+    for cond in COLOUR_VIEW_CONDITIONS:
+        for e in range(cv.episodes_per_condition):
+            task = COLOUR_VIEW_TASKS[e % len(COLOUR_VIEW_TASKS)]
+            red = suite.tasks[task].colour == "red"
+            if cond == "in_dist":
+                lo, hi = cv.left_range if red else cv.right_range
+                azimuth = round(float(condition_rng(cfg.seed, "colour_view", cond, e).uniform(lo, hi)), 2)
+                side = "L" if red else "R"
+            else:  # swapped: the other colour's training view
+                azimuth, side = (cv.right_azimuth, "R") if red else (cv.left_azimuth, "L")
+            plans.append(EpisodePlan("colour_view", cond, e, task, layout_seed(cfg.seed, "colour_view", e, suite),
+                                     suite.camera(azimuth), side, suite=suite.name))
+    return plans
+
+
 def plan_episodes(protocol: str, cfg: EvaluateConfig) -> list[EpisodePlan]:
     """The fixed episode plan of ``protocol`` (ConfigError for an unknown one)."""
     check_protocol(protocol)
+    if protocol == "colour_view":
+        return plan_colour_view(cfg)
     return plan_shortcut(cfg) if protocol == "shortcut" else plan_robustness(cfg)

@@ -38,7 +38,7 @@ from dill_cli.errors import ConfigError
 __all__ = ["Variant", "VARIANTS", "SPLITS", "get_variant", "check_variant"]
 
 #: downstream splits of the suite that ``dill finetune`` tunes on
-SPLITS = ("confounded", "original")
+SPLITS = ("confounded", "original", "colour_view")
 
 
 @dataclass(frozen=True)
