@@ -1,6 +1,6 @@
 stages:
   collect:
-    foreach: [source, confounded, original]
+    foreach: [source, confounded, original, colour_view]
     do:
       cmd: dill collect --split ${item}
       deps:
@@ -106,8 +106,8 @@ stages:
     metrics:
       - reports/encoder_entangled/metrics.json:
           cache: false
-  pretrain-policy:
-    foreach: ${study.variants}
+  pretrain-policy:        # every variant some tuning stage starts from (study.pretrain_variants)
+    foreach: ${study.pretrain_variants}
     do:
       cmd: dill pretrain-policy --variant ${item}
       deps:
@@ -180,6 +180,30 @@ stages:
       plots:
         - reports/policy/${item}/original_loss.png:
             cache: false
+  finetune-colour-view:   # colour-view protocol (paper Sec. 4.4): the variants of study.colour_view_variants
+    foreach: ${study.colour_view_variants}
+    do:
+      cmd: dill finetune --variant ${item} --split colour_view
+      deps:
+        - data/colour_view.h5
+        - data/policy/${item}/pretrain/policy.pt
+        - data/encoder/encoder.pt
+        - data/encoder_entangled/encoder.pt
+        - dill_cli/losses.py
+        - dill_cli/models
+        - dill_cli/train
+        - dill_cli/data/policy_data.py
+      params:
+        - policy
+        - finetune
+      outs:
+        - data/policy/${item}/colour_view/policy.pt
+      metrics:
+        - reports/policy/${item}/colour_view.json:
+            cache: false
+      plots:
+        - reports/policy/${item}/colour_view_loss.png:
+            cache: false
   evaluate-shortcut:      # closed-loop shortcut diagnostic of every variant tuned on the confounded split
     foreach: ${study.variants}
     do:
@@ -211,6 +235,21 @@ stages:
         - evaluate.robustness
       metrics:
         - reports/eval/${item}/robustness.json:
+            cache: false
+  evaluate-colour-view:   # swapped colour-view pairing of the variants tuned on the colour-view split
+    foreach: ${study.colour_view_variants}
+    do:
+      cmd: dill evaluate --protocol colour_view --policy data/policy/${item}/colour_view/policy.pt --run ${item}_colour_view
+      deps:
+        - data/policy/${item}/colour_view/policy.pt
+        - dill_cli/eval
+        - dill_cli/sim
+      params:
+        - evaluate.seed
+        - evaluate.max_steps
+        - evaluate.colour_view
+      metrics:
+        - reports/eval/${item}_colour_view/colour_view.json:
             cache: false
   report:                 # reports/results.md and figures: every table beside the paper's numbers
     cmd: dill report
