@@ -19,8 +19,8 @@ import pytest
 from conftest import SMOKE, run_dill
 from dill_cli.config import ReportConfig, StudyConfig, load_section, to_dict
 from dill_cli.errors import ConfigError
-from dill_cli.eval.metrics import robustness_metrics, shortcut_metrics
-from dill_cli.eval.protocols import GROUPS, plan_robustness, plan_shortcut
+from dill_cli.eval.metrics import colour_view_metrics, robustness_metrics, shortcut_metrics
+from dill_cli.eval.protocols import COLOUR_VIEW_PAIRING, GROUPS, plan_colour_view, plan_robustness, plan_shortcut
 from dill_cli.eval.rollout import EpisodeResult
 from dill_cli.eval.stats import rate
 from dill_cli.report import paper
@@ -35,6 +35,8 @@ SHORTCUT = {"base": ((7, 2, 0), 7), "base_sa": ((8, 1, 0), 6), "entangled_la": (
             "dill_wo_ch": ((6, 4, 4), 1), "dill_wo_la": ((5, 6, 6), 0), "dill": ((7, 6, 6), 1)}
 # per variant: successes of ROB_EPISODES in original, camera, light, bg, noise
 ROBUST = {"base_sa": (8, 4, 6, 5, 1), "dill": (8, 7, 7, 7, 5)}
+# per variant: (in-dist, swapped) successes and swapped episodes that went for the view colour's cube, of EPISODES
+COLOUR_VIEW = {"base": ((9, 3), 5), "dill": ((9, 8), 0), "dill_current": ((8, 8), 1)}
 # per variant: train_seconds of the confounded tuning (target_seconds 5 each)
 TUNE = {"base": 40.0, "dill": 52.0}
 
@@ -42,7 +44,8 @@ TUNE = {"base": 40.0, "dill": 52.0}
 def _eval_cfg(tmp_path):
     return load_section("evaluate", SMOKE, [f"evaluate.reports_dir={tmp_path}",
                                             f"evaluate.shortcut.episodes_per_condition={EPISODES}",
-                                            f"evaluate.robustness.episodes_per_condition={ROB_EPISODES}"])
+                                            f"evaluate.robustness.episodes_per_condition={ROB_EPISODES}",
+                                            f"evaluate.colour_view.episodes_per_condition={EPISODES}"])
 
 
 def _write(path: Path, data: dict) -> None:
@@ -69,6 +72,19 @@ def shortcut_results(cfg, successes: tuple[int, int, int], shortcuts: int) -> li
             executed = GROUPS[p.view_group][0]
         else:
             executed = None
+        out.append(EpisodeResult(p, executed, steps=10, seconds=0.5))
+    return out
+
+
+def colour_view_results(cfg, successes: tuple[int, int], shortcuts: int) -> list[EpisodeResult]:
+    """Episode results of the real colour-view plan: the first k episodes of each condition succeed, then
+    (swapped) ``shortcuts`` episodes do the view colour's task of the same verb, the rest nothing."""
+    ks, pairs = dict(zip(("in_dist", "swapped"), successes)), dict(COLOUR_VIEW_PAIRING)
+    out = []
+    for p in plan_colour_view(cfg):
+        k = ks[p.condition]
+        executed = (p.task if p.episode < k else pairs[p.task]
+                    if p.condition == "swapped" and p.episode < k + shortcuts else None)
         out.append(EpisodeResult(p, executed, steps=10, seconds=0.5))
     return out
 
@@ -132,6 +148,10 @@ def build_tree(root: Path, study: StudyConfig) -> Path:
         _write(root / "eval" / v / "robustness.json",
                _eval_file(cfg, "robustness", v, robustness_metrics(res), len(res)))
         _write(root / "policy" / v / "original.json", _policy_file(v, "original", 20.0, 4.0))
+    for v in study.colour_view_variants:  # DVC's run name: <variant>_colour_view
+        res = colour_view_results(cfg, *COLOUR_VIEW.get(v, ((5, 5), 0)))
+        _write(root / "eval" / f"{v}_colour_view" / "colour_view.json",
+               _eval_file(cfg, "colour_view", f"{v}_colour_view", colour_view_metrics(res), len(res)))
     for v in set(study.variants) | set(study.robustness_variants):
         _write(root / "policy" / v / "pretrain.json", _policy_file(v, "pretrain", 60.0, 10.0))
     for split, secs in (("source", 543.6), ("confounded", 118.2), ("original", 140.0)):
@@ -227,6 +247,40 @@ def test_shortcut_tables_show_our_rates_with_intervals_beside_the_papers(full):
     cur = _cells(_row(md, "DILL-Current", "## Ablation"))
     assert cur[1] == "50% [24, 76]" and cur[2] == "—"  # ours, and no paper row
     assert "tab:real_world_main" in md and "83.3%" in md
+
+
+def test_colour_view_table_beside_the_real_world_numbers(full):
+    _, r = full
+    md = r["markdown"]
+    assert "## Colour-view shortcut protocol (paper Table `tab:real_world_main`)" in md
+    base = _cells(_row(md, "Base VLA", "## Colour-view"))
+    ctf, sd = rate(3, EPISODES), rate(5, EPISODES)
+    assert base[1] == f"30% [{100 * ctf['low']:.0f}, {100 * ctf['high']:.0f}]" and base[2] == "29.7%"
+    assert base[3] == f"50% [{100 * sd['low']:.0f}, {100 * sd['high']:.0f}]" and base[5] == "47.2%"
+    assert base[4].startswith("60% [")  # graded: 5 view colour (1), 3 followed (0), 2 nothing (0.5) -> 0.6
+    assert base[6].startswith("90% [") and base[7] == "20%"
+    dill = _cells(_row(md, "DILL", "## Colour-view"))
+    assert dill[1].startswith("80% [") and dill[2] == "80.2%" and dill[3].startswith("0% [") and dill[5] == "0.0%"
+    cur = _cells(_row(md, "DILL-Current", "## Colour-view"))
+    assert cur[2] == "83.3%" and cur[3].startswith("10% [")
+
+
+def test_colour_view_table_missing_input_names_the_stage(tmp_path):
+    study = StudyConfig(variants=["dill"], robustness_variants=["dill"], probe_variants=["dill"],
+                        colour_view_variants=["base", "dill"])
+    reports = build_tree(tmp_path / "reports", study)
+    (reports / "eval" / "dill_colour_view" / "colour_view.json").rename(reports / "eval" / "dill" / "colour_view.json")
+    (reports / "eval" / "base_colour_view" / "colour_view.json").unlink()
+    r = run_report(_cfg(tmp_path, reports), study)
+    md = r["markdown"]
+    section = md[md.index("## Colour-view"):md.index("## Latent")]
+    assert _cells(_row(section, "Base VLA"))[1:3] == ["—", "29.7%"]
+    assert _cells(_row(section, "DILL"))[1].startswith("80% [")  # eval/dill/colour_view.json (--run dill): accepted
+    assert _cells(_row(section, "DILL-Current"))[1:3] == ["—", "83.3%"]
+    assert "not in `study.colour_view_variants`, so not run: DILL-Current" in section
+    assert "evaluate-colour-view@base" in section and "--run base_colour_view" in section
+    missing = [w for w in r["warnings"] if "colour_view.json`" in w]
+    assert len(missing) == 1 and "eval/base_colour_view/colour_view.json` is missing" in missing[0]
 
 
 def test_verb_outcomes_tell_a_clumsy_grasp_from_another_cube():

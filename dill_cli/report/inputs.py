@@ -11,6 +11,7 @@ Layout under ``report.reports_dir`` (the stages' defaults):
 | ``probe/final_<variant>.json`` | ``dill probe --repr final ... --run <variant>`` (DVC); ``final_<variant>_<split>.json`` (the default run name) is accepted too |
 | ``policy/<variant>/{pretrain,confounded,original}.json`` | ``dill pretrain-policy`` / ``dill finetune`` |
 | ``eval/<variant>/{shortcut,robustness}.json`` | ``dill evaluate ... --run <variant>`` (DVC); ``eval/<variant>_<split>/`` (the default run name) is accepted too |
+| ``eval/<variant>_colour_view/colour_view.json`` | ``dill evaluate --protocol colour_view ... --run <variant>_colour_view`` (DVC; also the default run name); ``eval/<variant>/colour_view.json`` is accepted too |
 | ``costs.json`` | ``python benchmarks/bench_policy_cost.py --json reports/costs.json`` |
 
 A missing or unreadable file is not an error: the report shows "—" in its cells, names the
@@ -25,7 +26,7 @@ from pathlib import Path
 from typing import Any, Iterator
 
 #: protocol -> the split its policies are tuned on
-PROTOCOL_SPLIT = {"shortcut": "confounded", "robustness": "original"}
+PROTOCOL_SPLIT = {"shortcut": "confounded", "robustness": "original", "colour_view": "colour_view"}
 
 
 def dig(d: Any, *keys: Any) -> Any:
@@ -147,6 +148,10 @@ class Inputs:
 
     def evaluation(self, variant: str, protocol: str) -> dict | None:
         split = PROTOCOL_SPLIT[protocol]
+        if protocol == "colour_view":  # DVC's run name is the default one, <variant>_colour_view
+            return self.first([f"eval/{variant}_{split}/{protocol}.json", f"eval/{variant}/{protocol}.json"],
+                              f"run `dill evaluate --protocol {protocol} --policy data/policy/{variant}/{split}/"
+                              f"policy.pt --run {variant}_{split}` (DVC stage evaluate-colour-view@{variant})")
         return self.first([f"eval/{variant}/{protocol}.json", f"eval/{variant}_{split}/{protocol}.json"],
                           f"run `dill evaluate --protocol {protocol} --policy data/policy/{variant}/{split}/policy.pt "
                           f"--run {variant}` (DVC stage evaluate-{protocol}@{variant})")

@@ -83,13 +83,15 @@ def render(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, figs: list[tup
         "stage to run).",
         "",
         f"Study: shortcut variants `{', '.join(study.variants)}`; robustness variants "
-        f"`{', '.join(study.robustness_variants)}`; final-latent probes of `{', '.join(finals)}` "
+        f"`{', '.join(study.robustness_variants)}`; colour-view variants "
+        f"`{', '.join(getattr(study, 'colour_view_variants', []))}`; final-latent probes of `{', '.join(finals)}` "
         f"tuned on the {split} split.",
         "",
         tables.shortcut_figure_table(inputs, study.variants),
         tables.ablation_table(inputs, study.variants),
         tables.verb_outcome_table(inputs, study.variants),
         tables.robustness_tables(inputs, study.robustness_variants),
+        tables.colour_view_table(inputs, getattr(study, "colour_view_variants", [])),
     ]
     latent, hists = tables.latent_table(inputs, finals, split)
     parts += [latent,

@@ -300,6 +300,50 @@ def robustness_tables(inputs: Inputs, robustness_variants: Sequence[str]) -> str
     return section("Visual robustness (paper Table `tab:liberoplus_visual_only`)", intro, body, notes)
 
 
+# --- the colour-view protocol ---------------------------------------------------------------------
+def colour_view_numbers(m: dict | None) -> dict:
+    """Our rate dicts of one colour_view.json: CTF (swapped) success, strict and graded SD, in-dist success."""
+    return {"ctf": dig(m, "conditions", "swapped", "success"), "sd": dig(m, "conditions", "swapped", "shortcut_degree"),
+            "sd_graded": dig(m, "conditions", "swapped", "shortcut_graded"),
+            "in_dist": dig(m, "conditions", "in_dist", "success"),
+            "nothing": dig(m, "conditions", "swapped", "no_commitment")}
+
+
+def colour_view_table(inputs: Inputs, colour_view_variants: Sequence[str]) -> str:
+    ref = paper.REAL_WORLD
+    rows = []
+    with inputs.track() as notes:
+        for v in ordered_variants(colour_view_variants, ref["rows"]):
+            p = ref["rows"].get(v, {})
+            o = colour_view_numbers(inputs.evaluation(v, "colour_view")) if v in colour_view_variants else {}
+            rows.append([label(v), fmt_rate(o.get("ctf")), fmt_paper(p.get("ctf"), 1), fmt_rate(o.get("sd")),
+                         fmt_rate(o.get("sd_graded")), fmt_paper(p.get("sd"), 1), fmt_rate(o.get("in_dist")),
+                         fmt_rate(o.get("nothing"), interval=False)])
+    notes = list(notes)
+    skipped = [label(v) for v in ref["rows"] if v not in colour_view_variants]
+    if skipped:
+        notes.append(f"not in `study.colour_view_variants`, so not run: {', '.join(skipped)}")
+    for v in colour_view_variants:
+        if v not in ref["rows"]:
+            notes.append(f"{label(v)}: the paper's table has no such row")
+    notes.append("CTF: success of the commanded task with the colour-view pairing swapped (red targets at the right "
+                 "view, blue at the left; the instruction unchanged); SD strict: share of those episodes that went for "
+                 "(completed, lifted, grasped at or pointed at) a cube of the view's training colour; graded: 1 went "
+                 "for that cube, 0 went for the commanded task, 0.5 anything else (froze, hovered, another cube); "
+                 "swapped: nothing done = committed to no task")
+    notes.append("paper: a UR5e with cups (point) and dice (pick and place), 50 demonstrations per task; ours: the "
+                 "colour suite in simulation (pick / point at the red and blue cubes), so only the protocol is shared")
+    header = ["Model", "CTF success ↑ (ours)", "(paper)", "SD ↓ strict (ours)", "graded (ours)", "(paper)",
+              "In-dist success (ours)", "Swapped: nothing done (ours)"]
+    intro = (f"The paper's real-world shortcut protocol (Sec. 4.4, App. D) on the colour suite: training shows "
+             f"pick/point red only at left views (azimuth 10-25 deg) and pick/point blue only at right views "
+             f"(55-70 deg). Paper: `{ref['label']}` (shortcut-diagnosis columns). Ours: "
+             f"`eval/<variant>_colour_view/colour_view.json` of each variant tuned on the colour-view split, 95% "
+             f"Wilson intervals (graded: normal interval).")
+    return section(f"Colour-view shortcut protocol (paper Table `{ref['label']}`)", intro, md_table(header, rows),
+                   notes)
+
+
 # --- latent diagnostics ---------------------------------------------------------------------------
 def latent_table(inputs: Inputs, final_variants: Sequence[str], split: str) -> tuple[str, list[tuple[str, str]]]:
     """The similarity table, and (title, histogram path relative to reports_dir) of every row found."""
