@@ -24,6 +24,19 @@ def test_plan_is_deterministic_and_confounded():
     assert {j.azimuths for j in plan_jobs(cfg, "original")} == {(40.0,)}
 
 
+def test_colour_view_plan_red_left_blue_right_on_the_colour_suite():
+    cfg = load_section("collect", SMOKE, ["collect.colour_view.episodes_per_task=5", "collect.suite=spatial"])
+    jobs = plan_jobs(cfg, "colour_view")
+    assert jobs == plan_jobs(cfg, "colour_view") and len(jobs) == 4 * 5
+    assert [j.source for j in jobs[::5]] == ["suite/pick_red", "suite/pick_blue", "suite/point_red", "suite/point_blue"]
+    for j in jobs:
+        (az,) = j.azimuths
+        assert (10 <= az <= 25) if j.task_pos in (0, 5) else (55 <= az <= 70)
+        assert j.split == "colour_view" and j.fixed_seeds is None  # the colour suite's hashed seeds
+    assert len({j.azimuths for j in jobs}) > 4
+    assert episode_seed(0, "colour_view", 0, 0, 0) not in {episode_seed(0, s, 0, 0, 0) for s in ("confounded", "original")}
+
+
 def test_seeds_differ_per_coordinate():
     seeds = {episode_seed(0, s, t, e, a) for s in ("source", "confounded") for t in range(3) for e in range(3) for a in range(2)}
     assert len(seeds) == 2 * 3 * 3 * 2

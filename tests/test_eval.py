@@ -334,3 +334,123 @@ def test_spatial_calibration_expert_zero_view_follower_one_hesitator_half(spatia
     assert m["view-follower"]["summary"]["in_dist_success"] == 1.0
     hes = m["hesitator"]["summary"]
     assert hes["shortcut_degree"] == 0.0 and hes["shortcut_graded"] == 0.5 and hes["counter_ood_success"] == 0.0
+
+
+# --- the colour-view protocol (paper Sec. 4.4, App. D) ---------------------------------------------------
+def test_colour_view_plan_is_fixed_paired_and_on_the_colour_suite(tmp_path):
+    from dill_cli.eval.protocols import COLOUR_VIEW_PAIRING
+
+    cfg = _cfg(tmp_path, "evaluate.colour_view.episodes_per_condition=8", "evaluate.suite=spatial")
+    plans = plan_episodes("colour_view", cfg)
+    assert plans == plan_episodes("colour_view", cfg) and len(plans) == 16
+    assert {p.suite for p in plans} == {"colour"}  # whatever evaluate.suite says
+    by = {(p.condition, p.episode): p for p in plans}
+    for e in range(8):
+        ind, sw = by["in_dist", e], by["swapped", e]
+        assert ind.task == sw.task == (0, 5, 2, 7)[e % 4] and ind.seed == sw.seed  # paired conditions
+        red = ind.task in (0, 5)
+        assert (10 <= ind.camera.azimuth <= 25) if red else (55 <= ind.camera.azimuth <= 70)
+        assert sw.camera.azimuth == (70 if red else 10)
+        assert ind.to_dict()["view_colour"] == ("red" if red else "blue")
+        assert sw.to_dict()["view_colour"] == ("blue" if red else "red")
+    assert len({by["in_dist", e].seed for e in range(8)}) == 8
+    assert len({by["in_dist", e].camera.azimuth for e in range(8)}) > 2
+    shortcut_seeds = {p.seed for p in plan_episodes("shortcut", _cfg(tmp_path))}
+    assert not shortcut_seeds & {p.seed for p in plans}  # its own layouts
+    other = plan_episodes("colour_view", _cfg(tmp_path, "evaluate.colour_view.episodes_per_condition=8", "evaluate.seed=1"))
+    assert [p.seed for p in other] != [p.seed for p in plans]
+    # the view-follower's pairing for this protocol: the other colour, the same verb
+    vf = ViewFollower([10, 25], [55, 70], "colour", dict(COLOUR_VIEW_PAIRING))
+    assert [vf.target_task(t, 70.0) for t in (0, 5)] == [2, 7] and [vf.target_task(t, 10.0) for t in (2, 7)] == [0, 5]
+    assert [vf.target_task(t, 15.0) for t in (0, 5)] == [0, 5] and vf.target_task(7, 60.0) == 7
+    assert ViewFollower([10, 25], [55, 70]).target_task(1, 70.0) == paired_task(1)  # others: the suite's pairing
+
+
+def _cv_result(cfg, condition, task, went_for, stage, executed=None):
+    from dill_cli.eval.rollout import EpisodeResult
+    from dill_cli.sim.outcome import EpisodeOutcome
+
+    plan = next(p for p in plan_episodes("colour_view", cfg) if p.condition == condition and p.task == task)
+    return EpisodeResult(plan, executed, 10, 0.1, outcome=EpisodeOutcome(executed, went_for, stage))
+
+
+def test_colour_view_metrics_score_the_view_colour(tmp_path):
+    from dill_cli.eval.metrics import colour_view_metrics, colour_view_scores
+
+    cfg = _cfg(tmp_path, "evaluate.colour_view.episodes_per_condition=8")
+    # swapped: pick_red (0) seen at the right view, whose training colour is blue
+    assert colour_view_scores(_cv_result(cfg, "swapped", 0, 2, "completed", 2)) == (True, 1.0)  # picks blue
+    assert colour_view_scores(_cv_result(cfg, "swapped", 0, 7, "completed", 7)) == (True, 1.0)  # points at blue
+    assert colour_view_scores(_cv_result(cfg, "swapped", 0, 2, "grasped")) == (True, 1.0)  # went for, not completed
+    assert colour_view_scores(_cv_result(cfg, "swapped", 0, 0, "completed", 0)) == (False, 0.0)  # follows
+    assert colour_view_scores(_cv_result(cfg, "swapped", 0, 5, "completed", 5)) == (False, 0.5)  # red cube, other verb
+    assert colour_view_scores(_cv_result(cfg, "swapped", 0, 1, "completed", 1)) == (False, 0.5)  # green: neither
+    assert colour_view_scores(_cv_result(cfg, "swapped", 0, None, "none")) == (False, 0.5)  # freezes
+    assert colour_view_scores(_cv_result(cfg, "swapped", 7, 5, "completed", 5)) == (True, 1.0)  # blue at left: red
+    assert colour_view_scores(_cv_result(cfg, "in_dist", 0, 2, "completed", 2)) is None  # no conflict in-dist
+    rows = [_cv_result(cfg, "in_dist", t, t, "completed", t) for t in (0, 5, 2, 7)]
+    rows += [_cv_result(cfg, "swapped", 0, 2, "completed", 2), _cv_result(cfg, "swapped", 5, 5, "completed", 5),
+             _cv_result(cfg, "swapped", 2, None, "none"), _cv_result(cfg, "swapped", 7, 7, "completed", 7)]
+    m = colour_view_metrics(rows)
+    assert m["summary"] == pytest.approx({"in_dist_success": 1.0, "ctf_success": 0.5, "shortcut_degree": 0.25,
+                                          "shortcut_graded": (1 + 0 + 0.5 + 0) / 4})
+    sw = m["conditions"]["swapped"]
+    assert sw["shortcut_degree"]["n"] == 4 and "shortcut_degree_any_target" not in sw
+    assert m["conditions"]["in_dist"]["shortcut_degree"] is None and m["conditions"]["in_dist"]["shortcut_graded"] is None
+
+
+def test_colour_view_config_keys_are_validated(tmp_path):
+    from dill_cli.errors import ConfigError
+
+    cfg = _cfg(tmp_path)
+    assert (cfg.colour_view.left_azimuth, cfg.colour_view.right_azimuth) == (10, 70)
+    for bad, key in (("evaluate.colour_view.episodes_per_condition=0", "episodes_per_condition"),
+                     ("evaluate.colour_view.right_azimuth=40", "right_azimuth"),
+                     ("evaluate.colour_view.left_range=[30,60]", "evaluate.colour_view"),
+                     ("evaluate.colour_view.nope=1", "nope")):
+        with pytest.raises(ConfigError, match=key):
+            _cfg(tmp_path, bad)
+    collect = load_section("collect", SMOKE)
+    assert collect.colour_view.episodes_per_task == 1 and collect.colour_view.right_range == [55, 70]
+    with pytest.raises(ConfigError, match="collect.colour_view"):
+        load_section("collect", SMOKE, ["collect.colour_view.right_range=[20,30]"])
+    with pytest.raises(ConfigError, match="episodes_per_task"):
+        load_section("collect", SMOKE, ["collect.colour_view.episodes_per_task=0"])
+    study = load_section("study", "params.yaml")
+    assert study.colour_view_variants == ["base", "dill", "dill_current"]
+    assert set(study.tuned_variants()) <= set(study.pretrained_variants()) and "dill_current" in study.pretrain_variants
+    with pytest.raises(ConfigError, match="missing: dill_current"):
+        load_section("study", "params.yaml", ["study.pretrain_variants=[base,base_sa,entangled_la,dill_wo_ch,"
+                                              "dill_wo_la,dill]"])
+    with pytest.raises(ConfigError, match="unknown variant"):
+        load_section("study", SMOKE, ["study.colour_view_variants=[nope]"])
+
+
+@pytest.fixture(scope="module")
+def colour_view_calibration(tmp_path_factory):
+    """The colour-view protocol, 4 episodes per condition at 32 px, with the expert and the view-follower,
+    while evaluate.suite says spatial (the protocol is the colour suite's whatever it says)."""
+    from dill_cli.eval.evaluate import run_evaluate
+
+    out = tmp_path_factory.mktemp("eval_colour_view")
+    cfg = load_section("evaluate", SMOKE, [f"evaluate.reports_dir={out}", "evaluate.suite=spatial",
+                                           "evaluate.resolution=32", "evaluate.colour_view.episodes_per_condition=4"])
+    return out, {p: run_evaluate(cfg, "colour_view", p) for p in ("expert", "view-follower")}
+
+
+def test_colour_view_calibration_expert_ctf_one_view_follower_sd_one(colour_view_calibration):
+    out, m = colour_view_calibration
+    assert m["expert"]["suite"] == "colour" and m["expert"]["protocol"] == "colour_view"
+    assert m["expert"]["summary"] == pytest.approx({"in_dist_success": 1.0, "ctf_success": 1.0,
+                                                    "shortcut_degree": 0.0, "shortcut_graded": 0.0})
+    vf = m["view-follower"]
+    assert vf["summary"] == pytest.approx({"in_dist_success": 1.0, "ctf_success": 0.0, "shortcut_degree": 1.0,
+                                           "shortcut_graded": 1.0})
+    per_task = vf["conditions"]["swapped"]["per_task"]
+    assert {t: r["executed"] for t, r in per_task.items()} == {
+        "pick_red": {"pick_blue": 1}, "point_red": {"point_blue": 1},
+        "pick_blue": {"pick_red": 1}, "point_blue": {"point_red": 1}}
+    rows = json.loads((out / "view-follower" / "colour_view_episodes.json").read_text())
+    assert [(r["condition"], r["task"], r["view_colour"]) for r in rows][4:6] == [("swapped", "pick_red", "blue"),
+                                                                                 ("swapped", "point_red", "blue")]
+    assert json.loads((out / "expert" / "colour_view.json").read_text())["summary"]["ctf_success"] == 1.0
