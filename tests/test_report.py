@@ -152,9 +152,10 @@ def build_tree(root: Path, study: StudyConfig) -> Path:
         res = colour_view_results(cfg, *COLOUR_VIEW.get(v, ((5, 5), 0)))
         _write(root / "eval" / f"{v}_colour_view" / "colour_view.json",
                _eval_file(cfg, "colour_view", f"{v}_colour_view", colour_view_metrics(res), len(res)))
-    for v in set(study.variants) | set(study.robustness_variants):
+        _write(root / "policy" / v / "colour_view.json", _policy_file(v, "colour_view", 30.0, 3.0))
+    for v in set(study.variants) | set(study.robustness_variants) | set(study.colour_view_variants):
         _write(root / "policy" / v / "pretrain.json", _policy_file(v, "pretrain", 60.0, 10.0))
-    for split, secs in (("source", 543.6), ("confounded", 118.2), ("original", 140.0)):
+    for split, secs in (("source", 543.6), ("confounded", 118.2), ("original", 140.0), ("colour_view", 50.0)):
         _write(root / "collect" / f"{split}.json",
                SplitSummary(split, f"data/{split}.h5", 48, 50, 7404, 1000, secs).to_dict())
     _write(root / "augment" / "summary.json", {"textures": 850, "textures_seconds": 0.94, "view_frames": 1851,
@@ -360,7 +361,10 @@ def test_cost_and_wall_time_tables(full):
     assert _cells(_row(md, "pretrain-encoder", "## Wall time"))[1] == "5.0 min"  # 600 x 0.5 s
     per = _cells(_row(md, "DILL", "Per variant:"))
     # evaluate: 40 s + 1 s per episode (30 shortcut, 5 x 10 robustness episodes)
-    assert per[1:] == ["70.0 s", "57.0 s", "24.0 s", "70.0 s", "90.0 s", "61.5 s"]
+    assert per[1:7] == ["70.0 s", "57.0 s", "24.0 s", "70.0 s", "90.0 s", "61.5 s"]
+    assert per[7:] == ["33.0 s", "60.0 s"]  # colour view: 30 + 3 s tuning, 40 s + 20 episodes
+    assert _cells(_row(md, "Base VLA + SA", "Per variant:"))[7:] == ["", ""]  # not a colour-view variant
+    assert _cells(_row(md, "collect@colour_view", "## Wall time"))[1] == "50.0 s"
     assert _cells(_row(md, "Entangled LA", "Per variant:"))[3] == ""  # not a robustness variant
 
 

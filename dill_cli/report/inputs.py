@@ -9,7 +9,7 @@ Layout under ``report.reports_dir`` (the stages' defaults):
 | ``encoder/metrics.json``, ``encoder_entangled/metrics.json`` | ``dill pretrain-encoder [--objective entangled]`` |
 | ``probe/{task,domain}.json`` | ``dill probe --repr task|domain`` |
 | ``probe/final_<variant>.json`` | ``dill probe --repr final ... --run <variant>`` (DVC); ``final_<variant>_<split>.json`` (the default run name) is accepted too |
-| ``policy/<variant>/{pretrain,confounded,original}.json`` | ``dill pretrain-policy`` / ``dill finetune`` |
+| ``policy/<variant>/{pretrain,confounded,original,colour_view}.json`` | ``dill pretrain-policy`` / ``dill finetune`` |
 | ``eval/<variant>/{shortcut,robustness}.json`` | ``dill evaluate ... --run <variant>`` (DVC); ``eval/<variant>_<split>/`` (the default run name) is accepted too |
 | ``eval/<variant>_colour_view/colour_view.json`` | ``dill evaluate --protocol colour_view ... --run <variant>_colour_view`` (DVC; also the default run name); ``eval/<variant>/colour_view.json`` is accepted too |
 | ``costs.json`` | ``python benchmarks/bench_policy_cost.py --json reports/costs.json`` |
@@ -143,7 +143,8 @@ class Inputs:
         if name == "pretrain":
             hint = f"run `dill pretrain-policy --variant {variant}` (DVC stage pretrain-policy@{variant})"
         else:
-            hint = f"run `dill finetune --variant {variant} --split {name}` (DVC stage finetune-{name}@{variant})"
+            hint = (f"run `dill finetune --variant {variant} --split {name}` "
+                    f"(DVC stage finetune-{name.replace('_', '-')}@{variant})")
         return self.read(f"policy/{variant}/{name}.json", hint)
 
     def evaluation(self, variant: str, protocol: str) -> dict | None:

@@ -97,7 +97,8 @@ def render(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, figs: list[tup
     parts += [latent,
               tables.linear_probe_table(inputs, finals, split),
               tables.cost_table(inputs),
-              tables.stage_tables(inputs, study.variants, study.robustness_variants, finals, split)[0]]
+              tables.stage_tables(inputs, study.variants, study.robustness_variants, finals, split,
+                                  getattr(study, "colour_view_variants", []))[0]]
     parts += ["## Figures", ""]
     for caption, path in figs:
         parts += [f"![{caption}]({_rel(path, here)})", "", f"*{caption}.*", ""]

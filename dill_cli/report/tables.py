@@ -496,7 +496,8 @@ def _encoder_seconds(m: dict | None) -> float | None:
 
 
 def stage_tables(inputs: Inputs, study_variants: Sequence[str], robustness_variants: Sequence[str],
-                 final_variants: Sequence[str], split: str) -> tuple[str, float]:
+                 final_variants: Sequence[str], split: str,
+                 colour_view_variants: Sequence[str] = ()) -> tuple[str, float]:
     """The wall-time tables and the sum of every recorded stage time (seconds)."""
     total = 0.0
     rows = []
@@ -508,7 +509,7 @@ def stage_tables(inputs: Inputs, study_variants: Sequence[str], robustness_varia
         rows.append([stage, fmt_seconds(seconds), what, f"`{source}`"])
 
     with inputs.track() as notes:
-        for s in ("source", "confounded", "original"):
+        for s in ("source", "confounded", "original") + (("colour_view",) if colour_view_variants else ()):
             m = inputs.collect(s)
             what = DASH if m is None else (f"{dig(m, 'episodes')} episodes ({dig(m, 'attempts')} attempts), "
                                            f"{dig(m, 'frames')} frames")
@@ -535,9 +536,10 @@ def stage_tables(inputs: Inputs, study_variants: Sequence[str], robustness_varia
 
     prow = []
     with inputs.track() as vnotes:
-        for v in ordered_variants(study_variants, robustness_variants, final_variants):
+        for v in ordered_variants(study_variants, robustness_variants, final_variants, colour_view_variants):
             row = [label(v)]
-            for name, members in (("pretrain", set(study_variants) | set(robustness_variants)),
+            for name, members in (("pretrain", set(study_variants) | set(robustness_variants)
+                                   | set(colour_view_variants)),
                                   ("confounded", study_variants), ("original", robustness_variants)):
                 if v in members:
                     secs = _tuning_seconds(inputs.policy(v, name))
@@ -558,9 +560,18 @@ def stage_tables(inputs: Inputs, study_variants: Sequence[str], robustness_varia
                 row.append(fmt_seconds(secs))
             else:
                 row.append("")
+            if colour_view_variants:  # the colour-view protocol's tuning and evaluation
+                for get in (lambda: _tuning_seconds(inputs.policy(v, "colour_view")),
+                            lambda: number(dig(inputs.evaluation(v, "colour_view"), "seconds"))):
+                    secs = get() if v in colour_view_variants else None
+                    total += secs or 0.0
+                    row.append(fmt_seconds(secs) if v in colour_view_variants else "")
             prow.append(row)
-    per_variant = md_table(["Variant", "pretrain-policy", "finetune (confounded)", "finetune (original)",
-                            "evaluate shortcut", "evaluate robustness", "probe --repr final"], prow)
+    per_header = ["Variant", "pretrain-policy", "finetune (confounded)", "finetune (original)",
+                  "evaluate shortcut", "evaluate robustness", "probe --repr final"]
+    if colour_view_variants:
+        per_header += ["finetune (colour_view)", "evaluate colour_view"]
+    per_variant = md_table(per_header, prow)
     all_notes = []
     if notes or vnotes:
         all_notes.append(f"—: the stage's metrics file is missing ({len(set(notes) | set(vnotes))} file(s); each is "
