@@ -1,6 +1,6 @@
 """Closed-loop evaluation in the benchmark suite (``dill evaluate``).
 
-* :mod:`~dill_cli.eval.protocols` — the two protocols as fixed episode plans: conditions,
+* :mod:`~dill_cli.eval.protocols` — the three protocols (shortcut, robustness, colour-view) as fixed episode plans: conditions,
   seeds, tasks, cameras and perturbations, none of which depend on the policy;
 * :mod:`~dill_cli.eval.perturbations` — the robustness categories' draws (Camera, Light, BG,
   Noise) at a severity;
