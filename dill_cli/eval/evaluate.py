@@ -119,8 +119,9 @@ def run_evaluate(cfg: EvaluateConfig, protocol: str, policy: str, run: str | Non
                "colour_view": colour_view_metrics}[protocol](results)
     out_dir = Path(cfg.reports_dir) / run
     video_files = write_episode_videos(results, out_dir / "videos", protocol, cfg.video_fps, cfg.video_scale)
+    suite = plans[0].suite if plans else cfg.suite  # the colour-view protocol: always the colour suite
     metrics = {
-        "protocol": protocol, "suite": plans[0].suite if plans else cfg.suite, "run": run, "policy": policy_info, **metrics,
+        "protocol": protocol, "suite": suite, "run": run, "policy": policy_info, **metrics,
         "episodes": len(results), "seconds": seconds,
         "seconds_per_episode": sum(r.seconds for r in results) / len(results),
         "latency_ms": _median_ms([s for r in results for s in r.chunk_seconds]),
