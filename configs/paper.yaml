@@ -20,6 +20,7 @@ collect:
   max_retries: 5
   out_dir: data/paper
   sim_backend: auto       # gpu when CUDA is available: ManiSkill renders with SAPIEN on the GPU
+  suite: spatial
   source:
     tasks:
       - maniskill/PickCube-v1
@@ -40,6 +41,10 @@ collect:
   original:
     episodes_per_task: 50
     azimuth: 40
+  colour_view:            # the paper's real-world protocol: 50 demonstrations per task (App. D)
+    episodes_per_task: 50
+    left_range: [10, 25]
+    right_range: [55, 70]
 augment:
   seed: 0
   workers: 16
@@ -195,8 +200,11 @@ study:
   variants: [base, base_sa, entangled_la, dill_wo_ch, dill_wo_la, dill, dill_current]
   robustness_variants: [base, base_sa, dill]
   probe_variants: [base, dill]
+  colour_view_variants: [base, dill, dill_current]
+  pretrain_variants: [base, base_sa, entangled_la, dill_wo_ch, dill_wo_la, dill, dill_current]
 evaluate:
   seed: 0
+  suite: spatial
   workers: 16
   resolution: 256
   scripted_replan_every: 1
@@ -225,6 +233,12 @@ evaluate:
       motion_length: [2, 9]
       fog_density: [0.15, 0.6]
       jpeg_quality: [40, 8]
+  colour_view:
+    episodes_per_condition: 40
+    left_range: [10, 25]
+    right_range: [55, 70]
+    left_azimuth: 10
+    right_azimuth: 70
 report:
   reports_dir: reports/paper   # collect/ and augment/ metrics are written to reports/ whatever the profile
   out: reports/paper/results.md

@@ -27,7 +27,7 @@ VARIANTS: tuple[str, ...] = ("base", "base_sa", "entangled_la", "dill_wo_ch", "d
 #: the benchmark suites (``dill_cli.sim.suites.SUITES``' keys)
 SUITE_NAMES: tuple[str, ...] = ("colour", "spatial")
 #: the downstream splits of the benchmark suite that a policy is tuned on
-SPLITS: tuple[str, ...] = ("confounded", "original")
+SPLITS: tuple[str, ...] = ("confounded", "original", "colour_view")
 
 #: scene regions whose textures the simulator repaints (``dill_cli.sim.robosuite_adapter.TEXTURE_REGIONS``' keys)
 TEXTURE_REGIONS: tuple[str, ...] = ("wall", "floor", "table")

@@ -83,19 +83,22 @@ def render(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, figs: list[tup
         "stage to run).",
         "",
         f"Study: shortcut variants `{', '.join(study.variants)}`; robustness variants "
-        f"`{', '.join(study.robustness_variants)}`; final-latent probes of `{', '.join(finals)}` "
+        f"`{', '.join(study.robustness_variants)}`; colour-view variants "
+        f"`{', '.join(getattr(study, 'colour_view_variants', []))}`; final-latent probes of `{', '.join(finals)}` "
         f"tuned on the {split} split.",
         "",
         tables.shortcut_figure_table(inputs, study.variants),
         tables.ablation_table(inputs, study.variants),
         tables.verb_outcome_table(inputs, study.variants),
         tables.robustness_tables(inputs, study.robustness_variants),
+        tables.colour_view_table(inputs, getattr(study, "colour_view_variants", [])),
     ]
     latent, hists = tables.latent_table(inputs, finals, split)
     parts += [latent,
               tables.linear_probe_table(inputs, finals, split),
               tables.cost_table(inputs),
-              tables.stage_tables(inputs, study.variants, study.robustness_variants, finals, split)[0]]
+              tables.stage_tables(inputs, study.variants, study.robustness_variants, finals, split,
+                                  getattr(study, "colour_view_variants", []))[0]]
     parts += ["## Figures", ""]
     for caption, path in figs:
         parts += [f"![{caption}]({_rel(path, here)})", "", f"*{caption}.*", ""]
