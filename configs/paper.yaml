@@ -107,6 +107,7 @@ probe:
   threads: 4
   policy: data/paper/policy/dill/confounded/policy.pt
   final:
+    suite: spatial
     scenes: 40
     expert_steps: [0, 10]
     batch: 64
