@@ -363,10 +363,15 @@ def _rate_cell(r: dict | None, interval: bool = True) -> str:
 @app.command()
 def evaluate(
     protocol: str = typer.Option(..., "--protocol", help="shortcut (task-view diagnostic) or robustness (visual shifts)."),
-    policy: str = typer.Option(..., "--policy", help="A trained policy file, or expert / view-follower (scripted calibration)."),
+    policy: str = typer.Option(..., "--policy", help="A trained policy file, expert / view-follower (scripted "
+                                                     "calibration), ws://HOST:PORT (an openpi-protocol policy server) "
+                                                     "or py:MODULE:FACTORY (an in-process plug-in); docs/remote.md."),
     run: Optional[str] = typer.Option(None, "--run", help="Report folder name (default: <variant>_<folder> of the "
-                                                          "policy file, or expert / view-follower)."),
+                                                          "policy file, expert / view-follower, remote_<host>_<port> "
+                                                          "or py_<module>_<factory>)."),
     videos: int = typer.Option(0, "--videos", help="Write MP4s of the first N episodes of every condition."),
+    resume: bool = typer.Option(False, "--resume", help="Keep the episodes an earlier run of this policy finished "
+                                                        "(interrupted, or failed episodes); run the others."),
     params: Path = ParamsOpt,
     overrides: Optional[List[str]] = SetOpt,
 ) -> None:
@@ -379,7 +384,7 @@ def evaluate(
     check_protocol(protocol)
     cfg = load_section("evaluate", params, overrides)
     with progress_bar() as progress:
-        m = run_evaluate(cfg, protocol, policy, run, videos, progress)
+        m = run_evaluate(cfg, protocol, policy, run, videos, progress, resume)
     title = (f"dill evaluate --protocol {protocol} — {m['run']}: {m['episodes']} episodes, {m['seconds']:.0f} s "
              f"({m['seconds_per_episode']:.2f} s/episode in a worker)")
     table = Table(title=title)
@@ -399,17 +404,53 @@ def evaluate(
         table.add_column("drop", justify="right")
         for lv, sev in zip(levels, cfg.robustness.severities):
             table.add_column(f"s={sev:g}", justify="right")
-        table.add_row("Original", _rate_cell(m["original"]), "", *["" for _ in levels])
+        table.add_row("Original", _rate_cell(m.get("original")), "", *["" for _ in levels])
         for cat in CATEGORIES:
-            c = m["categories"][cat]
+            c = m.get("categories", {}).get(cat)  # absent: every episode of the category failed
+            if c is None:
+                table.add_row(CATEGORY_TITLES[cat], "—", "", *["" for _ in levels])
+                continue
             table.add_row(CATEGORY_TITLES[cat], _rate_cell(c["success"]), f"{100 * c['drop']:.0f}",
                           *[_rate_cell(s["success"], False) for s in c["severities"]])
-        table.add_row("Average", _rate_cell(m["average"]), f"{100 * m['summary']['average_drop']:.0f}",
+        drop = m["summary"].get("average_drop")
+        table.add_row("Average", _rate_cell(m.get("average")), "" if drop is None else f"{100 * drop:.0f}",
                       *["" for _ in levels])
         table.caption = "drop: points below Original; s=...: success at each severity"
     table.caption += f"\nmetrics: {cfg.reports_dir}/{m['run']}/{protocol}.json" + (
         f", videos: {cfg.reports_dir}/{m['run']}/videos/" if m["videos"] else "")
     Console().print(table)
+    if m["episodes_failed"]:
+        first = m["failed_episodes"][0]
+        raise DillError(f"{m['episodes_failed']} of {m['episodes']} episodes failed and are left out of the rates "
+                        f"(first: {first['condition']} episode {first['episode']}: {first['error']}); listed under "
+                        f"failed_episodes in {cfg.reports_dir}/{m['run']}/{protocol}.json — rerun with --resume")
+
+
+@app.command()
+def serve(
+    policy: str = typer.Option(..., "--policy", help="A trained policy file, or py:MODULE:FACTORY (a plug-in)."),
+    host: str = typer.Option("127.0.0.1", "--host", help="Address to listen on (loopback by default; 0.0.0.0 "
+                                                         "serves every interface: no authentication, trusted "
+                                                         "networks only)."),
+    port: int = typer.Option(8000, "--port", help="TCP port (0: a free one)."),
+    device: str = typer.Option("cpu", "--device", help="cpu, cuda or auto (checkpoints)."),
+) -> None:
+    """Serve a policy over the openpi websocket protocol (msgpack-numpy; docs/remote.md), until Ctrl-C."""
+    from dill_cli.remote.server import LOOPBACK, run_serve
+
+    def ready(server) -> None:
+        m = server.metadata
+        console.print(f"serving {policy} on {server.url}  (openpi protocol, dill_protocol {m['dill_protocol']}, "
+                      f"images {m.get('image_resolution', 'any')}px, replan_every {m.get('replan_every', '-')}); "
+                      f"Ctrl-C stops", highlight=False, soft_wrap=True)
+        if host not in LOOPBACK:
+            console.print(f"[bold yellow]warning:[/] listening on {host}: reachable from other machines, "
+                          f"without authentication", highlight=False)
+
+    def log(line: str) -> None:
+        console.print(f"[dim]{time.strftime('%H:%M:%S')}[/] {line}", highlight=False, soft_wrap=True)
+
+    run_serve(policy, host, port, device, log=log, on_ready=ready)
 
 
 @app.command("import")

@@ -281,6 +281,17 @@ class EvalStepsConfig:
 
 
 @dataclass
+class ExternalPolicyConfig:
+    """Policies from outside dill (``--policy ws://HOST:PORT`` or ``py:MODULE:FACTORY``, docs/remote.md)."""
+
+    connect_timeout: float = 10.0  # s: TCP connect + websocket handshake + the server's metadata
+    response_timeout: float = 30.0  # s: each action chunk; past it the episode fails (never a hang)
+    wait_for_server: float = 0.0  # s: before the first episode, retry a refused connection this long
+    replan_every: int = 0  # actions executed per chunk; 0: the policy's / server's own, else the whole chunk
+    resolution: int = 0  # image size sent; 0: the policy's / server's own, else evaluate.resolution
+
+
+@dataclass
 class ShortcutEvalConfig:
     """The shortcut diagnostic (paper Sec. 4.1, App. B.1); the ranges are collect.confounded's."""
 
@@ -363,8 +374,15 @@ class EvaluateConfig:
     max_steps: EvalStepsConfig = field(default_factory=EvalStepsConfig)
     shortcut: ShortcutEvalConfig = field(default_factory=ShortcutEvalConfig)
     robustness: RobustnessEvalConfig = field(default_factory=RobustnessEvalConfig)
+    external: ExternalPolicyConfig = field(default_factory=ExternalPolicyConfig)
 
     def validate(self) -> None:
+        ex = self.external
+        _require(ex.connect_timeout > 0 and ex.response_timeout > 0, "evaluate.external",
+                 "connect_timeout and response_timeout must be > 0 (seconds)")
+        _require(ex.wait_for_server >= 0, "evaluate.external.wait_for_server", "must be >= 0 (seconds)")
+        _require(ex.replan_every >= 0, "evaluate.external.replan_every", "must be >= 0 (0: the policy's own)")
+        _require(ex.resolution == 0 or ex.resolution >= 16, "evaluate.external.resolution", "must be 0 or >= 16")
         for key in ("workers", "resolution", "scripted_replan_every", "video_fps", "video_scale"):
             _require(getattr(self, key) >= 1, f"evaluate.{key}", "must be >= 1")
         _require(self.resolution >= 16, "evaluate.resolution", "must be >= 16")

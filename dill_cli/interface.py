@@ -4,6 +4,21 @@ Simulators produce :class:`Observation`; scripted experts and learned policies b
 implement :class:`ChunkPolicy`; :class:`RecedingHorizon` turns any of them into the
 step-by-step ``reset()`` / ``act()`` controller that collection and evaluation run.
 This module imports neither simulators nor models, so both can depend on it.
+
+**The public policy interface, version** :data:`INTERFACE_VERSION` (``dill evaluate --policy
+py:MODULE:FACTORY``, ``dill serve --policy py:MODULE:FACTORY``; see ``docs/remote.md``). A
+policy written outside this package implements :class:`ChunkPolicy`:
+
+* ``reset()`` — called before every episode;
+* ``predict_chunk(observation, instruction) -> (K, 7)`` float array, K >= 1, of
+  :data:`ACTION_DIM` actions ``[dx, dy, dz, rx, ry, rz, gripper]`` (see below);
+* optional attributes: ``interface_version`` (int, the version it was written against; a newer
+  one than this module's is refused), ``replan_every`` (actions executed per chunk),
+  ``resolution`` (the square image size it wants).
+
+An :class:`Observation` handed to a plug-in holds ``frames`` (camera name -> :class:`Frame`;
+``rgb`` uint8 (H, W, 3), ``seg`` all zeros: no ground truth) and ``proprio`` (float32 (9,) in the
+suite); ``privileged`` is empty. Version 1 changes only by additions; anything else bumps it.
 """
 
 from __future__ import annotations
@@ -17,6 +32,9 @@ import numpy as np
 #: Common action: [dx, dy, dz] in metres (world frame), [rx, ry, rz] axis-angle rotation
 #: delta in radians (world frame), gripper command in [-1 (open), 1 (closed)].
 ACTION_DIM = 7
+
+#: version of the public policy interface described above (plug-ins may declare ``interface_version``)
+INTERFACE_VERSION = 1
 
 
 @dataclass

@@ -10,6 +10,11 @@ Outputs under ``<evaluate.reports_dir>/<run>/``:
 
 Episodes run in ``evaluate.workers`` processes (:func:`dill_cli.parallel.ordered_map`); results
 come back in plan order, so the files do not depend on scheduling.
+
+Episodes of ``ws://`` and ``py:`` policies that fail (:mod:`dill_cli.eval.external`) carry an
+``error`` in their row, are left out of the rates and are listed under ``failed_episodes`` in
+the metrics; ``--resume`` re-runs them and any episode an interrupted run did not finish
+(:mod:`dill_cli.eval.resume`).
 """
 
 from __future__ import annotations
@@ -25,10 +30,12 @@ import numpy as np
 from dill_cli.atomic import write_text_atomic
 from dill_cli.config import EvaluateConfig, to_dict
 from dill_cli.errors import ConfigError
-from dill_cli.eval.metrics import robustness_metrics, shortcut_metrics
+from dill_cli.eval.metrics import condition_metrics, robustness_metrics, shortcut_metrics
 from dill_cli.eval.policies import resolve_policy
 from dill_cli.eval.protocols import EpisodePlan, check_protocol, plan_episodes
-from dill_cli.eval.rollout import EpisodeJob, EpisodeResult, close_worker, run_episode
+from dill_cli.eval.external import run_episode_recorded
+from dill_cli.eval.resume import Journal, failures, partial_path, resumable
+from dill_cli.eval.rollout import EpisodeJob, EpisodeResult, close_worker
 from dill_cli.eval.videos import contact_sheet, write_video
 from dill_cli.parallel import ordered_map
 from dill_cli.sim.suite import SUITE_TASKS
@@ -54,6 +61,8 @@ def _episode_row(r: EpisodeResult) -> dict:
     row = r.plan.to_dict()
     row.update(executed=None if r.executed is None else SUITE_TASKS[r.executed].name, success=r.success,
                steps=r.steps, seconds=round(r.seconds, 3))
+    if r.error is not None:
+        row["error"] = r.error
     return row
 
 
@@ -88,29 +97,44 @@ def write_episode_videos(results: list[EpisodeResult], videos_dir: Path, protoco
 
 
 def run_evaluate(cfg: EvaluateConfig, protocol: str, policy: str, run: str | None = None, videos: int = 0,
-                 progress=None) -> dict:
-    """Evaluate ``policy`` (a checkpoint path, ``expert`` or ``view-follower``) on ``protocol``;
-    returns the metrics written to ``<reports_dir>/<run>/<protocol>.json``."""
+                 progress=None, resume: bool = False) -> dict:
+    """Evaluate ``policy`` (a checkpoint path, ``expert``, ``view-follower``, ``ws://HOST:PORT`` or
+    ``py:MODULE:FACTORY``) on ``protocol``; returns the metrics written to ``<reports_dir>/<run>/<protocol>.json``.
+    ``resume``: keep the episodes a previous run of this policy finished, run the others."""
     check_protocol(protocol)
     if videos < 0:
         raise ConfigError("--videos must be >= 0")
+    if resume and videos:
+        raise ConfigError("--resume keeps earlier episodes without their frames: run it without --videos")
     spec, policy_info = resolve_policy(policy, cfg)
     run = _check_run_name(run if run is not None else spec.default_run)
+    out_dir = Path(cfg.reports_dir) / run
     plans = plan_episodes(protocol, cfg)
+    kept = resumable(out_dir, protocol, plans, policy_info) if resume else {}
     jobs = [EpisodeJob(p, spec, max_steps_for(cfg, p.task), p.episode < videos) for p in plans]
     task_id = progress.add_task(protocol, total=len(jobs)) if progress else None
     t0 = time.perf_counter()
     results: list[EpisodeResult] = []
     wins = 0
-    for res in ordered_map(run_episode, jobs, cfg.workers, on_exit=close_worker):
-        results.append(res)
-        wins += res.success
-        if progress:
-            progress.update(task_id, advance=1,
-                            description=f"{protocol} {res.plan.condition}  success {wins / len(results):.0%}")
+    journal = Journal(partial_path(out_dir, protocol), _episode_row, append=resume)
+    fresh = iter(ordered_map(run_episode_recorded, [j for i, j in enumerate(jobs) if i not in kept], cfg.workers,
+                             on_exit=close_worker))
+    try:
+        for i in range(len(jobs)):
+            res = kept[i] if i in kept else next(fresh)
+            if i not in kept:
+                journal.add(res)
+            results.append(res)
+            wins += res.success
+            if progress:
+                progress.update(task_id, advance=1,
+                                description=f"{protocol} {res.plan.condition}  success {wins / len(results):.0%}")
+    finally:
+        fresh.close()
+        journal.close(remove=False)
     seconds = time.perf_counter() - t0
-    metrics = shortcut_metrics(results) if protocol == "shortcut" else robustness_metrics(results)
-    out_dir = Path(cfg.reports_dir) / run
+    ran = [r for r in results if r.error is None]  # failed episodes have no outcome: not in the rates
+    metrics = _protocol_metrics(protocol, ran)
     video_files = write_episode_videos(results, out_dir / "videos", protocol, cfg.video_fps, cfg.video_scale)
     metrics = {
         "protocol": protocol, "run": run, "policy": policy_info, **metrics,
@@ -118,8 +142,25 @@ def run_evaluate(cfg: EvaluateConfig, protocol: str, policy: str, run: str | Non
         "seconds_per_episode": sum(r.seconds for r in results) / len(results),
         "latency_ms": _median_ms([s for r in results for s in r.chunk_seconds]),
         "videos": [str(p) for p in video_files], "evaluate": to_dict(cfg),
+        "episodes_failed": len(results) - len(ran), "failed_episodes": failures(results),
+        "resumed_episodes": len(kept),
     }
     write_text_atomic(out_dir / f"{protocol}_episodes.json",
                       json.dumps([_episode_row(r) for r in results], indent=1) + "\n")
     write_text_atomic(out_dir / f"{protocol}.json", json.dumps(metrics, indent=2, default=str) + "\n")
+    partial_path(out_dir, protocol).unlink(missing_ok=True)
     return metrics
+
+
+def _protocol_metrics(protocol: str, results: list[EpisodeResult]) -> dict:
+    """The protocol's metrics of the episodes that ran; where failures left nothing to compute
+    them from (no episode, or no Original episode of the robustness protocol), just the summary
+    ``{}`` and the conditions that have episodes."""
+    if protocol == "shortcut" and results:
+        return shortcut_metrics(results)
+    if protocol == "robustness" and any(r.plan.condition == "original" for r in results):
+        return robustness_metrics(results)
+    conditions: dict[str, list[EpisodeResult]] = {}
+    for r in results:
+        conditions.setdefault(r.plan.condition, []).append(r)
+    return {"summary": {}, "conditions": {c: condition_metrics(rs) for c, rs in conditions.items()}}

@@ -1,4 +1,5 @@
-"""What ``--policy`` names — a trained checkpoint, ``expert`` or ``view-follower`` — as controllers.
+"""What ``--policy`` names — a trained checkpoint, ``expert``, ``view-follower``, a policy server
+(``ws://HOST:PORT``) or a plug-in (``py:MODULE:FACTORY``, see :mod:`dill_cli.remote`) — as controllers.
 
 The main process checks the argument once (:func:`resolve_policy`: a missing or bad file is
 one clear error before any worker starts); each worker process then builds its controller
@@ -16,6 +17,8 @@ from dill_cli.errors import DataError, DillError
 from dill_cli.interface import RecedingHorizon
 
 SCRIPTED: tuple[str, ...] = ("expert", "view-follower")
+#: kinds whose failures are recorded per episode instead of stopping the evaluation
+EXTERNAL: tuple[str, ...] = ("remote", "python")
 _POLICY_IO = "dill_cli.train.policy_io"
 
 
@@ -23,19 +26,24 @@ _POLICY_IO = "dill_cli.train.policy_io"
 class PolicySpec:
     """A policy in a form that a worker process can rebuild (picklable, hashable)."""
 
-    kind: str  # "expert", "view-follower" or "checkpoint"
-    path: str | None  # the checkpoint file (kind "checkpoint")
+    kind: str  # "expert", "view-follower", "checkpoint", "remote" or "python"
+    path: str | None  # the checkpoint file, the server's URL (remote) or py:MODULE:FACTORY (python)
     replan_every: int  # actions of each chunk executed before re-planning
     resolution: int  # the image size it is shown
     left_range: tuple[float, float] = (10.0, 25.0)  # the view-follower's view groups
     right_range: tuple[float, float] = (55.0, 70.0)
     variant: str = ""  # a checkpoint's variant (its metadata), for the default run name
+    timeouts: tuple[float, float] = (10.0, 30.0)  # remote: (connect, response) seconds
 
     @property
     def default_run(self) -> str:
         """The run name when ``--run`` is not given: the scripted policy's name, or the checkpoint's
         folder, prefixed with its variant (training writes ``<variant>/<split>/policy.pt``, so the
         folder alone would give every variant of a split the same run)."""
+        if self.kind in EXTERNAL:
+            from dill_cli.eval.external import default_run
+
+            return default_run(self)
         if self.kind != "checkpoint":
             return self.kind
         folder = Path(self.path).parent.name
@@ -67,9 +75,14 @@ def resolve_policy(arg: str, cfg: EvaluateConfig) -> tuple[PolicySpec, dict]:
     ranges = dict(left_range=tuple(cfg.shortcut.left_range), right_range=tuple(cfg.shortcut.right_range))
     if arg in SCRIPTED:
         return PolicySpec(arg, None, cfg.scripted_replan_every, cfg.resolution, **ranges), {"kind": arg}
+    from dill_cli.eval.external import is_external, resolve_external
+
+    if is_external(arg):
+        return resolve_external(arg, cfg, ranges)
     path = Path(arg)
     if not path.is_file():
-        raise DataError(f"policy file not found: {path} (or --policy {' / '.join(SCRIPTED)})")
+        raise DataError(f"policy file not found: {path} (or --policy {' / '.join(SCRIPTED)} / ws://HOST:PORT / "
+                        f"py:MODULE:FACTORY)")
     policy = load_trained(str(path.resolve()))
     replan, resolution = getattr(policy, "replan_every", None), getattr(policy, "resolution", None)
     if resolution == 0:  # a checkpoint that does not say: the suite's image size
@@ -94,6 +107,10 @@ def controller_for(spec: PolicySpec) -> RecedingHorizon:
             from dill_cli.eval.calibration import ViewFollower
 
             policy = ViewFollower(list(spec.left_range), list(spec.right_range))
+        elif spec.kind in EXTERNAL:
+            from dill_cli.eval.external import build_external
+
+            policy = build_external(spec)
         else:
             policy = load_trained(spec.path)
         _CONTROLLERS[spec] = RecedingHorizon(policy, spec.replan_every)
@@ -101,6 +118,10 @@ def controller_for(spec: PolicySpec) -> RecedingHorizon:
 
 
 def close_policies() -> None:
-    """Forget every controller and loaded policy of this process."""
+    """Forget every controller and loaded policy of this process (closing remote connections)."""
+    for controller in _CONTROLLERS.values():
+        close = getattr(controller.policy, "close", None)
+        if callable(close):
+            close()
     _CONTROLLERS.clear()
     _LOADED.clear()

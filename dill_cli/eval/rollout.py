@@ -41,6 +41,7 @@ class EpisodeResult:
     seconds: float
     frames: np.ndarray | None = None  # (steps + 1, H, W, 3) uint8 when recorded: every observation and the end state
     chunk_seconds: tuple[float, ...] = ()  # wall time of each predict_chunk (inference latency, one thread)
+    error: str | None = None  # why the episode failed (ws:// and py: policies, see eval/external.py); None: it ran
 
     @property
     def success(self) -> bool:

@@ -1,0 +1,104 @@
+"""Failed episodes and ``dill evaluate --resume``.
+
+While an evaluation runs, every finished episode's row is appended to
+``<protocol>_episodes.partial.jsonl`` in the run folder (removed once the final files are
+written), so an interrupted evaluation loses nothing. ``--resume`` keeps the rows of a previous
+run of the same policy — from the final ``<protocol>_episodes.json`` and from that partial
+file — whose plan matches today's plan and that did not fail, and re-runs every other episode.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Callable, Iterable
+
+from dill_cli.errors import ConfigError
+from dill_cli.eval.protocols import EpisodePlan
+from dill_cli.eval.rollout import EpisodeResult
+from dill_cli.sim.suite import SUITE_TASKS
+
+_TASK_BY_NAME = {t.name: i for i, t in enumerate(SUITE_TASKS)}
+#: what identifies a policy across runs, per kind of ``--policy``
+_IDENTITY = ("kind", "path", "url", "plugin")
+
+
+def partial_path(out_dir: Path, protocol: str) -> Path:
+    return out_dir / f"{protocol}_episodes.partial.jsonl"
+
+
+class Journal:
+    """Appends one JSON line per finished episode (flushed at once)."""
+
+    def __init__(self, path: Path, row: Callable[[EpisodeResult], dict], append: bool = False):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.path, self.row = path, row
+        self._file = open(path, "a" if append else "w", encoding="utf-8")
+
+    def add(self, result: EpisodeResult) -> None:
+        self._file.write(json.dumps(self.row(result)) + "\n")
+        self._file.flush()
+
+    def close(self, remove: bool) -> None:
+        self._file.close()
+        if remove:
+            self.path.unlink(missing_ok=True)
+
+
+def _rows(out_dir: Path, protocol: str) -> list[dict]:
+    rows: list[dict] = []
+    final = out_dir / f"{protocol}_episodes.json"
+    if final.exists():
+        try:
+            rows += json.loads(final.read_text())
+        except ValueError:
+            raise ConfigError(f"--resume: {final} is not valid JSON") from None
+    partial = partial_path(out_dir, protocol)
+    if partial.exists():
+        for line in partial.read_text().splitlines():
+            try:
+                rows.append(json.loads(line))
+            except ValueError:  # the line being written when the run was killed
+                continue
+    return rows
+
+
+def _check_same_policy(out_dir: Path, protocol: str, policy_info: dict) -> None:
+    metrics = out_dir / f"{protocol}.json"
+    if not metrics.exists():
+        return
+    try:
+        before = json.loads(metrics.read_text()).get("policy") or {}
+    except ValueError:
+        return
+    mine = {k: policy_info.get(k) for k in _IDENTITY}
+    theirs = {k: before.get(k) for k in _IDENTITY}
+    if mine != theirs:
+        raise ConfigError(f"--resume: {metrics} was written for another policy "
+                          f"({', '.join(f'{k}={v}' for k, v in theirs.items() if v)}); choose another --run")
+
+
+def resumable(out_dir: Path, protocol: str, plans: Iterable[EpisodePlan], policy_info: dict) -> dict[int, EpisodeResult]:
+    """{index in ``plans``: the kept result} of the episodes a previous run finished without error."""
+    _check_same_policy(out_dir, protocol, policy_info)
+    done: dict[tuple[str, int], dict] = {}
+    for row in _rows(out_dir, protocol):  # later rows (the partial file) win
+        if isinstance(row, dict) and "condition" in row and "episode" in row:
+            done[(row["condition"], row["episode"])] = row
+    kept: dict[int, EpisodeResult] = {}
+    for i, plan in enumerate(plans):
+        row = done.get((plan.condition, plan.episode))
+        if row is None or row.get("error") or row.get("executed", "?") not in (*_TASK_BY_NAME, None):
+            continue
+        planned = json.loads(json.dumps(plan.to_dict()))  # tuples as lists, as in the files
+        if any(row.get(k) != v for k, v in planned.items()):  # other params since: run it again
+            continue
+        executed = None if row["executed"] is None else _TASK_BY_NAME[row["executed"]]
+        kept[i] = EpisodeResult(plan, executed, int(row.get("steps", 0)), float(row.get("seconds", 0.0)))
+    return kept
+
+
+def failures(results: Iterable[EpisodeResult]) -> list[dict]:
+    """The failed episodes of ``results``: condition, episode, task, seed and the error line."""
+    return [{"condition": r.plan.condition, "episode": r.plan.episode, "task": SUITE_TASKS[r.plan.task].name,
+             "seed": r.plan.seed, "error": r.error} for r in results if r.error is not None]
