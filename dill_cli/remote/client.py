@@ -70,7 +70,8 @@ class RemoteChunkPolicy:
         except (OSError, WebSocketException) as e:
             raise RemoteError(f"{self.url}: cannot connect ({pr.one_line(e) or type(e).__name__})") from None
         try:
-            meta = pr.check_metadata(pr.unpackb(self._recv(ws, self.connect_timeout, "its metadata")))
+            first = self._recv(ws, self.connect_timeout, "its metadata")
+            meta = pr.check_metadata(first if isinstance(first, str) else pr.unpackb(first))
         except pr.ProtocolError as e:
             ws.close()
             raise RemoteError(f"{self.url}: {e}") from None
@@ -133,7 +134,8 @@ class RemoteChunkPolicy:
         return chunk
 
     def __del__(self):
-        self.close()
+        if getattr(self, "_ws", None) is not None:
+            self.close()
 
 
 def probe_server(url: str, connect_timeout: float, wait: float = 0.0) -> dict:

@@ -1,0 +1,268 @@
+"""Remote and plug-in policies: the openpi websocket protocol both ways, py:MODULE:FACTORY, failures.
+
+Every server binds 127.0.0.1 on a free port; every wait is bounded by a timeout parameter.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import textwrap
+import threading
+import time
+import urllib.request
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np
+import pytest
+import torch
+from conftest import SMOKE, run_dill
+from remote_helpers import FaultyServer, free_port
+
+from dill_cli.config import load_section, to_dict
+from dill_cli.errors import DataError, DillError
+from dill_cli.interface import Frame, Observation
+from dill_cli.remote import protocol as pr
+from dill_cli.remote.client import RemoteChunkPolicy, RemoteError, probe_server
+from dill_cli.remote.server import PolicyServer, checkpoint_server_parts
+
+
+
+def _obs(size: int = 32, seed: int = 0) -> Observation:
+    rng = np.random.default_rng(seed)
+    rgb = rng.integers(0, 256, (size, size, 3), dtype=np.uint8)
+    return Observation({"main": Frame(rgb, np.zeros((size, size), np.uint8))}, rng.normal(size=9).astype(np.float32))
+
+
+class _Zeros:
+    """A ChunkPolicy that remembers what it saw."""
+
+    def __init__(self, delay: float = 0.0):
+        self.delay, self.resets, self.seen = delay, 0, []
+
+    def reset(self):
+        self.resets += 1
+
+    def predict_chunk(self, observation, instruction):
+        time.sleep(self.delay)
+        self.seen.append((sorted(observation.frames), observation.frames[next(iter(observation.frames))].rgb.shape,
+                          instruction, observation.privileged))
+        return np.full((3, 7), 0.5, np.float32)
+
+
+@pytest.fixture(scope="module")
+def tiny_policy(tmp_path_factory):
+    """A random-weight dill checkpoint at the smoke profile's size (32 px, chunk 4), saved as training saves it."""
+    from dill_cli.data.policy_data import ActionStats
+    from dill_cli.models.policy import PolicyConfig, build_policy
+    from dill_cli.models.tokenizer import Tokenizer
+    from dill_cli.sim.suite import SUITE_TASKS
+    from dill_cli.train.policy_io import save_policy
+
+    torch.manual_seed(0)
+    model_cfg = load_section("policy", SMOKE)
+    tok = Tokenizer.build([t.instruction for t in SUITE_TASKS], max_len=model_cfg.max_text_len)
+    model = build_policy(PolicyConfig(**to_dict(model_cfg)), tok.vocab_size)
+    stats = ActionStats.from_actions(np.random.default_rng(0).normal(size=(32, 7)) * 0.01)
+    path = tmp_path_factory.mktemp("policy") / "dill" / "confounded" / "policy.pt"
+    save_policy(path, model, tok, stats, variant="dill", stage="finetune", split="confounded", resolution=32,
+                replan_every=2)
+    return path
+
+
+# --- the wire format -------------------------------------------------------------------------------------
+
+def test_msgpack_numpy_matches_openpi_both_ways():
+    from openpi_client import msgpack_numpy as openpi
+
+    msg = {"actions": np.arange(14, dtype=np.float32).reshape(2, 7), "n": np.int64(3), "ok": np.bool_(True),
+           "img": np.zeros((4, 5, 3), np.uint8), "prompt": "pick", "nested": {"x": [1, 2.5]}}
+    for decoded in (openpi.unpackb(pr.packb(msg)), pr.unpackb(openpi.packb(msg))):
+        np.testing.assert_array_equal(decoded["actions"], msg["actions"])
+        assert decoded["actions"].dtype == np.float32 and decoded["img"].shape == (4, 5, 3)
+        assert decoded["n"] == 3 and decoded["prompt"] == "pick" and decoded["nested"] == {"x": [1, 2.5]}
+
+
+def test_decoding_refuses_objects_and_lies_and_never_unpickles():
+    import msgpack
+
+    def arr(dtype, data, shape):
+        return msgpack.packb({"a": {b"__ndarray__": True, b"data": data, b"dtype": dtype, b"shape": shape}})
+
+    with pytest.raises(pr.ProtocolError, match="not allowed"):
+        pr.unpackb(arr("|O", b"\0" * 8, [1]))  # an object array would be pointers from the network
+    with pytest.raises(pr.ProtocolError, match="not allowed"):
+        pr.unpackb(arr("|V8", b"\0" * 8, [1]))
+    with pytest.raises(pr.ProtocolError, match="does not fit"):
+        pr.unpackb(arr("<f4", b"\0" * 12, [2, 7]))
+    with pytest.raises(pr.ProtocolError, match="undecodable"):
+        pr.unpackb(b"\xc1garbage")
+    import pickle
+
+    with pytest.raises(pr.ProtocolError):
+        pr.unpackb(pickle.dumps({"actions": np.zeros((2, 7))}))  # pickle bytes are not msgpack here
+    with pytest.raises(TypeError):
+        pr.packb({"x": np.array([object()])})
+
+
+def test_action_and_metadata_checks_say_what_was_expected():
+    good = pr.check_actions({"actions": np.zeros((5, 7), np.float64), "server_timing": {}})
+    assert good.shape == (5, 7) and good.dtype == np.float32
+    assert pr.check_actions({"actions": np.zeros(7)}).shape == (1, 7)  # one action: a chunk of one
+    for response, match in (({"actions": np.zeros((5, 8))}, r"shape \(5, 8\), expected \(K, 7\)"),
+                            ({"actions": np.full((2, 7), np.nan)}, "non-finite"), ({"act": 1}, "no 'actions'"),
+                            ("Traceback: boom", "server error: Traceback: boom"), ([1, 2], "expected a map")):
+        with pytest.raises(pr.ProtocolError, match=match):
+            pr.check_actions(response)
+    assert pr.check_metadata({}) == {}
+    with pytest.raises(pr.ProtocolError, match="action_dim=8, expected 7"):
+        pr.check_metadata({"action_dim": 8})
+    with pytest.raises(pr.ProtocolError, match="protocol 9"):
+        pr.check_metadata({"dill_protocol": 9})
+    with pytest.raises(pr.ProtocolError, match="image_resolution"):
+        pr.check_metadata({"image_resolution": 4})
+
+
+def test_observation_keys_follow_openpi_libero_and_name_every_camera():
+    obs = _obs()
+    msg = pr.encode_observation(obs, "pick up the red cube", reset=True)
+    assert set(msg) == {"observation/image", "observation/images/main", "observation/state", "prompt", "dill/reset"}
+    assert msg["observation/image"].dtype == np.uint8 and msg["observation/state"].dtype == np.float32
+    back, prompt, reset = pr.decode_observation(pr.unpackb(pr.packb(msg)))
+    np.testing.assert_array_equal(back.frames["main"].rgb, obs.frames["main"].rgb)
+    assert prompt == "pick up the red cube" and reset and back.privileged == {}
+    libero = {"observation/image": obs.frames["main"].rgb, "observation/wrist_image": obs.frames["main"].rgb,
+              "observation/state": np.zeros(8), "prompt": "x"}
+    assert sorted(pr.decode_observation(libero)[0].frames) == ["main", "wrist"]
+    with pytest.raises(pr.ProtocolError, match="uint8 \\(H, W, 3\\)"):
+        pr.decode_observation({"observation/image": np.zeros((8, 8), np.float32), "prompt": "x"})
+
+
+# --- dill serve: any ChunkPolicy over the protocol ------------------------------------------------------------
+
+def test_server_answers_openpi_client_and_survives_bad_messages_and_disconnects():
+    from openpi_client.websocket_client_policy import WebsocketClientPolicy
+    from websockets.sync.client import connect
+
+    policy = _Zeros(delay=0.3)
+    logs: list[str] = []
+    with PolicyServer(lambda: policy, {"replan_every": 2}, port=0, log=logs.append) as server:
+        assert server.host == "127.0.0.1"
+        client = WebsocketClientPolicy(server.url)  # openpi's own client
+        assert client.get_server_metadata()["dill_protocol"] == 1
+        out = client.infer({"observation/image": np.zeros((24, 24, 3), np.uint8), "observation/state": np.zeros(8),
+                            "prompt": "pick up the red cube"})
+        assert out["actions"].shape == (3, 7) and out["server_timing"]["infer_ms"] >= 300
+        # malformed messages: a one-line text reply each, the connection stays usable
+        ws = connect(server.url, open_timeout=5)
+        pr.unpackb(ws.recv(timeout=5))
+        for bad, match in ((b"\xc1\xc1", "undecodable"), ("hello", "expected a binary"),
+                           (pr.packb({"prompt": "x"}), "no image"), (pr.packb([1, 2]), "expected a map")):
+            ws.send(bad)
+            reply = ws.recv(timeout=5)
+            assert isinstance(reply, str) and reply.startswith("error:") and match in reply and "\n" not in reply
+        ws.send(pr.packb(pr.encode_observation(_obs(), "pick")))
+        assert pr.unpackb(ws.recv(timeout=5))["actions"].shape == (3, 7)
+        # a client that leaves mid-request (the policy takes 0.3 s): the server keeps serving
+        ws.send(pr.packb(pr.encode_observation(_obs(), "pick")))
+        ws.close()
+        time.sleep(0.5)
+        out = client.infer({"observation/image": np.zeros((24, 24, 3), np.uint8), "prompt": "again"})
+        assert out["actions"].shape == (3, 7)
+        with urllib.request.urlopen(f"http://127.0.0.1:{server.port}/healthz", timeout=5) as r:
+            assert r.status == 200 and r.read() == b"OK\n"
+        client._ws.close()
+    assert any("undecodable" in line for line in logs) and server.errors == 4
+
+
+def test_serve_a_checkpoint_matches_in_process_inference(tiny_policy, one_torch_thread):
+    from openpi_client.websocket_client_policy import WebsocketClientPolicy
+
+    from dill_cli.train.policy_io import load_policy
+
+    make, info, resolution = checkpoint_server_parts(str(tiny_policy))
+    assert resolution == 32 and info["replan_every"] == 2 and info["action_horizon"] == 4
+    local = load_policy(tiny_policy)
+    obs = _obs(32, seed=1)
+    with PolicyServer(make, info, port=0, resolution=resolution) as server:
+        client = WebsocketClientPolicy(server.url)
+        meta = client.get_server_metadata()
+        assert meta["image_resolution"] == 32 and meta["policy"]["variant"] == "dill"
+        msg = pr.encode_observation(obs, "pick up the red cube")
+        np.testing.assert_allclose(client.infer(msg)["actions"], local.predict_chunk(obs, "pick up the red cube"),
+                                   rtol=1e-5, atol=1e-6)
+        big = pr.encode_observation(_obs(96, seed=2), "pick up the red cube")
+        assert client.infer(big)["actions"].shape == (4, 7)  # resized to the policy's 32 px by the server
+        client._ws.close()
+        # and dill's own client, the one `dill evaluate --policy ws://...` uses
+        remote = RemoteChunkPolicy(server.url, 5, 5)
+        np.testing.assert_allclose(remote.predict_chunk(obs, "pick up the red cube"),
+                                   local.predict_chunk(obs, "pick up the red cube"), rtol=1e-5, atol=1e-6)
+        remote.close()
+
+
+def test_cli_serve_runs_loopback_and_bad_input_is_one_line(tiny_policy, tmp_path):
+    import subprocess
+    import sys
+
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "dill_cli.cli", "serve", "--policy", str(tiny_policy), "--port",
+                             str(port)], stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, cwd=tmp_path)
+    try:
+        meta = probe_server(f"ws://127.0.0.1:{port}", connect_timeout=5, wait=90)
+        assert meta["dill_protocol"] == 1 and meta["replan_every"] == 2
+        with pytest.raises(RemoteError, match="cannot connect"):  # loopback only by default
+            addr = socket.gethostbyname(socket.gethostname())
+            if addr.startswith("127."):
+                raise RemoteError("cannot connect (no other interface here)")
+            probe_server(f"ws://{addr}:{port}", connect_timeout=2)
+    finally:
+        proc.terminate()
+        proc.wait(timeout=20)
+    r = run_dill("serve", "--policy", str(tmp_path / "nope.pt"), "--port", "0", cwd=tmp_path, timeout=120)
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == 1 and len(lines) == 1 and "policy file not found" in lines[0], r.stderr
+
+
+# --- dill's client against servers that misbehave ------------------------------------------------------------
+
+def test_client_failures_are_one_line_and_bounded():
+    obs = _obs()
+    dead = f"ws://127.0.0.1:{free_port()}"
+    t0 = time.perf_counter()
+    with pytest.raises(RemoteError, match="cannot connect"):
+        RemoteChunkPolicy(dead, 2, 2).predict_chunk(obs, "x")
+    with pytest.raises(RemoteError, match="cannot connect"):
+        probe_server(dead, 1, wait=0.6)  # retried for 0.6 s, then given up
+    with pytest.raises(RemoteError, match="expected ws://HOST:PORT"):
+        RemoteChunkPolicy("ws://nohostport", 1, 1)
+    assert time.perf_counter() - t0 < 10
+    cases = [({0: "slow"}, "no action chunk within 0.5 s"), ({0: "nan"}, "non-finite"),
+             ({0: "shape"}, r"shape \(4, 6\)"), ({0: "text"}, "server error: Traceback"),
+             ({0: "drop"}, "closed the connection")]
+    for faults, match in cases:
+        with FaultyServer(faults, delay=1.5) as server:
+            client = RemoteChunkPolicy(server.url, 2, 0.5)
+            client.reset()
+            t0 = time.perf_counter()
+            with pytest.raises(RemoteError, match=match):
+                for _ in range(3):
+                    client.predict_chunk(obs, "x")
+            assert time.perf_counter() - t0 < 3, match
+            assert client._ws is None  # dropped: the next episode starts on a fresh connection
+    with FaultyServer(metadata={"action_dim": 6}) as server:
+        with pytest.raises(RemoteError, match="action_dim=6"):
+            probe_server(server.url, 2)
+    with FaultyServer(metadata="no metadata for you") as server:
+        with pytest.raises(RemoteError, match="error instead of its metadata"):
+            probe_server(server.url, 2)
+    # a TCP listener that never speaks websocket: the handshake times out
+    with socket.socket() as silent:
+        silent.bind(("127.0.0.1", 0))
+        silent.listen()
+        t0 = time.perf_counter()
+        with pytest.raises(RemoteError, match="handshake within 0.5 s"):
+            probe_server(f"ws://127.0.0.1:{silent.getsockname()[1]}", 0.5)
+        assert time.perf_counter() - t0 < 3
