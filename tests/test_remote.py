@@ -266,3 +266,144 @@ def test_client_failures_are_one_line_and_bounded():
         with pytest.raises(RemoteError, match="handshake within 0.5 s"):
             probe_server(f"ws://127.0.0.1:{silent.getsockname()[1]}", 0.5)
         assert time.perf_counter() - t0 < 3
+
+
+# --- dill evaluate --policy ws://... and py:... : closed loop in the suite, failures per episode ---------------
+
+def _eval_cfg(tmp_path, *overrides):
+    """Shortcut protocol, 2 episodes per condition (6 in all), 6 control steps each: seconds, not minutes."""
+    return load_section("evaluate", SMOKE, [f"evaluate.reports_dir={tmp_path}", "evaluate.shortcut.episodes_per_condition=2",
+                                            "evaluate.max_steps.pick=6", "evaluate.max_steps.point=6",
+                                            "evaluate.external.response_timeout=0.5", *overrides])
+
+
+def test_evaluate_remote_records_failed_episodes_and_resumes(tmp_path):
+    from dill_cli.eval.evaluate import run_evaluate
+
+    cfg = _eval_cfg(tmp_path)
+    faults = {1: "nan", 2: "drop", 3: "slow", 4: "shape"}
+    with FaultyServer(faults, delay=1.0) as server:
+        t0 = time.perf_counter()
+        m = run_evaluate(cfg, "shortcut", server.url)
+        assert time.perf_counter() - t0 < 90
+        assert m["run"] == f"remote_127.0.0.1_{server.port}"
+        assert m["policy"]["kind"] == "remote" and m["policy"]["replan_every"] == 2  # from the server's metadata
+        assert m["policy"]["metadata"]["dill_protocol"] == 1
+        assert m["episodes"] == 6 and m["episodes_failed"] == 4
+        failed = {(f["condition"], f["episode"]): f["error"] for f in m["failed_episodes"]}
+        order = [(c, e) for c in ("in_dist", "center_ood", "counter_ood") for e in range(2)]
+        assert list(failed) == order[1:5]
+        for key, match in zip(order[1:5], ("non-finite", "closed the connection", "within 0.5 s", r"shape \(4, 6\)")):
+            assert match in failed[key] or __import__("re").search(match, failed[key]), (key, failed[key])
+        assert failed[order[2]].startswith("after 1 chunk:")  # dropped mid-episode, after its first chunk
+        rows = json.loads((tmp_path / m["run"] / "shortcut_episodes.json").read_text())
+        assert [("error" in r) for r in rows] == [False, True, True, True, True, False]
+        assert rows[0]["steps"] == 6 and rows[5]["steps"] == 6
+        # the rates count the episodes that ran: in_dist has one (episode 0), counter_ood one (episode 1)
+        assert m["conditions"]["in_dist"]["episodes"] == 1 and m["conditions"]["counter_ood"]["episodes"] == 1
+        assert "center_ood" not in m["conditions"]
+        from dill_cli.sim.suite import SUITE_TASKS
+
+        assert set(server.prompts) <= {t.instruction for t in SUITE_TASKS}  # the instruction rides as "prompt"
+        # the server is fixed: --resume runs the four failed episodes only
+        server.faults.clear()
+        before = server.episode
+        m2 = run_evaluate(cfg, "shortcut", server.url, resume=True)
+        assert server.episode - before == 4 and m2["resumed_episodes"] == 2
+        assert m2["episodes_failed"] == 0 and m2["failed_episodes"] == []
+        assert sum(c["episodes"] for c in m2["conditions"].values()) == 6
+        assert not (tmp_path / m["run"] / "shortcut_episodes.partial.jsonl").exists()
+        m3 = run_evaluate(cfg, "shortcut", server.url, resume=True)  # nothing left to run
+        assert server.episode - before == 4 and m3["resumed_episodes"] == 6
+
+
+def test_evaluate_remote_server_not_there_is_one_line(tmp_path):
+    dead = f"ws://127.0.0.1:{free_port()}"
+    r = run_dill("evaluate", "--protocol", "shortcut", "--policy", dead, "--params", str(SMOKE),
+                 "--set", f"evaluate.reports_dir={tmp_path}", "--set", "evaluate.external.wait_for_server=0.5",
+                 cwd=tmp_path, timeout=120)
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == 1 and len(lines) == 1 and "cannot connect" in lines[0] and "Traceback" not in r.stderr
+    assert not any(tmp_path.iterdir())
+
+
+PLUGIN = textwrap.dedent('''
+    """A plug-in policy written outside dill: it only imports numpy."""
+    import numpy as np
+
+    class Policy:
+        interface_version = 1
+        replan_every = 3
+        resolution = 32
+
+        def __init__(self, fail_on=None):
+            self.fail_on, self.episodes, self.seen = fail_on, -1, []
+
+        def reset(self):
+            self.episodes += 1
+
+        def predict_chunk(self, observation, instruction):
+            (frame,) = observation.frames.values()
+            self.seen.append((frame.rgb.shape, int(frame.seg.max()), dict(observation.privileged)))
+            if self.episodes == self.fail_on:
+                raise RuntimeError("my policy broke")
+            return np.zeros((4, 7), np.float32)
+
+    LAST = []
+
+    def make_policy():
+        LAST.append(Policy(fail_on=1))
+        return LAST[-1]
+
+    def not_a_policy():
+        return object()
+
+    def newer():
+        p = Policy()
+        p.interface_version = 99
+        return p
+''')
+
+
+def test_evaluate_plugin_in_process_with_a_failing_episode(tmp_path, monkeypatch):
+    from dill_cli.eval.evaluate import run_evaluate
+    from dill_cli.remote import plugin
+
+    (tmp_path / "mypolicy.py").write_text(PLUGIN)
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    plugin.close_plugins()
+    cfg = _eval_cfg(tmp_path)
+    m = run_evaluate(cfg, "shortcut", "py:mypolicy:make_policy")
+    assert m["run"] == "py_mypolicy_make_policy" and m["policy"]["interface_version"] == 1
+    assert m["policy"]["replan_every"] == 3 and m["policy"]["resolution"] == 32
+    assert m["episodes_failed"] == 1
+    assert m["failed_episodes"][0]["episode"] == 1 and "RuntimeError: my policy broke" in m["failed_episodes"][0]["error"]
+    import mypolicy
+
+    seen = mypolicy.LAST[-1].seen
+    assert {s[0] for s in seen} == {(32, 32, 3)} and {s[1] for s in seen} == {0} and all(s[2] == {} for s in seen)
+    # a .py path works too, and bad plug-ins are one line each
+    m = run_evaluate(cfg, "shortcut", f"py:{tmp_path / 'mypolicy.py'}:make_policy", run="by_path")
+    assert m["episodes"] == 6
+    for arg, match in (("py:nomodule_xyz:make", "cannot import nomodule_xyz"), ("py:mypolicy:nothing", "no callable"),
+                       ("py:mypolicy:not_a_policy", "lacks reset"), ("py:mypolicy:newer", "interface version 99"),
+                       ("py:mypolicy", "expected py:MODULE:FACTORY")):
+        with pytest.raises(DataError, match=match):
+            run_evaluate(cfg, "shortcut", arg)
+    plugin.close_plugins()
+
+
+def test_each_worker_holds_its_own_connection(tmp_path):
+    """Two evaluation workers through the real CLI (spawned processes), one connection each."""
+    logs: list[str] = []
+    with PolicyServer(_Zeros, {"replan_every": 3}, port=0, log=logs.append) as server:
+        r = run_dill("evaluate", "--protocol", "shortcut", "--policy", server.url, "--run", "two", "--params", str(SMOKE),
+                     *[a for o in (f"evaluate.reports_dir={tmp_path}", "evaluate.workers=2", "evaluate.max_steps.pick=3",
+                                   "evaluate.max_steps.point=3", "evaluate.shortcut.episodes_per_condition=2")
+                       for a in ("--set", o)], cwd=tmp_path, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    m = json.loads((tmp_path / "two" / "shortcut.json").read_text())
+    assert m["episodes"] == 6 and m["episodes_failed"] == 0
+    peers = {line.split(": ")[0] for line in logs if line.endswith(": connected")}
+    assert len(peers) == 3  # the main process's metadata check, then one connection per worker

@@ -133,10 +133,6 @@ class RemoteChunkPolicy:
         self._new_episode = False
         return chunk
 
-    def __del__(self):
-        if getattr(self, "_ws", None) is not None:
-            self.close()
-
 
 def probe_server(url: str, connect_timeout: float, wait: float = 0.0) -> dict:
     """The metadata of the server at ``url`` (connects once and closes). A refused connection is
