@@ -407,3 +407,21 @@ def test_each_worker_holds_its_own_connection(tmp_path):
     assert m["episodes"] == 6 and m["episodes_failed"] == 0
     peers = {line.split(": ")[0] for line in logs if line.endswith(": connected")}
     assert len(peers) == 3  # the main process's metadata check, then one connection per worker
+
+
+def test_cli_reports_failed_episodes_in_one_line_after_the_table(tmp_path):
+    """Robustness with its Original episode failing: the table still prints, the rates that need
+    Original read "—", and the failure is one line with a non-zero exit (files written)."""
+    with FaultyServer({0: "nan"}) as server:
+        r = run_dill("evaluate", "--protocol", "robustness", "--policy", server.url, "--run", "flaky", "--params",
+                     str(SMOKE), *[a for o in (f"evaluate.reports_dir={tmp_path}", "evaluate.max_steps.pick=4",
+                                               "evaluate.max_steps.point=4",
+                                               "evaluate.robustness.episodes_per_condition=1") for a in ("--set", o)],
+                     cwd=tmp_path, timeout=300)
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip() and not ln.startswith("robustness")]
+    assert r.returncode == 1 and "Traceback" not in r.stderr, r.stderr[-2000:]
+    assert len(lines) == 1 and "1 of 5 episodes failed" in lines[0] and "--resume" in lines[0], r.stderr
+    assert "Original" in r.stdout and "Camera" in r.stdout
+    m = json.loads((tmp_path / "flaky" / "robustness.json").read_text())
+    assert m["summary"] == {} and m["failed_episodes"][0]["condition"] == "original"
+    assert "non-finite" in m["failed_episodes"][0]["error"] and len(m["conditions"]) == 4
