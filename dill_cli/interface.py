@@ -17,7 +17,7 @@ policy written outside this package implements :class:`ChunkPolicy`:
   ``resolution`` (the square image size it wants).
 
 An :class:`Observation` handed to a plug-in holds ``frames`` (camera name -> :class:`Frame`;
-``rgb`` uint8 (H, W, 3), ``seg`` all zeros: no ground truth) and ``proprio`` (float32 (9,) in the
+``rgb`` uint8 (H, W, 3), ``seg`` all zeros: no ground truth) and ``proprio`` (float32 (15,) in the
 suite); ``privileged`` is empty. Version 1 changes only by additions; anything else bumps it.
 """
 

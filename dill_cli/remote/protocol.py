@@ -16,7 +16,7 @@ key                            value                meaning
 =============================  ===================  ==========================================
 ``observation/image``          uint8 (H, W, 3)      the primary camera (``main`` in the suite)
 ``observation/images/<cam>``   uint8 (H, W, 3)      every camera by name (``main`` in the suite)
-``observation/state``          float32 (P,)         proprioception (the suite: P = 9)
+``observation/state``          float32 (P,)         proprioception (the suite: P = 15)
 ``prompt``                     str                  the language instruction
 ``dill/reset``                 bool                 True on an episode's first request; sent only
                                                     to servers whose metadata has ``dill_protocol``
