@@ -174,6 +174,15 @@ def test_server_answers_openpi_client_and_survives_bad_messages_and_disconnects(
         with urllib.request.urlopen(f"http://127.0.0.1:{server.port}/healthz", timeout=5) as r:
             assert r.status == 200 and r.read() == b"OK\n"
         client._ws.close()
+        # dill's client flags each episode's first request: the server resets its policy then only
+        remote = RemoteChunkPolicy(server.url, 5, 5)
+        resets = policy.resets
+        for _ in range(2):
+            remote.reset()
+            remote.predict_chunk(_obs(), "pick")
+            remote.predict_chunk(_obs(), "pick")
+        assert policy.resets - resets == 2
+        remote.close()
     assert any("undecodable" in line for line in logs) and server.errors == 4
 
 
@@ -213,11 +222,13 @@ def test_cli_serve_runs_loopback_and_bad_input_is_one_line(tiny_policy, tmp_path
     try:
         meta = probe_server(f"ws://127.0.0.1:{port}", connect_timeout=5, wait=90)
         assert meta["dill_protocol"] == 1 and meta["replan_every"] == 2
-        with pytest.raises(RemoteError, match="cannot connect"):  # loopback only by default
+        try:
             addr = socket.gethostbyname(socket.gethostname())
-            if addr.startswith("127."):
-                raise RemoteError("cannot connect (no other interface here)")
-            probe_server(f"ws://{addr}:{port}", connect_timeout=2)
+        except OSError:
+            addr = "127.0.0.1"
+        if not addr.startswith("127."):  # another interface of this machine: not served by default
+            with pytest.raises(RemoteError, match="cannot connect"):
+                probe_server(f"ws://{addr}:{port}", connect_timeout=2)
     finally:
         proc.terminate()
         proc.wait(timeout=20)

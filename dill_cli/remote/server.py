@@ -188,6 +188,8 @@ def run_serve(policy: str, host: str = "127.0.0.1", port: int = 8000, device: st
     """``dill serve``: serve a checkpoint or a ``py:`` plug-in until interrupted."""
     from dill_cli.remote.plugin import PREFIX
 
+    if not 0 <= int(port) <= 65535:
+        raise ConfigError(f"--port {port}: must be in 0..65535")
     if policy.startswith(PREFIX):
         make_policy, info, resolution = plugin_server_parts(policy)
     else:
