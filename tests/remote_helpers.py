@@ -84,3 +84,62 @@ def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+class OpenpiStyleServer:
+    """openpi's ``WebsocketPolicyServer`` handler, transcribed: openpi's own msgpack_numpy packer,
+    metadata first (``{}`` here, as many openpi servers send), then ``infer(obs)`` per message with
+    ``server_timing`` added. ``infer`` is LIBERO-like and strict: it reads exactly the openpi LIBERO
+    keys and fails on any other key (so a client that sends extras is caught)."""
+
+    KEYS = {"observation/image", "observation/images/main", "observation/state", "prompt"}
+
+    def __init__(self, horizon: int = 10):
+        from openpi_client import msgpack_numpy
+        from websockets.sync.server import serve
+
+        self.horizon, self.calls, self.shapes = horizon, 0, set()
+        self._packer = msgpack_numpy.Packer()
+        self._unpackb = msgpack_numpy.unpackb
+        self._server = serve(self._handler, "127.0.0.1", 0, compression=None, max_size=None)
+        self.url = f"ws://127.0.0.1:{self._server.socket.getsockname()[1]}"
+        self._thread = threading.Thread(target=self._server.serve_forever, daemon=True)
+        self._thread.start()
+
+    def infer(self, obs: dict) -> dict:
+        extra = set(obs) - self.KEYS
+        if extra:
+            raise KeyError(f"unexpected keys {sorted(extra)}")
+        self.calls += 1
+        self.shapes.add((obs["observation/image"].shape, obs["observation/state"].shape, type(obs["prompt"])))
+        return {"actions": np.zeros((self.horizon, 7), np.float64)}
+
+    def _handler(self, websocket) -> None:
+        import traceback
+
+        from websockets.exceptions import ConnectionClosed
+
+        websocket.send(self._packer.pack({}))
+        while True:
+            try:
+                obs = self._unpackb(websocket.recv())
+                t0 = time.monotonic()
+                action = self.infer(obs)
+                action["server_timing"] = {"infer_ms": (time.monotonic() - t0) * 1000}
+                websocket.send(self._packer.pack(action))
+            except ConnectionClosed:
+                break
+            except Exception:
+                websocket.send(traceback.format_exc())
+                websocket.close(code=1011, reason="Internal server error. Traceback included in previous frame.")
+                break
+
+    def close(self) -> None:
+        self._server.shutdown()
+        self._thread.join(timeout=10)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 import torch
 from conftest import SMOKE, run_dill
-from remote_helpers import FaultyServer, free_port
+from remote_helpers import FaultyServer, OpenpiStyleServer, free_port
 
 from dill_cli.config import load_section, to_dict
 from dill_cli.errors import DataError, DillError
@@ -326,6 +326,21 @@ def test_evaluate_remote_records_failed_episodes_and_resumes(tmp_path):
         assert not (tmp_path / m["run"] / "shortcut_episodes.partial.jsonl").exists()
         m3 = run_evaluate(cfg, "shortcut", server.url, resume=True)  # nothing left to run
         assert server.episode - before == 4 and m3["resumed_episodes"] == 6
+
+
+def test_evaluate_against_an_openpi_style_server(tmp_path):
+    """openpi's server loop and serialiser, empty metadata: dill sends only openpi's LIBERO keys,
+    executes each 10-step chunk whole (nothing says otherwise) at evaluate.resolution."""
+    from dill_cli.eval.evaluate import run_evaluate
+
+    cfg = _eval_cfg(tmp_path, "evaluate.shortcut.episodes_per_condition=1", "evaluate.max_steps.pick=12",
+                    "evaluate.max_steps.point=12")
+    with OpenpiStyleServer(horizon=10) as server:
+        m = run_evaluate(cfg, "shortcut", server.url)
+    assert m["episodes_failed"] == 0, m["failed_episodes"]
+    assert m["policy"]["replan_every"] == "whole chunk" and m["policy"]["resolution"] == 64
+    assert server.shapes == {((64, 64, 3), (15,), str)}
+    assert server.calls == 3 * 2  # 12 steps per episode, a 10-step chunk each time
 
 
 def test_evaluate_remote_server_not_there_is_one_line(tmp_path):

@@ -89,8 +89,10 @@ class RemoteChunkPolicy:
         except TimeoutError:
             raise RemoteError(f"{self.url}: no {what} within {timeout:g} s") from None
         except ConnectionClosed as e:
-            reason = f" (code {e.rcvd.code}{': ' + e.rcvd.reason if e.rcvd.reason else ''})" if e.rcvd else ""
-            raise RemoteError(f"{self.url}: the server closed the connection before sending {what}{reason}") from None
+            close = e.rcvd or e.sent  # the server's close frame, or ours (e.g. 1009: its message was too big)
+            reason = f" (code {close.code}{': ' + close.reason if close.reason else ''})" if close else ""
+            who = "the server" if e.rcvd or not e.sent else "this client"
+            raise RemoteError(f"{self.url}: {who} closed the connection before receiving {what}{reason}") from None
 
     def close(self) -> None:
         """Close the connection (the next request opens a new one)."""
