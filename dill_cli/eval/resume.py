@@ -5,6 +5,8 @@ While an evaluation runs, every finished episode's row is appended to
 written), so an interrupted evaluation loses nothing. ``--resume`` keeps the rows of a previous
 run of the same policy — from the final ``<protocol>_episodes.json`` and from that partial
 file — whose plan matches today's plan and that did not fail, and re-runs every other episode.
+Kept episodes bring their outcome, steps and seconds, not their frames or chunk latencies: the
+metrics' ``latency_ms`` of a resumed run is the median over the episodes it ran itself.
 """
 
 from __future__ import annotations
