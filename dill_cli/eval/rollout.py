@@ -45,6 +45,7 @@ class EpisodeResult:
     frames: np.ndarray | None = None  # (steps + 1, H, W, 3) uint8 when recorded: every observation and the end state
     chunk_seconds: tuple[float, ...] = ()  # wall time of each predict_chunk (inference latency, one thread)
     outcome: EpisodeOutcome | None = None  # what the episode did, from the whole episode (None: executed only)
+    error: str | None = None  # why the episode failed (ws:// and py: policies, see eval/external.py); None: it ran
 
     def __post_init__(self) -> None:
         if self.outcome is None:
