@@ -312,10 +312,25 @@ stages:
         - data/policy/${item}/pretrain/policy.pt
         - data/encoder/encoder.pt
         - data/encoder_entangled/encoder.pt
+        - dill_cli/__init__.py
+        - dill_cli/atomic.py
+        - dill_cli/cli.py
+        - dill_cli/config.py
+        - dill_cli/digest.py
+        - dill_cli/errors.py
+        - dill_cli/interface.py
         - dill_cli/losses.py
-        - dill_cli/models
-        - dill_cli/train
+        - dill_cli/names.py
+        - dill_cli/data/__init__.py
+        - dill_cli/data/pairs.py
         - dill_cli/data/policy_data.py
+        - dill_cli/data/store.py
+        - dill_cli/models
+        - dill_cli/sim/__init__.py
+        - dill_cli/sim/base.py
+        - dill_cli/sim/recording.py
+        - dill_cli/train
+        - dill_cli/transforms
       params:
         - policy
         - finetune
@@ -349,6 +364,7 @@ stages:
         - dill_cli/data/store.py
         - dill_cli/eval
         - dill_cli/models
+        - dill_cli/remote
         - dill_cli/sim
         - dill_cli/train
         - dill_cli/transforms
@@ -382,6 +398,7 @@ stages:
         - dill_cli/data/store.py
         - dill_cli/eval
         - dill_cli/models
+        - dill_cli/remote
         - dill_cli/sim
         - dill_cli/train
         - dill_cli/transforms
@@ -399,8 +416,26 @@ stages:
       cmd: dill evaluate --protocol colour_view --policy data/policy/${item}/colour_view/policy.pt --run ${item}_colour_view
       deps:
         - data/policy/${item}/colour_view/policy.pt
+        - dill_cli/__init__.py
+        - dill_cli/atomic.py
+        - dill_cli/cli.py
+        - dill_cli/config.py
+        - dill_cli/digest.py
+        - dill_cli/errors.py
+        - dill_cli/interface.py
+        - dill_cli/losses.py
+        - dill_cli/names.py
+        - dill_cli/parallel.py
+        - dill_cli/data/__init__.py
+        - dill_cli/data/pairs.py
+        - dill_cli/data/policy_data.py
+        - dill_cli/data/store.py
         - dill_cli/eval
+        - dill_cli/models
+        - dill_cli/remote
         - dill_cli/sim
+        - dill_cli/train
+        - dill_cli/transforms
       params:
         - evaluate.seed
         - evaluate.max_steps
