@@ -528,3 +528,49 @@ class RobosuiteAdapter(SimAdapter):
         if self.env is not None:
             self.env.close()
             self.env = None
+
+
+def tabletop_scene_class(name: str, table_top_z: float, build_objects: Callable, place_objects: Callable) -> type:
+    """A robosuite environment class: a 0.8 x 0.8 m table whose top is at ``table_top_z``, a Panda,
+    and the objects ``build_objects(env)`` returns (a list of robosuite objects, built once with the
+    model); every reset calls ``place_objects(env)`` to lay them out (from attributes the caller
+    set on the env, e.g. a layout seed). It has no reward and no success of its own: the suites'
+    detectors decide what an episode did."""
+    import_robosuite()
+    from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
+    from robosuite.models.arenas import TableArena
+    from robosuite.models.tasks import ManipulationTask
+
+    class TabletopScene(ManipulationEnv):
+        def __init__(self, **kwargs):
+            self.table_full_size = (0.8, 0.8, 0.05)
+            self.table_offset = np.array((0.0, 0.0, table_top_z))
+            super().__init__(**kwargs)
+
+        def _load_model(self):
+            super()._load_model()
+            robot = self.robots[0]
+            robot.robot_model.set_base_xpos(robot.robot_model.base_xpos_offset["table"](self.table_full_size[0]))
+            arena = TableArena(table_full_size=self.table_full_size, table_offset=self.table_offset)
+            arena.set_origin([0, 0, 0])
+            self.model = ManipulationTask(mujoco_arena=arena, mujoco_robots=[r.robot_model for r in self.robots],
+                                          mujoco_objects=build_objects(self))
+
+        def _reset_internal(self):
+            super()._reset_internal()
+            place_objects(self)
+
+        def reward(self, action=None):
+            return 0.0
+
+        def _check_success(self):
+            return False
+
+    TabletopScene.__name__ = TabletopScene.__qualname__ = name
+    return TabletopScene
+
+
+def set_free_pose(env, obj, x: float, y: float, z: float, yaw: float) -> None:
+    """Put free-jointed ``obj`` of robosuite ``env`` at (x, y, z), turned by ``yaw`` about the world z axis."""
+    quat = np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])  # wxyz
+    env.sim.data.set_joint_qpos(obj.joints[0], np.concatenate([[x, y, z], quat]))

@@ -298,54 +298,31 @@ def make_expert(chunk_size: int = 1):
 
 # --- the robosuite scene ---------------------------------------------------------------------------
 def _scene_class():
-    """robosuite environment class of the spatial scene (built lazily: importing robosuite is slow)."""
-    from dill_cli.sim.robosuite_adapter import import_robosuite
+    """robosuite environment class of the spatial scene (built lazily: importing robosuite is slow):
+    table, Panda, two cubes placed by :func:`initial_state` of the env's ``task_index`` and
+    ``layout_seed``, a plate and two landmark boxes fixed in the model."""
+    from dill_cli.sim.robosuite_adapter import import_robosuite, set_free_pose, tabletop_scene_class
 
     import_robosuite()
-    from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
-    from robosuite.models.arenas import TableArena
     from robosuite.models.objects import BoxObject, CylinderObject
-    from robosuite.models.tasks import ManipulationTask
 
-    class SpatialScene(ManipulationEnv):
-        """Table, Panda, two cubes placed by :func:`initial_state`, a plate and two landmark boxes."""
+    def build(env) -> list:
+        env.task_index, env.layout_seed = getattr(env, "task_index", 0), getattr(env, "layout_seed", 0)
+        env.cubes = [BoxObject(name=c, size=[CUBE_HALF] * 3, rgba=CUBE_RGBA) for c in CUBES]
+        env.plate = CylinderObject(name="plate", size=[PLATE_RADIUS, PLATE_HALF], rgba=PLATE_RGBA, joints=None)
+        env.boxes = [BoxObject(name=f"{side}_box", size=list(BOX_HALF), rgba=rgba, joints=None)
+                     for side, (_, rgba) in LANDMARKS.items()]
+        fixed = [(env.plate, (*PLATE_XY, TABLE_TOP_Z + PLATE_HALF))]
+        fixed += [(b, (*xy, TABLE_TOP_Z + BOX_HALF[2])) for b, (xy, _) in zip(env.boxes, LANDMARKS.values())]
+        for obj, xyz in fixed:  # static scenery: no joint, placed once in the model
+            obj.get_obj().set("pos", " ".join(f"{v:.4f}" for v in xyz))
+        return env.cubes + [env.plate] + env.boxes
 
-        def __init__(self, **kwargs):
-            self.table_full_size = (0.8, 0.8, 0.05)
-            self.table_offset = np.array((0.0, 0.0, TABLE_TOP_Z))
-            self.task_index, self.layout_seed = 0, 0
-            super().__init__(**kwargs)
+    def place(env) -> None:
+        for (x, y, yaw), cube in zip(initial_state(env.task_index, env.layout_seed), env.cubes):
+            set_free_pose(env, cube, x, y, TABLE_TOP_Z + CUBE_HALF, yaw)
 
-        def _load_model(self):
-            super()._load_model()
-            robot = self.robots[0]
-            robot.robot_model.set_base_xpos(robot.robot_model.base_xpos_offset["table"](self.table_full_size[0]))
-            arena = TableArena(table_full_size=self.table_full_size, table_offset=self.table_offset)
-            arena.set_origin([0, 0, 0])
-            self.cubes = [BoxObject(name=c, size=[CUBE_HALF] * 3, rgba=CUBE_RGBA) for c in CUBES]
-            self.plate = CylinderObject(name="plate", size=[PLATE_RADIUS, PLATE_HALF], rgba=PLATE_RGBA, joints=None)
-            self.boxes = [BoxObject(name=f"{side}_box", size=list(BOX_HALF), rgba=rgba, joints=None)
-                          for side, (_, rgba) in LANDMARKS.items()]
-            fixed = [(self.plate, (*PLATE_XY, TABLE_TOP_Z + PLATE_HALF))]
-            fixed += [(b, (*xy, TABLE_TOP_Z + BOX_HALF[2])) for b, (xy, _) in zip(self.boxes, LANDMARKS.values())]
-            for obj, xyz in fixed:  # static scenery: no joint, placed once in the model
-                obj.get_obj().set("pos", " ".join(f"{v:.4f}" for v in xyz))
-            self.model = ManipulationTask(mujoco_arena=arena, mujoco_robots=[r.robot_model for r in self.robots],
-                                          mujoco_objects=self.cubes + [self.plate] + self.boxes)
-
-        def _reset_internal(self):
-            super()._reset_internal()
-            for (x, y, yaw), cube in zip(initial_state(self.task_index, self.layout_seed), self.cubes):
-                quat = np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])  # wxyz about z
-                self.sim.data.set_joint_qpos(cube.joints[0], np.concatenate([[x, y, TABLE_TOP_Z + CUBE_HALF], quat]))
-
-        def reward(self, action=None):
-            return 0.0
-
-        def _check_success(self):
-            return False
-
-    return SpatialScene
+    return tabletop_scene_class("SpatialScene", TABLE_TOP_Z, build, place)
 
 
 def _adapter_class():

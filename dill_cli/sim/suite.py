@@ -20,7 +20,7 @@ import numpy as np
 from dill_cli.sim.base import CameraPose
 from dill_cli.sim.outcome import EpisodeOutcome
 from dill_cli.sim.recording import ExpertSource
-from dill_cli.sim.robosuite_adapter import RobosuiteAdapter, import_robosuite
+from dill_cli.sim.robosuite_adapter import RobosuiteAdapter, import_robosuite, set_free_pose, tabletop_scene_class
 from dill_cli.sim.robosuite_adapter import make_env as _robosuite_env
 
 COLOURS: dict[str, tuple[float, float, float, float]] = {
@@ -116,45 +116,21 @@ def cube_layout(seed: int) -> np.ndarray:
 
 # --- the robosuite environment ---------------------------------------------------------------
 def _scene_class():
-    """robosuite environment class of the suite scene (built lazily: importing robosuite is slow)."""
+    """robosuite environment class of the suite scene (built lazily: importing robosuite is slow):
+    table, Panda, five coloured cubes placed by :func:`cube_layout` of the env's ``layout_seed``."""
     import_robosuite()
-    from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
-    from robosuite.models.arenas import TableArena
     from robosuite.models.objects import BoxObject
-    from robosuite.models.tasks import ManipulationTask
 
-    class SuiteScene(ManipulationEnv):
-        """Table, Panda, five coloured cubes placed by :func:`cube_layout` of ``layout_seed``."""
+    def build(env) -> list:
+        env.layout_seed = getattr(env, "layout_seed", 0)
+        env.cubes = [BoxObject(name=cube_name(c), size=[CUBE_HALF] * 3, rgba=COLOURS[c]) for c in COLOUR_NAMES]
+        return env.cubes
 
-        def __init__(self, **kwargs):
-            self.table_full_size = (0.8, 0.8, 0.05)
-            self.table_offset = np.array((0.0, 0.0, TABLE_TOP_Z))
-            self.layout_seed = 0
-            super().__init__(**kwargs)
+    def place(env) -> None:
+        for (x, y, yaw), cube in zip(cube_layout(env.layout_seed), env.cubes):
+            set_free_pose(env, cube, x, y, TABLE_TOP_Z + CUBE_HALF, yaw)
 
-        def _load_model(self):
-            super()._load_model()
-            robot = self.robots[0]
-            robot.robot_model.set_base_xpos(robot.robot_model.base_xpos_offset["table"](self.table_full_size[0]))
-            arena = TableArena(table_full_size=self.table_full_size, table_offset=self.table_offset)
-            arena.set_origin([0, 0, 0])
-            self.cubes = [BoxObject(name=cube_name(c), size=[CUBE_HALF] * 3, rgba=COLOURS[c]) for c in COLOUR_NAMES]
-            self.model = ManipulationTask(mujoco_arena=arena, mujoco_robots=[r.robot_model for r in self.robots],
-                                          mujoco_objects=self.cubes)
-
-        def _reset_internal(self):
-            super()._reset_internal()
-            for (x, y, yaw), cube in zip(cube_layout(self.layout_seed), self.cubes):
-                quat = np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])  # wxyz about z
-                self.sim.data.set_joint_qpos(cube.joints[0], np.concatenate([[x, y, TABLE_TOP_Z + CUBE_HALF], quat]))
-
-        def reward(self, action=None):
-            return 0.0
-
-        def _check_success(self):
-            return False
-
-    return SuiteScene
+    return tabletop_scene_class("SuiteScene", TABLE_TOP_Z, build, place)
 
 
 # --- which task was executed --------------------------------------------------------------------
