@@ -10,7 +10,21 @@ import numpy as np
 from dill_cli.remote import protocol as pr
 
 
-class FaultyServer:
+class _ThreadedServer:
+    """A websocket server running in a thread (``self._server``, ``self._thread``), closed on exit."""
+
+    def close(self) -> None:
+        self._server.shutdown()
+        self._thread.join(timeout=10)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class FaultyServer(_ThreadedServer):
     """An openpi-protocol server on 127.0.0.1 (a free port) whose episodes follow a script.
 
     ``faults`` maps an episode index (counted from the ``dill/reset`` flags the client sends,
@@ -66,16 +80,6 @@ class FaultyServer:
         except ConnectionClosed:
             pass
 
-    def close(self) -> None:
-        self._server.shutdown()
-        self._thread.join(timeout=10)
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
 
 def free_port() -> int:
     """A TCP port on 127.0.0.1 that nothing listens on (bound, then released)."""
@@ -86,7 +90,7 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-class OpenpiStyleServer:
+class OpenpiStyleServer(_ThreadedServer):
     """openpi's ``WebsocketPolicyServer`` handler, transcribed: openpi's own msgpack_numpy packer,
     metadata first (``{}`` here, as many openpi servers send), then ``infer(obs)`` per message with
     ``server_timing`` added. ``infer`` is LIBERO-like and strict: it reads exactly the openpi LIBERO
@@ -134,12 +138,3 @@ class OpenpiStyleServer:
                 websocket.close(code=1011, reason="Internal server error. Traceback included in previous frame.")
                 break
 
-    def close(self) -> None:
-        self._server.shutdown()
-        self._thread.join(timeout=10)
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
