@@ -33,7 +33,7 @@ import numpy as np
 from dill_cli.interface import ACTION_DIM, Observation
 from dill_cli.sim.base import CameraPose
 from dill_cli.sim.outcome import EpisodeOutcome
-from dill_cli.sim.recording import ExpertSource
+from dill_cli.sim.recording import SuiteTaskSource
 
 TABLE_TOP_Z = 0.8
 CUBE_HALF = 0.025
@@ -383,43 +383,8 @@ def make_env(task: int | str = 0, resolution: int = 64, cameras: dict[str, Camer
 
 
 # --- episode source --------------------------------------------------------------------------------
-class SpatialSource(ExpertSource):
-    """Expert demonstrations of one spatial task (an :class:`~dill_cli.sim.recording.EpisodeSource`).
+def make_source(task_name: str) -> SuiteTaskSource:
+    """Episode source for task ``task_name`` of this suite (see :data:`TASKS`); its tasks share one scene."""
+    import sys
 
-    The collection seed of an episode is its training initial state (:func:`train_seed`)."""
-
-    simulator = "robosuite"
-    settle_steps = SETTLE_STEPS
-    scene_key = "spatial"
-
-    def __init__(self, task_name: str):
-        super().__init__()
-        self.task = task_by_name(task_name)
-        self.task_id, self.instruction = self.task.name, self.task.instruction
-        self.max_steps = MAX_STEPS[self.task.verb]
-
-    def camera_pose(self, azimuth: float, elevation: float | None = None, distance: float | None = None,
-                    roll: float = 0.0) -> CameraPose:
-        return suite_camera(azimuth, elevation, distance, roll)
-
-    def _make_adapter(self, cameras: dict[str, CameraPose], resolution: int):
-        return make_env(self.task.index, resolution=resolution, cameras=cameras)
-
-    def _retarget(self, env) -> None:
-        env.set_task(self.task.index)
-
-    def _expert(self):
-        from dill_cli.interface import RecedingHorizon
-
-        controller = RecedingHorizon(make_expert(), replan_every=1)
-        controller.reset()
-        return controller.act
-
-    def _episode_attrs(self, env) -> dict:
-        executed = env.executed_task()
-        return {"executed_task": -1 if executed is None else int(executed), "task_index": self.task.index}
-
-
-def make_source(task_name: str) -> SpatialSource:
-    """Episode source for spatial task ``task_name`` (see :data:`TASKS`)."""
-    return SpatialSource(task_name)
+    return SuiteTaskSource(sys.modules[__name__], task_name, scene_key="spatial")

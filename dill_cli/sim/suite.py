@@ -19,7 +19,7 @@ import numpy as np
 
 from dill_cli.sim.base import CameraPose
 from dill_cli.sim.outcome import EpisodeOutcome
-from dill_cli.sim.recording import ExpertSource
+from dill_cli.sim.recording import SuiteTaskSource
 from dill_cli.sim.robosuite_adapter import RobosuiteAdapter, import_robosuite, set_free_pose, tabletop_scene_class
 from dill_cli.sim.robosuite_adapter import make_env as _robosuite_env
 
@@ -295,43 +295,8 @@ class SuiteEnv(RobosuiteAdapter):
 
 
 # --- episode source -------------------------------------------------------------------------------
-class SuiteSource(ExpertSource):
-    """Expert demonstrations of one suite task (an :class:`~dill_cli.sim.recording.EpisodeSource`)."""
+def make_source(task_name: str) -> SuiteTaskSource:
+    """Episode source for task ``task_name`` of this suite (see :data:`TASKS`); its tasks share one scene."""
+    import sys
 
-    simulator = "robosuite"
-    settle_steps = SETTLE_STEPS
-    scene_key = "suite"
-
-    def __init__(self, task_name: str):
-        super().__init__()
-        self.task = task_by_name(task_name)
-        self.task_id, self.instruction = self.task.name, self.task.instruction
-        self.max_steps = MAX_STEPS[self.task.verb]
-
-    def camera_pose(self, azimuth: float, elevation: float | None = None, distance: float | None = None,
-                    roll: float = 0.0) -> CameraPose:
-        return suite_camera(azimuth, elevation, distance, roll)
-
-    def _make_adapter(self, cameras: dict[str, CameraPose], resolution: int) -> "SuiteEnv":
-        # camera slots stay bound between episodes; configure_cameras picks the ones rendered
-        return SuiteEnv(self.task.index, resolution=resolution, cameras=cameras)
-
-    def _retarget(self, env: "SuiteEnv") -> None:
-        env.set_task(self.task.index)
-
-    def _expert(self):
-        from dill_cli.interface import RecedingHorizon
-        from dill_cli.sim.experts import SuiteExpert
-
-        controller = RecedingHorizon(SuiteExpert(), replan_every=1)
-        controller.reset()
-        return controller.act
-
-    def _episode_attrs(self, env: "SuiteEnv") -> dict:
-        executed = env.executed_task()
-        return {"executed_task": -1 if executed is None else int(executed), "task_index": self.task.index}
-
-
-def make_source(task_name: str) -> SuiteSource:
-    """Episode source for suite task ``task_name`` (see :data:`TASKS`)."""
-    return SuiteSource(task_name)
+    return SuiteTaskSource(sys.modules[__name__], task_name, scene_key="suite")
