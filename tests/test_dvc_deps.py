@@ -23,10 +23,14 @@ import re
 import shlex
 from pathlib import Path
 
+import sys
+
 import pytest
 import yaml
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "scripts"))
+from import_graph import module_file  # noqa: E402 - the one module-to-file lookup, shared with the graph script
 PACKAGE = "dill_cli"
 CLI = f"{PACKAGE}.cli"
 #: imports only for type checkers: never run
@@ -46,15 +50,6 @@ def _option(args: list[str], name: str) -> str | None:
             return args[i + 1]
         if a.startswith(name + "="):
             return a.split("=", 1)[1]
-    return None
-
-
-def module_file(module: str, root: Path = REPO) -> Path | None:
-    """The source file of a dotted module name under ``root`` (a package's ``__init__.py``), or None."""
-    base = root.joinpath(*module.split("."))
-    for candidate in (base.with_suffix(".py"), base / "__init__.py"):
-        if candidate.is_file():
-            return candidate
     return None
 
 
