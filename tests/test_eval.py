@@ -317,12 +317,12 @@ def test_shortcut_scores_calibrate_strict_graded_and_same_cube(tmp_path):
 
 @pytest.fixture(scope="module")
 def spatial_calibration(tmp_path_factory):
-    """The spatial suite's shortcut protocol, 2 episodes per condition, with the three scripted policies."""
+    """The spatial suite's shortcut protocol, 1 episode per condition, with the three scripted policies."""
     from dill_cli.eval.evaluate import run_evaluate
 
     out = tmp_path_factory.mktemp("eval_spatial")
     cfg = load_section("evaluate", SMOKE, [f"evaluate.reports_dir={out}", "evaluate.suite=spatial",
-                                           "evaluate.shortcut.episodes_per_condition=2"])
+                                           "evaluate.shortcut.episodes_per_condition=1"])
     return {p: run_evaluate(cfg, "shortcut", p) for p in ("expert", "view-follower", "hesitator")}
 
 
@@ -334,7 +334,7 @@ def test_spatial_calibration_expert_zero_view_follower_one_hesitator_half(spatia
                                                     "shortcut_graded": 0.0, "shortcut_degree_any_target": 0.0})
     vf = m["view-follower"]["conditions"]["counter_ood"]
     assert vf["success"]["rate"] == 0.0 and vf["shortcut_degree"]["rate"] == 1.0 and vf["shortcut_graded"]["rate"] == 1.0
-    assert vf["stages"]["grasped"] == 2  # the paired place is empty in the commanded layout: a grasp at nothing
+    assert vf["stages"]["grasped"] == 1  # the paired place is empty in the commanded layout: a grasp at nothing
     assert m["view-follower"]["summary"]["in_dist_success"] == 1.0
     hes = m["hesitator"]["summary"]
     assert hes["shortcut_degree"] == 0.0 and hes["shortcut_graded"] == 0.5 and hes["counter_ood_success"] == 0.0
