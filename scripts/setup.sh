@@ -66,9 +66,14 @@ if ! "$VENV/bin/python" -c 'import torch, sys; sys.exit(torch.__version__ != "2.
   if [ -n "$wheel" ]; then
     log "installing torch 2.13.0 (CPU) from $wheel"
     pip_ install "$wheel"
+  elif [ -n "${DILL_TORCH_INDEX_URL:-}" ]; then
+    # the CPU build's package index, as this machine's pip is configured to reach it
+    log "installing torch 2.13.0 (CPU) from \$DILL_TORCH_INDEX_URL"
+    pip_ install torch==2.13.0 --index-url "$DILL_TORCH_INDEX_URL"
   else
-    log "installing torch 2.13.0 (CPU) from the PyTorch CPU index"
-    pip_ install torch==2.13.0 --index-url https://download.pytorch.org/whl/cpu
+    log "no torch 2.13.0 CPU wheel in /opt/wheels: put one there, or set DILL_TORCH_INDEX_URL to a package"
+    log "index that serves the CPU build (a plain 'pip install torch' pulls a multi-GB CUDA build)"
+    exit 1
   fi
 fi
 log "installing pinned dependencies and dill (editable)"
