@@ -118,3 +118,24 @@ def one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(n)
+
+
+def save_tiny_policy(path: Path, action_scale: float = 1.0, replan_every: int = 4) -> Path:
+    """A random-weight dill checkpoint at the smoke profile's size (32 px), saved the way training saves it."""
+    import torch
+
+    from dill_cli.config import load_section, to_dict
+    from dill_cli.data.policy_data import ActionStats
+    from dill_cli.models.policy import PolicyConfig, build_policy
+    from dill_cli.models.tokenizer import Tokenizer
+    from dill_cli.sim.suite import SUITE_TASKS
+    from dill_cli.train.policy_io import save_policy
+
+    torch.manual_seed(0)
+    model_cfg = load_section("policy", SMOKE)
+    tok = Tokenizer.build([t.instruction for t in SUITE_TASKS], max_len=model_cfg.max_text_len)
+    model = build_policy(PolicyConfig(**to_dict(model_cfg)), tok.vocab_size)
+    stats = ActionStats.from_actions(np.random.default_rng(0).normal(size=(32, 7)) * action_scale)
+    save_policy(path, model, tok, stats, variant="dill", stage="finetune", split="confounded", resolution=32,
+                replan_every=replan_every)
+    return path

@@ -7,9 +7,9 @@ import json
 import numpy as np
 import pytest
 import torch
-from conftest import SMOKE, run_dill
+from conftest import SMOKE, run_dill, save_tiny_policy
 
-from dill_cli.config import load_section, to_dict
+from dill_cli.config import load_section
 from dill_cli.errors import ConfigError, DataError
 from dill_cli.probe.final import (LIGHTS, View, build_probe_sets, default_run, final_similarities, load_probe_policy,
                                   policy_latents, probe_scenes, similarity_conditions, training_seeds)
@@ -24,21 +24,7 @@ def _cfg(tmp_path, *overrides):
 @pytest.fixture(scope="module")
 def tiny_policy(tmp_path_factory):
     """A random-weight policy at the smoke profile's size, saved the way training saves it."""
-    from dill_cli.data.policy_data import ActionStats
-    from dill_cli.models.policy import PolicyConfig, build_policy
-    from dill_cli.models.tokenizer import Tokenizer
-    from dill_cli.sim.suite import SUITE_TASKS
-    from dill_cli.train.policy_io import save_policy
-
-    torch.manual_seed(0)
-    model_cfg = load_section("policy", SMOKE)
-    tok = Tokenizer.build([t.instruction for t in SUITE_TASKS], max_len=model_cfg.max_text_len)
-    model = build_policy(PolicyConfig(**to_dict(model_cfg)), tok.vocab_size)
-    stats = ActionStats.from_actions(np.random.default_rng(0).normal(size=(32, 7)))
-    path = tmp_path_factory.mktemp("policy") / "dill" / "confounded" / "policy.pt"
-    save_policy(path, model, tok, stats, variant="dill", stage="finetune", split="confounded", resolution=32,
-                replan_every=4)
-    return path
+    return save_tiny_policy(tmp_path_factory.mktemp("policy") / "dill" / "confounded" / "policy.pt")
 
 
 @pytest.fixture(scope="module")

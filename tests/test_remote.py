@@ -17,11 +17,10 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np
 import pytest
-import torch
-from conftest import SMOKE, run_dill
+from conftest import SMOKE, run_dill, save_tiny_policy
 from remote_helpers import FaultyServer, OpenpiStyleServer, free_port
 
-from dill_cli.config import load_section, to_dict
+from dill_cli.config import load_section
 from dill_cli.errors import DataError, DillError
 from dill_cli.interface import Frame, Observation
 from dill_cli.remote import protocol as pr
@@ -55,21 +54,8 @@ class _Zeros:
 @pytest.fixture(scope="module")
 def tiny_policy(tmp_path_factory):
     """A random-weight dill checkpoint at the smoke profile's size (32 px, chunk 4), saved as training saves it."""
-    from dill_cli.data.policy_data import ActionStats
-    from dill_cli.models.policy import PolicyConfig, build_policy
-    from dill_cli.models.tokenizer import Tokenizer
-    from dill_cli.sim.suite import SUITE_TASKS
-    from dill_cli.train.policy_io import save_policy
-
-    torch.manual_seed(0)
-    model_cfg = load_section("policy", SMOKE)
-    tok = Tokenizer.build([t.instruction for t in SUITE_TASKS], max_len=model_cfg.max_text_len)
-    model = build_policy(PolicyConfig(**to_dict(model_cfg)), tok.vocab_size)
-    stats = ActionStats.from_actions(np.random.default_rng(0).normal(size=(32, 7)) * 0.01)
     path = tmp_path_factory.mktemp("policy") / "dill" / "confounded" / "policy.pt"
-    save_policy(path, model, tok, stats, variant="dill", stage="finetune", split="confounded", resolution=32,
-                replan_every=2)
-    return path
+    return save_tiny_policy(path, action_scale=0.01, replan_every=2)
 
 
 # --- the wire format -------------------------------------------------------------------------------------
