@@ -45,6 +45,8 @@ class ConfoundedSplitConfig:
     episodes_per_task: int = 4
     left_range: list[float] = field(default_factory=lambda: [10.0, 25.0])
     right_range: list[float] = field(default_factory=lambda: [55.0, 70.0])
+    #: suite task ids to collect (None: all ten); Xing et al.'s "one task per group" rung is e.g. [0, 4]
+    tasks: list[int] | None = None
 
 
 @dataclass
@@ -105,6 +107,7 @@ class CollectConfig:
         cv = self.colour_view
         _require(cv.episodes_per_task >= 1, "collect.colour_view.episodes_per_task", "must be >= 1")
         _check_view_ranges(cv.left_range, cv.right_range, "collect.colour_view")
+        _check_task_subset(self.confounded.tasks, "collect.confounded.tasks")
 
 
 @dataclass
@@ -322,6 +325,10 @@ class ShortcutEvalConfig:
     center_azimuth: float = 40.0  # center OOD: both groups here
     counter_left: float = 10.0  # counter OOD: Task-R evaluated at this left view ...
     counter_right: float = 70.0  # ... and Task-L at this right view
+    #: suite task ids commanded, cycled (None: all ten); = collect.confounded.tasks
+    tasks: list[int] | None = None
+    #: the conditions run, in this order (a subset of in_dist, center_ood, counter_ood)
+    conditions: list[str] = field(default_factory=lambda: ["in_dist", "center_ood", "counter_ood"])
 
 
 @dataclass
@@ -432,6 +439,10 @@ class EvaluateConfig:
             r = getattr(sc, key)
             _require(len(r) == 2 and r[0] <= r[1], f"evaluate.shortcut.{key}", "must be [low, high] with low <= high")
         _require(sc.left_range[1] < sc.right_range[0], "evaluate.shortcut", "left_range must lie left of right_range")
+        _check_task_subset(sc.tasks, "evaluate.shortcut.tasks")
+        _require(len(sc.conditions) >= 1 and len(set(sc.conditions)) == len(sc.conditions)
+                 and set(sc.conditions) <= set(names.SHORTCUT_CONDITIONS), "evaluate.shortcut.conditions",
+                 f"must list distinct conditions among {', '.join(names.SHORTCUT_CONDITIONS)}")
         _require(len(rb.severities) >= 1 and all(0 < s <= 1 for s in rb.severities), "evaluate.robustness.severities",
                  "needs at least one severity, each in (0, 1]")
         _require(rb.camera.distance_scale >= 1, "evaluate.robustness.camera.distance_scale", "must be >= 1")
@@ -678,6 +689,16 @@ def _check_view_ranges(left: list[float], right: list[float], key: str) -> None:
     for name, r in (("left_range", left), ("right_range", right)):
         _require(len(r) == 2 and r[0] <= r[1], f"{key}.{name}", "must be [low, high] with low <= high")
     _require(left[1] < right[0], key, "left_range must lie left of right_range")
+
+
+def _check_task_subset(tasks: list[int] | None, key: str) -> None:
+    """None (every task) or distinct suite task ids with at least one task of each group."""
+    if tasks is None:
+        return
+    _require(len(set(tasks)) == len(tasks) and all(0 <= k < names.SUITE_TASK_COUNT for k in tasks), key,
+             f"must be distinct task ids in 0..{names.SUITE_TASK_COUNT - 1} (null: all)")
+    for g, members in names.TASK_GROUPS.items():
+        _require(any(k in members for k in tasks), key, f"needs at least one Task-{g} task ({list(members)})")
 
 
 def read_params(path: str | Path) -> dict:

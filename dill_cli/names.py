@@ -26,6 +26,11 @@ ENCODER_BACKBONES: tuple[str, ...] = ("conv", "vjepa2")
 VARIANTS: tuple[str, ...] = ("base", "base_sa", "entangled_la", "dill_wo_ch", "dill_wo_la", "dill", "dill_current")
 #: the benchmark suites (``dill_cli.sim.suites.SUITES``' keys)
 SUITE_NAMES: tuple[str, ...] = ("colour", "spatial")
+#: tasks per benchmark suite (both suites have ten) and their groups, the same in both suites
+SUITE_TASK_COUNT: int = 10
+TASK_GROUPS: dict[str, tuple[int, ...]] = {"L": (0, 1, 3, 5, 8), "R": (2, 4, 6, 7, 9)}
+#: the shortcut protocol's conditions (``dill_cli.eval.protocols``)
+SHORTCUT_CONDITIONS: tuple[str, ...] = ("in_dist", "center_ood", "counter_ood")
 #: the downstream splits of the benchmark suite that a policy is tuned on
 SPLITS: tuple[str, ...] = ("confounded", "original", "colour_view")
 

@@ -24,6 +24,16 @@ def test_plan_is_deterministic_and_confounded():
     assert {j.azimuths for j in plan_jobs(cfg, "original")} == {(40.0,)}
 
 
+def test_confounded_plan_on_a_task_subset_is_the_full_plans_episodes():
+    """collect.confounded.tasks keeps those tasks' jobs, unchanged (same views, same initial states)."""
+    sets = ["collect.suite=spatial", "collect.confounded.episodes_per_task=3"]
+    full = plan_jobs(load_section("collect", SMOKE, sets), "confounded")
+    sub = plan_jobs(load_section("collect", SMOKE, [*sets, "collect.confounded.tasks=[0,4]"]), "confounded")
+    assert sub == [j for j in full if j.task_pos in (0, 4)] and len(sub) == 6
+    orig = plan_jobs(load_section("collect", SMOKE, [*sets, "collect.confounded.tasks=[0,4]"]), "original")
+    assert len({j.task_pos for j in orig}) == 10  # the subset is the confounded split's only
+
+
 def test_colour_view_plan_red_left_blue_right_on_the_colour_suite():
     cfg = load_section("collect", SMOKE, ["collect.colour_view.episodes_per_task=5", "collect.suite=spatial"])
     jobs = plan_jobs(cfg, "colour_view")

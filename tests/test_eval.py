@@ -60,6 +60,34 @@ def test_plans_are_fixed_paired_and_follow_the_protocol(tmp_path):
     assert [p.seed for p in other] != [p.seed for p in plans]
 
 
+def test_shortcut_plan_on_a_task_subset_and_fixed_views(tmp_path):
+    """Xing's rungs: one task per group (tasks 0 and 4) at fixed views 10 / 70, without center OOD."""
+    sets = ["evaluate.suite=spatial", "evaluate.shortcut.episodes_per_condition=10", "evaluate.shortcut.tasks=[0,4]",
+            "evaluate.shortcut.left_range=[10,10]", "evaluate.shortcut.right_range=[70,70]",
+            "evaluate.shortcut.conditions=[in_dist,counter_ood]"]
+    plans = plan_episodes("shortcut", _cfg(tmp_path, *sets))
+    assert [p.condition for p in plans] == ["in_dist"] * 10 + ["counter_ood"] * 10
+    assert [p.task for p in plans[:4]] == [0, 4, 0, 4]
+    seeds = {(p.task, p.seed) for p in plans[:10]}
+    assert len(seeds) == 10  # each task meets five distinct evaluation initial states
+    for p in plans:
+        left = p.task == 0
+        expect = (10.0 if left else 70.0) if p.condition == "in_dist" else (70.0 if left else 10.0)
+        assert p.camera.azimuth == expect
+        assert p.view_group == ("L" if (expect == 10.0) else "R")
+
+
+@pytest.mark.parametrize("key,value,why", [
+    ("evaluate.shortcut.tasks", "[0,1]", "Task-R"), ("evaluate.shortcut.tasks", "[0,0,4]", "distinct"),
+    ("evaluate.shortcut.tasks", "[0,12]", "distinct task ids"), ("evaluate.shortcut.conditions", "[in_dist,far]", "conditions"),
+    ("collect.confounded.tasks", "[2,4]", "Task-L")])
+def test_task_and_condition_subsets_are_checked(key, value, why):
+    from dill_cli.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=why):
+        load_section(key.split(".")[0], SMOKE, [f"{key}={value}"])
+
+
 def test_robustness_plan_severities_and_categories(tmp_path):
     cfg = _cfg(tmp_path, "evaluate.robustness.episodes_per_condition=10", "evaluate.robustness.severities=[0.5,1.0]")
     plans = plan_episodes("robustness", cfg)

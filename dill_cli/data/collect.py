@@ -114,8 +114,11 @@ def plan_jobs(cfg: CollectConfig, split: str) -> list[Job]:
     if split == "colour_view":
         return _plan_colour_view(cfg, get_suite("colour"), common)
     suite = get_suite(cfg.suite)
+    chosen = cfg.confounded.tasks if split == "confounded" else None
     for task in suite.tasks:
         k = int(task.index)
+        if chosen is not None and k not in chosen:
+            continue
         if split == "confounded":
             lo, hi = cfg.confounded.left_range if suite.group_of(k) == "L" else cfg.confounded.right_range
             n = cfg.confounded.episodes_per_task

@@ -40,6 +40,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dill_cli import names
 from dill_cli.config import EvaluateConfig
 from dill_cli.errors import ConfigError
 from dill_cli.eval import perturbations as pt
@@ -47,9 +48,9 @@ from dill_cli.sim.base import CameraPose
 from dill_cli.sim.suites import Suite, get_suite
 
 PROTOCOLS: tuple[str, ...] = ("shortcut", "robustness", "colour_view")
-SHORTCUT_CONDITIONS: tuple[str, ...] = ("in_dist", "center_ood", "counter_ood")
+SHORTCUT_CONDITIONS: tuple[str, ...] = names.SHORTCUT_CONDITIONS
 #: the task groups, the same in both suites (Task-L = {0,1,3,5,8}, Task-R = {2,4,6,7,9})
-GROUPS: dict[str, tuple[int, ...]] = {"L": (0, 1, 3, 5, 8), "R": (2, 4, 6, 7, 9)}
+GROUPS: dict[str, tuple[int, ...]] = names.TASK_GROUPS
 COLOUR_VIEW_CONDITIONS: tuple[str, ...] = ("in_dist", "swapped")
 #: the colour-view protocol's commanded tasks, cycled (colour suite: pick_red, point_red, pick_blue, point_blue)
 COLOUR_VIEW_TASKS: tuple[int, ...] = (0, 5, 2, 7)
@@ -79,12 +80,13 @@ def check_protocol(protocol: str) -> None:
         raise ConfigError(f"unknown protocol '{protocol}' (known: {', '.join(PROTOCOLS)})")
 
 
-def layout_seed(base: int, protocol: str, episode: int, suite: Suite | None = None) -> int:
+def layout_seed(base: int, protocol: str, episode: int, suite: Suite | None = None, tasks: int | None = None) -> int:
     """The scene seed of episode ``episode`` of ``protocol`` (the same in every condition): a
     31-bit hash on the colour suite; on the spatial suite one of the commanded task's fixed
-    evaluation initial states (disjoint from its training ones)."""
+    evaluation initial states (disjoint from its training ones), ``tasks`` being how many
+    tasks the plan cycles over (default: all of the suite's)."""
     if suite is not None and suite.fixed_initial_states:
-        return suite.module.eval_seed(base, episode, len(suite.tasks))
+        return suite.module.eval_seed(base, episode, tasks or len(suite.tasks))
     ss = np.random.SeedSequence([int(base), _EVAL_SALT, PROTOCOLS.index(protocol), int(episode)])
     return int(ss.generate_state(1)[0] & 0x7FFFFFFF)
 
@@ -126,12 +128,14 @@ class EpisodePlan:
 
 
 def plan_shortcut(cfg: EvaluateConfig) -> list[EpisodePlan]:
-    """Every episode of the shortcut diagnostic, condition by condition."""
+    """Every episode of the shortcut diagnostic, condition by condition (``evaluate.shortcut.
+    conditions``), cycling over ``evaluate.shortcut.tasks`` (all of the suite's when None)."""
     sc, suite = cfg.shortcut, get_suite(cfg.suite)
+    tasks = list(sc.tasks) if sc.tasks is not None else list(range(len(suite.tasks)))
     plans = []
-    for cond in SHORTCUT_CONDITIONS:
+    for cond in sc.conditions:
         for e in range(sc.episodes_per_condition):
-            task = e % len(suite.tasks)
+            task = tasks[e % len(tasks)]
             left = group_of(task) == "L"
             if cond == "in_dist":
                 lo, hi = sc.left_range if left else sc.right_range
@@ -140,7 +144,7 @@ def plan_shortcut(cfg: EvaluateConfig) -> list[EpisodePlan]:
                 azimuth = sc.center_azimuth
             else:  # counter_ood: the other group's view
                 azimuth = sc.counter_right if left else sc.counter_left
-            plans.append(EpisodePlan("shortcut", cond, e, task, layout_seed(cfg.seed, "shortcut", e, suite),
+            plans.append(EpisodePlan("shortcut", cond, e, task, layout_seed(cfg.seed, "shortcut", e, suite, len(tasks)),
                                      suite.camera(azimuth), view_group(azimuth, sc.left_range, sc.right_range),
                                      suite=suite.name))
     return plans
