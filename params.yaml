@@ -26,6 +26,7 @@ collect:
     episodes_per_task: 20   # the long recipe uses 40; 10 gave policies that replay their demos only (docs/study_log.md)
     left_range: [10, 25]
     right_range: [55, 70]
+    tasks: null           # suite task ids collected (null: all ten); [0, 4]: Xing's one task per group (= evaluate.shortcut.tasks)
   original:               # robustness split: all tasks at one nominal view
     episodes_per_task: 20
     azimuth: 40
@@ -204,6 +205,8 @@ evaluate:                 # closed-loop rollouts in the benchmark suite (dill ev
     center_azimuth: 40
     counter_left: 10      # Task-R evaluated here
     counter_right: 70     # Task-L evaluated here
+    tasks: null           # commanded task ids, cycled (null: all ten); = collect.confounded.tasks
+    conditions: [in_dist, center_ood, counter_ood]   # the conditions run (a subset skips the others)
   robustness:             # paper Sec. 4.2 / App. B.3, LIBERO-Plus style; Noise reuses the SA transforms (not zero-shot)
     episodes_per_condition: 10        # x(1 + 4 categories x 3 severities) = 130 episodes
     nominal_azimuth: 40   # collect.original.azimuth
