@@ -128,6 +128,8 @@ policy:                   # architecture shared by every variant (paper scale: c
   head_layers: 2
   action_hidden: 256
   action_blocks: 2
+  action_bins: 0          # 0: L1-regression head (paper); B >= 2: multimodal categorical head, B values per action dim
+  action_range: 3.0       # its values span [-3, 3] normalised units (action std)
   chunk: 8                # K_a, actions per predicted chunk
 pretrain_policy:          # L_policy on the multi-view source collection
   seed: 0

@@ -251,7 +251,8 @@ def _train_policy(section: str, variant: str, split: str | None, resume: bool, p
                         f"policy in {out}/policy.pt")
     for col in ("term", "first step", "final (last 20 steps)"):
         table.add_column(col, justify="left" if col == "term" else "right")
-    labels = {"loss": "L_policy", "act": "L_act (L1, normalised)", "look": "L_look (InfoNCE)", "dis": "L_dis (SIGReg)"}
+    act = "L_act (cross-entropy, categorical head)" if model_cfg.action_bins else "L_act (L1, normalised)"
+    labels = {"loss": "L_policy", "act": act, "look": "L_look (InfoNCE)", "dis": "L_dis (SIGReg)"}
     for key, label in labels.items():
         if key in m["final"]:
             table.add_row(label, f"{m['first'].get(key, float('nan')):.4f}", f"{m['final'][key]:.4f}")

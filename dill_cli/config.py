@@ -491,6 +491,10 @@ class PolicyModelConfig:
     head_layers: int = 2
     action_hidden: int = 256
     action_blocks: int = 2
+    #: 0: the paper's L1-regression action head; B >= 2: a multimodal categorical head over B
+    #: values per normalised action dimension (cross-entropy, decoded by its mode)
+    action_bins: int = 0
+    action_range: float = 3.0  # the categorical head's values span [-range, range] (action std units)
     chunk: int = 8  # K_a
     qwen_model: str = "Qwen/Qwen2.5-VL-3B-Instruct"  # weights and tokenizer (hub id or local directory)
     #: Qwen2_5_VLConfig kwargs of a randomly initialised VLM (smoke tests); null: load qwen_model's weights
@@ -500,6 +504,11 @@ class PolicyModelConfig:
     local_files_only: bool = True
     lora_rank: int = 16
     lora_alpha: float = 32.0
+
+    def validate(self) -> None:
+        _require(self.action_bins == 0 or self.action_bins >= 2, "policy.action_bins",
+                 "must be 0 (L1 regression) or >= 2 (a categorical head)")
+        _require(self.action_range > 0, "policy.action_range", "must be > 0")
 
 
 @dataclass

@@ -15,10 +15,18 @@ Representation Head (-> z_curr).
 The action head follows the MLP-ResNet of OpenVLA-OFT's L1-regression head (LayerNorm,
 Linear to hidden, residual blocks x + act(Linear(LN(x))), LayerNorm, Linear to the chunk),
 predicting the whole K_a x 7 chunk at once from the concatenated policy latents.
+
+With ``bins > 0`` the same trunk ends in a categorical over ``bins`` values of every action
+dimension of every step (normalised action values in ``[-value_range, value_range]``),
+trained with cross-entropy and decoded by its mode: a multimodal head. Regression averages
+between two demonstrated modes (go left, go right) and can land between them, in no
+demonstration; the mode commits to one, as the discrete-token, diffusion and flow heads of
+Xing et al.'s substituting policies do.
 """
 
 from __future__ import annotations
 
+import torch
 from torch import Tensor, nn
 
 from dill_cli.interface import ACTION_DIM
@@ -108,17 +116,44 @@ class ActionHead(nn.Module):
         hidden: hidden width (paper 2048; CPU default 256).
         num_blocks: residual MLP blocks (paper 2).
         action_dim: per-step action dimension (the common 7-D action).
+        bins: 0 regresses the chunk (the paper's L1 head); B > 0 predicts a categorical over
+            B evenly spaced values of each normalised action dimension (``logits``).
+        value_range: the categorical's values span ``[-value_range, value_range]``.
     """
 
-    def __init__(self, in_dim: int, chunk: int, hidden: int = 256, num_blocks: int = 2, action_dim: int = ACTION_DIM) -> None:
+    def __init__(self, in_dim: int, chunk: int, hidden: int = 256, num_blocks: int = 2, action_dim: int = ACTION_DIM,
+                 bins: int = 0, value_range: float = 3.0) -> None:
         super().__init__()
         if min(in_dim, chunk, hidden, action_dim) < 1 or num_blocks < 0:
             raise ValueError("ActionHead needs positive in_dim, chunk, hidden, action_dim and num_blocks >= 0")
-        self.chunk, self.action_dim = chunk, action_dim
+        if bins < 0 or bins == 1 or value_range <= 0:
+            raise ValueError(f"ActionHead needs bins = 0 or >= 2 and value_range > 0, got {bins}, {value_range}")
+        self.chunk, self.action_dim, self.bins = chunk, action_dim, bins
         self.inp = nn.Sequential(nn.LayerNorm(in_dim), nn.Linear(in_dim, hidden), nn.GELU())
         self.blocks = nn.Sequential(*[_ResidualBlock(hidden) for _ in range(num_blocks)])
-        self.out = nn.Sequential(nn.LayerNorm(hidden), nn.Linear(hidden, chunk * action_dim))
+        self.out = nn.Sequential(nn.LayerNorm(hidden), nn.Linear(hidden, chunk * action_dim * max(1, bins)))
+        # The categorical's values: a buffer, so that it moves with the module and is saved with
+        # it; a regression head has none (its checkpoints keep their keys).
+        self.bin_values: Tensor | None
+        if bins:
+            self.register_buffer("bin_values", torch.linspace(-value_range, value_range, bins))
+        else:
+            self.bin_values = None
+
+    def logits(self, cond: Tensor) -> Tensor:
+        """cond (B, in_dim) -> logits (B, chunk, action_dim, bins) of the categorical head."""
+        if not self.bins:
+            raise ValueError("ActionHead.logits needs a categorical head (bins > 0)")
+        return self.out(self.blocks(self.inp(cond))).view(cond.shape[0], self.chunk, self.action_dim, self.bins)
+
+    def decode(self, logits: Tensor) -> Tensor:
+        """logits (..., bins) -> the mode's value (...)."""
+        if self.bin_values is None:
+            raise ValueError("ActionHead.decode needs a categorical head (bins > 0)")
+        return self.bin_values[logits.argmax(-1)]
 
     def forward(self, cond: Tensor) -> Tensor:
-        """cond (B, in_dim) -> actions (B, chunk, action_dim)."""
+        """cond (B, in_dim) -> actions (B, chunk, action_dim) (a categorical head's modes)."""
+        if self.bins:
+            return self.decode(self.logits(cond))
         return self.out(self.blocks(self.inp(cond))).view(cond.shape[0], self.chunk, self.action_dim)

@@ -56,6 +56,11 @@ class PolicyConfig:
         head_layers: attentive pooler layers per latent head [2].
         action_hidden: action head hidden width [2048].
         action_blocks: action head residual blocks [2].
+        action_bins: 0 = the paper's L1-regression head; B >= 2 = a multimodal categorical head
+            over B values of each normalised action dimension, trained with cross-entropy and
+            decoded by its mode (Xing et al.'s substituting policies all have multimodal heads).
+        action_range: the categorical head's values span [-action_range, action_range]
+            (normalised units: action std for meanstd statistics).
         chunk: K_a, actions per chunk [50].
         use_lookahead: build the Lookahead Predictor (z_look).
         use_current_head: build the Current Representation Head (z_curr).
@@ -81,6 +86,8 @@ class PolicyConfig:
     head_layers: int = 2
     action_hidden: int = 256
     action_blocks: int = 2
+    action_bins: int = 0
+    action_range: float = 3.0
     chunk: int = 8
     use_lookahead: bool = True
     use_current_head: bool = True
@@ -101,6 +108,9 @@ class PolicyConfig:
                      "num_queries", "num_heads", "head_layers", "action_hidden", "chunk", "lora_rank"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"policy {name} must be >= 1, got {getattr(self, name)}")
+        if self.action_bins < 0 or self.action_bins == 1 or self.action_range <= 0:
+            raise ConfigError(f"policy action_bins must be 0 (L1 regression) or >= 2 and action_range > 0, got "
+                              f"{self.action_bins}, {self.action_range}")
         if self.proprio_dim < 0 or self.action_blocks < 0 or self.keypoints < 0:
             raise ConfigError("policy proprio_dim, keypoints and action_blocks must be >= 0")
         if self.keypoints and self.backbone != "small":
@@ -139,7 +149,8 @@ class DillPolicy(nn.Module):
         self.lookahead = head() if cfg.use_lookahead else None
         self.current = head() if cfg.use_current_head else None
         cond_dim = cfg.cond_dim if cfg.cond_dim > 0 else d
-        self.action_head = ActionHead(cond_dim, cfg.chunk, cfg.action_hidden, cfg.action_blocks, ACTION_DIM)
+        self.action_head = ActionHead(cond_dim, cfg.chunk, cfg.action_hidden, cfg.action_blocks, ACTION_DIM,
+                                      bins=cfg.action_bins, value_range=cfg.action_range)
 
     def forward(self, images: Tensor, ids: Tensor, mask: Tensor, proprio: Tensor | None = None) -> dict[str, Tensor | None]:
         """images (B, 3, H, W) uint8, ids/mask (B, L), proprio (B, P) or None ->
@@ -152,8 +163,14 @@ class DillPolicy(nn.Module):
         parts = [z for z in (z_look, z_curr) if z is not None]
         cond = torch.cat(parts, dim=1) if parts else _masked_mean(tokens, valid)
         keypoints = getattr(self.backbone, "last_keypoints", None) if self.cfg.keypoints else None
-        return {"actions": self.action_head(cond), "z_look": z_look, "z_curr": z_curr, "cond": cond,
-                "keypoints": keypoints}
+        head, logits = self.action_head, None
+        if head.bins:
+            logits = head.logits(cond)
+            actions = head.decode(logits)
+        else:
+            actions = head(cond)
+        return {"actions": actions, "action_logits": logits, "action_values": head.bin_values, "z_look": z_look,
+                "z_curr": z_curr, "cond": cond, "keypoints": keypoints}
 
     @torch.no_grad()
     def act(self, images: Tensor, ids: Tensor, mask: Tensor, proprio: Tensor | None = None) -> Tensor:
@@ -197,6 +214,25 @@ def action_l1(pred: Tensor, target: Tensor, valid: Tensor | None = None) -> Tens
     if pred.shape != target.shape:
         raise ValueError(f"action chunk shapes differ: predicted {tuple(pred.shape)}, target {tuple(target.shape)}")
     per_step = (pred - target.to(pred.dtype)).abs().sum(-1)  # (B, K_a)
+    if valid is None:
+        return per_step.mean()
+    w = valid.to(per_step.dtype)
+    return ((per_step * w).sum(1) / w.sum(1).clamp_min(1.0)).mean()
+
+
+def action_ce(logits: Tensor, values: Tensor, target: Tensor, valid: Tensor | None = None) -> Tensor:
+    """L_act of a categorical head: cross-entropy of the value nearest each target action
+    (clipped to the head's range), summed over the action dims and averaged like
+    :func:`action_l1` (over a chunk's valid steps, then the batch).
+
+    ``logits`` (B, K_a, 7, bins), ``values`` (bins,) evenly spaced, ``target`` (B, K_a, 7).
+    """
+    if logits.shape[:-1] != target.shape:
+        raise ValueError(f"action logits {tuple(logits.shape)} do not match the target chunk {tuple(target.shape)}")
+    lo, hi, n = values[0], values[-1], values.shape[0]
+    idx = ((target.to(values.dtype).clamp(lo, hi) - lo) / (hi - lo) * (n - 1)).round().long()
+    per_step = nn.functional.cross_entropy(logits.flatten(0, 2), idx.flatten(), reduction="none")
+    per_step = per_step.view(target.shape).sum(-1)  # (B, K_a)
     if valid is None:
         return per_step.mean()
     w = valid.to(per_step.dtype)
@@ -260,7 +296,10 @@ def policy_loss(
         total = weight * value if total is None else total + weight * value
 
     if l_act:
-        add("act", l_act, action_l1(out["actions"], target_actions, action_valid))
+        if out.get("action_logits") is not None:  # a categorical head: cross-entropy, not L1
+            add("act", l_act, action_ce(out["action_logits"], out["action_values"], target_actions, action_valid))
+        else:
+            add("act", l_act, action_l1(out["actions"], target_actions, action_valid))
     if l_look and target_task_latent is not None:
         if out.get("z_look") is None:
             raise ValueError("a lookahead target was given but the policy has no Lookahead Predictor (use_lookahead)")

@@ -334,7 +334,8 @@ def _train(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant: Varian
         reports = Path(cfg.reports_dir) / variant.name
         write_text_atomic(reports / f"{name}.json", json.dumps(metrics, indent=2) + "\n")
         plot_history(history, reports / f"{name}_loss.png",
-                     {"act": "L_act (L1)", "look": "L_look (InfoNCE)", "dis": "L_dis (SIGReg)",
+                     {"act": "L_act (CE)" if model.cfg.action_bins else "L_act (L1)", "look": "L_look (InfoNCE)",
+                      "dis": "L_dis (SIGReg)",
                       "ground": "L_ground (L1, aux.)"},
                      f"{variant.label}: {name}")
     dist.barrier()
