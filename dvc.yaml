@@ -92,6 +92,7 @@ stages:
       - dill_cli/train/checkpoint.py
       - dill_cli/train/distributed.py
       - dill_cli/train/encoder.py
+      - dill_cli/train/loop.py
       - dill_cli/train/plots.py
       - dill_cli/transforms
     params:
@@ -133,6 +134,7 @@ stages:
         - dill_cli/train/checkpoint.py
         - dill_cli/train/distributed.py
         - dill_cli/train/encoder.py
+        - dill_cli/train/loop.py
         - dill_cli/train/plots.py
         - dill_cli/transforms
       params:
@@ -172,6 +174,7 @@ stages:
       - dill_cli/train/checkpoint.py
       - dill_cli/train/distributed.py
       - dill_cli/train/encoder.py
+      - dill_cli/train/loop.py
       - dill_cli/train/plots.py
       - dill_cli/transforms
     params:

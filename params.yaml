@@ -76,6 +76,8 @@ pretrain_encoder:         # Task-Domain Encoder, L_TDD (paper Eq. 6)
   sigreg_sigma: 1.0
   checkpoint_every: 25
   threads: 2
+  grad_clip: 0.0          # max global gradient norm before each update (0: no clipping)
+  ema: 0.0                # decay of a moving average of the weights, which encoder.pt then holds (0: off)
   model:
     backbone: conv        # conv (from scratch, CPU) | vjepa2 (frozen V-JEPA 2 + LoRA, needs the paper extra)
     d_z: 128
@@ -155,6 +157,8 @@ pretrain_policy:          # L_policy on the multi-view source collection
   ground_target: instructed  # keypoint 0 -> the instructed object's centroid | objects (keypoint j -> object j; 2% in-dist)
   checkpoint_every: 50
   threads: 2
+  grad_clip: 0.0          # max global gradient norm before each update (0: no clipping)
+  ema: 0.0                # decay of a moving average of the weights, which policy.pt then holds (0: off)
 finetune:                 # the same objective on a downstream split, from the variant's pretrained policy
   seed: 0
   data_dir: data
@@ -180,6 +184,8 @@ finetune:                 # the same objective on a downstream split, from the v
   ground_target: instructed  # keypoint 0 -> the instructed object's centroid | objects (keypoint j -> object j; 2% in-dist)
   checkpoint_every: 50
   threads: 2
+  grad_clip: 0.0          # max global gradient norm before each update (0: no clipping)
+  ema: 0.0                # decay of a moving average of the weights, which policy.pt then holds (0: off)
 study:                    # what dvc repro trains and evaluates
   variants: [base, base_sa, entangled_la, dill_wo_ch, dill_wo_la, dill]  # shortcut diagnostic + ablation (confounded split)
   robustness_variants: [base_sa, dill]        # visual robustness (original split; paper Table 1's rows)

@@ -86,6 +86,8 @@ pretrain_encoder:
   sigreg_sigma: 1.0
   checkpoint_every: 500
   threads: 4              # CPU threads per process (data preparation)
+  grad_clip: 0.0          # max global gradient norm before each update (0: no clipping)
+  ema: 0.0                # decay of a moving average of the weights, which encoder.pt then holds (0: off)
   model:
     backbone: vjepa2      # frozen V-JEPA 2 ViT-L, one LoRA adapter per branch
     d_z: 4096
@@ -172,6 +174,8 @@ pretrain_policy:
   ground_target: instructed
   checkpoint_every: 1000
   threads: 4
+  grad_clip: 0.0          # max global gradient norm before each update (0: no clipping)
+  ema: 0.0                # decay of a moving average of the weights, which policy.pt then holds (0: off)
 finetune:
   seed: 0
   data_dir: data/paper
@@ -197,6 +201,8 @@ finetune:
   ground_target: instructed
   checkpoint_every: 1000
   threads: 4
+  grad_clip: 0.0          # max global gradient norm before each update (0: no clipping)
+  ema: 0.0                # decay of a moving average of the weights, which policy.pt then holds (0: off)
 study:
   variants: [base, base_sa, entangled_la, dill_wo_ch, dill_wo_la, dill, dill_current]
   robustness_variants: [base, base_sa, dill]

@@ -209,6 +209,8 @@ class PretrainEncoderConfig:
     sigreg_sigma: float = 1.0
     checkpoint_every: int = 25
     threads: int = 2
+    grad_clip: float = 0.0  # max global gradient norm (0: no clipping)
+    ema: float = 0.0  # decay of the weights' moving average that encoder.pt holds (0: none, the last weights)
     model: EncoderModelConfig = field(default_factory=EncoderModelConfig)
 
     def validate(self) -> None:
@@ -220,6 +222,7 @@ class PretrainEncoderConfig:
                  "InfoNCE needs at least two pairs")
         _require(self.tau > 0, "pretrain_encoder.tau", "must be > 0")
         _require(self.lr > 0, "pretrain_encoder.lr", "must be > 0")
+        _check_loop("pretrain_encoder", self.grad_clip, self.ema)
 
 
 @dataclass
@@ -546,6 +549,8 @@ class _PolicyTrainingTail:
     ground_target: str = "instructed"  # "instructed": keypoint 0 -> the instructed object; "objects": keypoint j -> object j
     checkpoint_every: int = 50
     threads: int = 2
+    grad_clip: float = 0.0  # max global gradient norm (0: no clipping)
+    ema: float = 0.0  # decay of the weights' moving average that policy.pt holds (0: none, the last weights)
 
 
 # The fields come in three pieces so that pretrain_policy keeps its SA fields where they always were:
@@ -567,6 +572,7 @@ class TrainPolicyConfig(_PolicyTrainingTail, _PolicyTrainingHead):
         _require(self.lr > 0 and self.tau > 0, f"{section}.lr", "lr and tau must be > 0")
         _require(min(self.l_act, self.l_look, self.l_dis, self.l_ground) >= 0, f"{section}.l_act", "loss weights must be >= 0")
         _require(self.init in ("pretrain", "scratch"), f"{section}.init", "must be 'pretrain' or 'scratch'")
+        _check_loop(section, self.grad_clip, self.ema)
 
 
 @dataclass
@@ -682,6 +688,12 @@ def check_variant(name: str) -> str:
 def _require(ok: bool, key: str, why: str) -> None:
     if not ok:
         raise ConfigError(f"bad value for '{key}': {why}")
+
+
+def _check_loop(section: str, grad_clip: float, ema: float) -> None:
+    """The training loop's options (``dill_cli.train.loop``): both off at 0."""
+    _require(grad_clip >= 0, f"{section}.grad_clip", "must be >= 0 (0: no clipping)")
+    _require(0 <= ema < 1, f"{section}.ema", "must be in [0, 1) (0: no moving average)")
 
 
 def _check_view_ranges(left: list[float], right: list[float], key: str) -> None:

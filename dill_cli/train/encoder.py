@@ -10,10 +10,12 @@ the two *untransformed* windows of each task item (same episode and camera). Neg
 from other episodes and cameras make it keep whatever tells clips apart, the view and
 scene appearance included; nothing asks it to drop them.
 
-Every step is a pure function of (params, step): batches come from
-:func:`~dill_cli.data.pairs.batch_indices` and SIGReg's directions from a generator
-seeded by the step, so a run resumed from its last checkpoint continues exactly as the
-uninterrupted run would have.
+The steps run in the shared loop (:func:`dill_cli.train.loop.train`: optimiser, resume,
+checkpoints, DDP, timing); this module supplies the batch and the losses. Every step is a
+pure function of (params, step): batches come from :func:`~dill_cli.data.pairs.batch_indices`
+and SIGReg's directions from the step's generator
+(:func:`~dill_cli.train.loop.step_generator`), so a run resumed from its last checkpoint
+continues exactly as the uninterrupted run would have.
 
 Under ``torchrun`` the step is data-parallel (:mod:`dill_cli.train.distributed`): each rank
 materialises its contiguous slice of the step's global batch and runs the encoder passes
@@ -25,7 +27,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import time
 from pathlib import Path
 from typing import Callable
 
@@ -36,8 +37,9 @@ from dill_cli.config import PretrainEncoderConfig, to_dict
 from dill_cli.errors import ConfigError, DataError
 from dill_cli.losses import info_nce, sigreg
 from dill_cli.models.encoders import EncoderConfig, TaskDomainEncoder, build_encoder
-from dill_cli.train.checkpoint import load_checkpoint, optimizer_step, save_checkpoint, warmup_cosine
-from dill_cli.train.distributed import Dist, distributed, to_device
+from dill_cli.train.checkpoint import load_checkpoint, save_checkpoint
+from dill_cli.train.distributed import Dist, distributed
+from dill_cli.train.loop import Step, recorded_config, train
 from dill_cli.train.plots import plot_history
 
 ENCODER_FILE, LAST_FILE = "encoder.pt", "last.pt"
@@ -216,71 +218,36 @@ def _train(cfg: PretrainEncoderConfig, resume: bool, on_step: Callable[[int, dic
     torch.manual_seed(cfg.seed)
     ds = _open_data(cfg)
     model = build_encoder(encoder_config(cfg)).to(dist.device)
-    params = [p for p in model.parameters() if p.requires_grad]
-    opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
-    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: warmup_cosine(s, cfg.steps, cfg.warmup_steps))
-    start, history = 0, []
-    if resume and (out / LAST_FILE).exists():
-        ck = load_checkpoint(out / LAST_FILE)
-        if ck.get("config") != to_dict(cfg) or ck.get("objective", "tdd") != objective:
-            raise DataError(f"{out / LAST_FILE}: was written with other parameters; run without --resume to start over")
-        model.load_state_dict(ck["model"])
-        opt.load_state_dict(ck["opt"])
-        sched.load_state_dict(ck["sched"])
-        start, history = int(ck["step"]), ck["history"]
-    # the entangled objective never runs the domain branch: DDP must not wait for its gradients
-    net = dist.wrap(_Objective(model, objective), find_unused_parameters=objective == "entangled")
 
-    def checkpoint(step: int) -> None:
-        if dist.is_main:
-            save_checkpoint(out / LAST_FILE, {"model": model.state_dict(), "opt": opt.state_dict(),
-                                              "sched": sched.state_dict(), "step": step, "history": history,
-                                              "config": to_dict(cfg), "objective": objective})
-        dist.barrier()
-
-    t_data = t_step = 0.0
-    model.train()
-    for step in range(start, cfg.steps):
-        t0 = time.perf_counter()
-        batch = to_device(_batch(ds, step, cfg, objective, dist.shard), dist.device)
-        t1 = time.perf_counter()
-        with dist.autocast():
-            emb = net(batch)
-        # losses in float32, on the global batch (gathered; see Dist.gather for the gradients)
+    def losses(emb: dict[str, torch.Tensor], batch: dict, gen: torch.Generator) -> dict[str, torch.Tensor]:
+        # on the global batch (gathered; see Dist.gather for the gradients)
         if objective == "entangled":
-            losses = entangled_terms(emb, cfg, dist.gather)
-        else:
-            gen = torch.Generator().manual_seed(cfg.seed * 1_000_003 + step)
-            losses = tdd_terms(emb, cfg, gen, dist.gather)
-        row = optimizer_step(losses, opt, sched, dist, history)
-        t2 = time.perf_counter()
-        t_data, t_step = t_data + (t1 - t0), t_step + (t2 - t0)
-        if on_step and dist.is_main:
-            on_step(step, row)
-        if (step + 1) % cfg.checkpoint_every == 0 or step + 1 == cfg.steps:
-            checkpoint(step + 1)
+            return entangled_terms(emb, cfg, dist.gather)
+        return tdd_terms(emb, cfg, gen, dist.gather)
 
-    done = cfg.steps - start
+    # the entangled objective never runs the domain branch: DDP must not wait for its gradients
+    step = Step(lambda i: _batch(ds, i, cfg, objective, dist.shard), _Objective(model, objective), losses,
+                find_unused_parameters=objective == "entangled")
+    identity = {"config": recorded_config(cfg), "objective": objective}
+    # checkpoints from before the entangled objective hold no "objective": they are L_TDD runs
+    run = train(cfg, dist, model, step, out / LAST_FILE, identity, resume, on_step, legacy={"objective": "tdd"})
+
     clips = cfg.task_batch * 4 + (0 if objective == "entangled" else cfg.domain_batch * 8)
-    tail = history[-max(1, min(20, len(history))):]
     metrics = {
-        "objective": objective, "steps": cfg.steps, "resumed_from": start,
-        "final": {k: float(np.mean([r[k] for r in tail])) for k in tail[-1] if k != "lr"},
-        "first": history[0] if history else {},
-        "clips_per_step": clips,
-        "seconds_per_step": t_step / max(1, done), "data_share": t_data / max(t_step, 1e-9),
-        "clips_per_s": clips * done / max(t_step, 1e-9),
+        "objective": objective, "steps": cfg.steps, "resumed_from": run.start, "final": run.final, "first": run.first,
+        "clips_per_step": clips, "seconds_per_step": run.seconds_per_step, "data_share": run.data_share,
+        "clips_per_s": clips * run.done / max(run.train_seconds, 1e-9),
         "world_size": dist.world_size, "device": dist.device.type,
     }
     if dist.is_main:
         save_checkpoint(out / ENCODER_FILE, {"kind": "task_domain_encoder", "model": model.state_dict(),
                                              "encoder_config": dataclasses.asdict(encoder_config(cfg)),
-                                             "config": to_dict(cfg), "metrics": metrics, "objective": objective,
+                                             "config": identity["config"], "metrics": metrics, "objective": objective,
                                              # the clip geometry the encoder was trained on: policy targets match it
                                              "chunk_len": ds.T, "frame_stride": ds.stride})
         write_text_atomic(reports / "metrics.json", json.dumps(metrics, indent=2) + "\n")
-        write_text_atomic(reports / "history.json", json.dumps(history) + "\n")
-        plot_history(history, reports / "loss.png",
+        write_text_atomic(reports / "history.json", json.dumps(run.history) + "\n")
+        plot_history(run.history, reports / "loss.png",
                      {"task": "L_task (InfoNCE)", "dom": "L_dom (InfoNCE)", "dis": "L_dis (SIGReg)"})
     dist.barrier()
     return metrics

@@ -11,8 +11,10 @@ costs a behaviour-cloning step plus two small loss terms.
 Pretraining reads the multi-view source collection (every recorded camera is a sample;
 SA variants see a fixed set of augmented versions of each, :class:`Augment`); finetuning
 reads one downstream split of the suite, starting from the variant's pretrained policy
-(its vocabulary grown with the split's words). Every step is a pure function of (params,
-step), so ``--resume`` after a kill continues exactly as the uninterrupted run.
+(its vocabulary grown with the split's words). The steps run in the shared loop
+(:func:`dill_cli.train.loop.train`); this module supplies the batch and L_policy. Every step
+is a pure function of (params, step), so ``--resume`` after a kill continues exactly as the
+uninterrupted run.
 
 Under ``torchrun`` the step is data-parallel (:mod:`dill_cli.train.distributed`): rank 0
 computes and caches the targets while the others wait (then load the cache); each rank
@@ -40,8 +42,9 @@ from dill_cli.data.policy_data import ActionStats, Augment, PolicySamples, load_
 from dill_cli.errors import ConfigError, DataError
 from dill_cli.models.policy import DillPolicy, PolicyConfig, build_policy, policy_loss
 from dill_cli.models.tokenizer import Tokenizer
-from dill_cli.train.checkpoint import load_checkpoint, optimizer_step, save_checkpoint, warmup_cosine
-from dill_cli.train.distributed import Dist, distributed, to_device
+from dill_cli.train.checkpoint import load_checkpoint
+from dill_cli.train.distributed import Dist, distributed
+from dill_cli.train.loop import Step, recorded_config, train
 from dill_cli.train.plots import plot_history
 from dill_cli.train.policy_io import read_policy, save_policy
 from dill_cli.train.variants import SPLITS, Variant, get_variant
@@ -230,6 +233,19 @@ def _initial_model(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant
     return model, tok, {"init": str(src)}
 
 
+class _Forward(torch.nn.Module):
+    """The policy's pass on a training batch as one module call ``net(batch)``, the way the
+    loop calls it (and DDP hooks ``forward``); proprioception cut to the policy's dims."""
+
+    def __init__(self, model: DillPolicy):
+        super().__init__()
+        self.model = model
+
+    def forward(self, b: dict[str, torch.Tensor]) -> dict[str, torch.Tensor | None]:
+        p_dim = self.model.cfg.proprio_dim
+        return self.model(b["images"], b["ids"], b["mask"], b["proprio"][:, :p_dim] if p_dim else None)
+
+
 def _run(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant_name: str, split: str | None,
          resume: bool, on_step: Callable[[int, dict], None] | None, progress: Progress | None,
          device: str = "auto") -> dict:
@@ -260,67 +276,31 @@ def _train(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant: Varian
         raise DataError(f"the pretrained policy predicts chunks of {model.cfg.chunk}, policy.chunk is "
                         f"{data.samples.action_horizon}")
     model.to(dist.device)
-    opt = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad], lr=cfg.lr,
-                            weight_decay=cfg.weight_decay)
-    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: warmup_cosine(s, cfg.steps, cfg.warmup_steps))
-    identity = {"config": to_dict(cfg), "model_config": dataclasses.asdict(model.cfg), "variant": variant.name,
+
+    def losses(pred: dict, b: dict, gen: torch.Generator) -> dict[str, torch.Tensor]:
+        return policy_loss(pred, b["actions"], b.get("look"), b.get("dom"), l_act=cfg.l_act, l_look=cfg.l_look,
+                           l_dis=cfg.l_dis, tau=cfg.tau, action_valid=b["action_valid"],
+                           sigreg_directions=cfg.sigreg_directions, sigreg_sigma=cfg.sigreg_sigma, generator=gen,
+                           gather=dist.gather, target_ground=b.get("ground"), ground_valid=b.get("ground_valid"),
+                           l_ground=cfg.l_ground)
+
+    def batch(i: int) -> dict:
+        idx = dist.shard(sample_batch_indices(data.samples, cfg.batch, i, cfg.seed))
+        return make_batch(data.samples, idx, data.bank, tok, data.stats, data.targets, data.augment, i, cfg.shift,
+                          cfg.seed, ground, model.cfg.keypoints)
+
+    identity = {"config": recorded_config(cfg), "model_config": dataclasses.asdict(model.cfg), "variant": variant.name,
                 "split": split}
-    start, history = 0, []
-    if resume and (out / LAST_FILE).exists():
-        ck = load_checkpoint(out / LAST_FILE)
-        if {k: ck.get(k) for k in identity} != identity:
-            raise DataError(f"{out / LAST_FILE}: was written with other parameters; run without --resume to start over")
-        model.load_state_dict(ck["model"])
-        opt.load_state_dict(ck["opt"])
-        sched.load_state_dict(ck["sched"])
-        start, history = int(ck["step"]), ck["history"]
-    net = dist.wrap(model)
+    run = train(cfg, dist, model, Step(batch, _Forward(model), losses), out / LAST_FILE, identity, resume, on_step)
 
-    def checkpoint(step: int) -> None:
-        if dist.is_main:
-            save_checkpoint(out / LAST_FILE, {"model": model.state_dict(), "opt": opt.state_dict(),
-                                              "sched": sched.state_dict(), "step": step, "history": history,
-                                              **identity})
-        dist.barrier()
-
-    # --- the loop: batch (this rank's slice), forward, L_policy, step -----------------------------
-    t_data = t_step = 0.0
-    model.train()
-    for step in range(start, cfg.steps):
-        t0 = time.perf_counter()
-        idx = dist.shard(sample_batch_indices(data.samples, cfg.batch, step, cfg.seed))
-        b = to_device(make_batch(data.samples, idx, data.bank, tok, data.stats, data.targets, data.augment, step,
-                                      cfg.shift, cfg.seed, ground, model.cfg.keypoints),
-                      dist.device)
-        t1 = time.perf_counter()
-        with dist.autocast():
-            out_ = net(b["images"], b["ids"], b["mask"], b["proprio"][:, :p_dim] if p_dim else None)
-        out_ = {k: v.float() if torch.is_tensor(v) else v for k, v in out_.items()}  # losses in float32
-        losses = policy_loss(out_, b["actions"], b.get("look"), b.get("dom"), l_act=cfg.l_act, l_look=cfg.l_look,
-                             l_dis=cfg.l_dis, tau=cfg.tau, action_valid=b["action_valid"],
-                             sigreg_directions=cfg.sigreg_directions, sigreg_sigma=cfg.sigreg_sigma,
-                             generator=torch.Generator().manual_seed(cfg.seed * 1_000_003 + step),
-                             gather=dist.gather, target_ground=b.get("ground"),
-                             ground_valid=b.get("ground_valid"), l_ground=cfg.l_ground)
-        row = optimizer_step(losses, opt, sched, dist, history)
-        t2 = time.perf_counter()
-        t_data, t_step = t_data + (t1 - t0), t_step + (t2 - t0)
-        if on_step and dist.is_main:
-            on_step(step, row)
-        if (step + 1) % cfg.checkpoint_every == 0 or step + 1 == cfg.steps:
-            checkpoint(step + 1)
-
-    done = cfg.steps - start
-    tail = history[-max(1, min(20, len(history))):]
     metrics = {
-        "variant": variant.name, "stage": stage, "split": split, "steps": cfg.steps, "resumed_from": start,
+        "variant": variant.name, "stage": stage, "split": split, "steps": cfg.steps, "resumed_from": run.start,
         "samples": len(data.samples), "episodes": len(data.samples.episodes),
         "augmented_versions": 1 + (data.augment.conditions if data.augment else 0),
-        "terms": sorted(k for k in tail[-1] if k not in ("loss", "lr")),
-        "first": history[0] if history else {},
-        "final": {k: float(np.mean([r[k] for r in tail])) for k in tail[-1] if k != "lr"},
-        "seconds_per_step": t_step / max(1, done), "data_share": t_data / max(t_step, 1e-9),
-        "train_seconds": t_step, "target_seconds": data.cache_seconds, "targets_from_cache": data.from_cache,
+        "terms": sorted(k for k in run.final if k != "loss"),
+        "first": run.first, "final": run.final,
+        "seconds_per_step": run.seconds_per_step, "data_share": run.data_share,
+        "train_seconds": run.train_seconds, "target_seconds": data.cache_seconds, "targets_from_cache": data.from_cache,
         "world_size": dist.world_size, "device": dist.device.type,
         # max RSS of this process so far (Linux reports KiB): the training's peak memory, for the cost table
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
@@ -333,7 +313,7 @@ def _train(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant: Varian
         name = stage if split is None else split
         reports = Path(cfg.reports_dir) / variant.name
         write_text_atomic(reports / f"{name}.json", json.dumps(metrics, indent=2) + "\n")
-        plot_history(history, reports / f"{name}_loss.png",
+        plot_history(run.history, reports / f"{name}_loss.png",
                      {"act": "L_act (L1)", "look": "L_look (InfoNCE)", "dis": "L_dis (SIGReg)",
                       "ground": "L_ground (L1, aux.)"},
                      f"{variant.label}: {name}")
