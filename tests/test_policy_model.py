@@ -9,7 +9,7 @@ import torch
 from dill_cli.errors import ConfigError, DataError
 from dill_cli.interface import ACTION_DIM
 from dill_cli.models.heads import ActionHead, AttentiveLatentHead
-from dill_cli.models.policy import DillPolicy, PolicyConfig, build_policy, policy_loss
+from dill_cli.models.policy import DillPolicy, LossWeights, PolicyConfig, build_policy, policy_loss
 from dill_cli.models.tokenizer import PAD_ID, UNK_ID, Tokenizer
 from dill_cli.models.vl_backbone import SmallVLBackbone
 
@@ -131,9 +131,9 @@ def test_loss_terms_present_as_configured(tok: Tokenizer) -> None:
     a, zt, zd = torch.randn(4, 4, 7), torch.randn(4, 16), torch.randn(4, 24)
     assert set(policy_loss(out, a, zt, zd)) == {"loss", "act", "look", "dis"}
     assert set(policy_loss(out, a)) == {"loss", "act"}
-    assert set(policy_loss(out, a, zt, zd, l_look=0.0)) == {"loss", "act", "dis"}
-    assert set(policy_loss(out, a, zt, zd, l_dis=0.0)) == {"loss", "act", "look"}
-    terms = policy_loss(out, a, zt, zd, l_act=2.0, l_look=0.5, l_dis=3.0)
+    assert set(policy_loss(out, a, zt, zd, LossWeights(l_look=0.0))) == {"loss", "act", "dis"}
+    assert set(policy_loss(out, a, zt, zd, LossWeights(l_dis=0.0))) == {"loss", "act", "look"}
+    terms = policy_loss(out, a, zt, zd, LossWeights(l_act=2.0, l_look=0.5, l_dis=3.0))
     torch.testing.assert_close(terms["loss"], 2.0 * terms["act"] + 0.5 * terms["look"] + 3.0 * terms["dis"])
     # L_act = 1/K_a sum_k ||a_hat_k - a_k||_1: summed over the 7 dims, averaged over steps and batch.
     torch.testing.assert_close(terms["act"], (out["actions"] - a).abs().sum(-1).mean())
@@ -158,7 +158,7 @@ def test_gradients_reach_policy_not_targets(tok: Tokenizer) -> None:
     # Each alignment term trains its own head: L_look reaches the Lookahead Predictor only
     # through z_look, L_dis the Current Representation Head through z_curr.
     p.zero_grad()
-    policy_loss(p(*_batch(tok)), torch.randn(4, 4, 7), zt, None, l_act=0.0)["loss"].backward()
+    policy_loss(p(*_batch(tok)), torch.randn(4, 4, 7), zt, None, LossWeights(l_act=0.0))["loss"].backward()
     assert all(q.grad is None or q.grad.abs().sum() == 0 for q in p.current.parameters())
     assert any(q.grad is not None and q.grad.abs().sum() > 0 for q in p.lookahead.parameters())
 
@@ -181,7 +181,7 @@ def test_training_reduces_action_l1(tok: Tokenizer) -> None:
     opt = torch.optim.AdamW(p.parameters(), lr=3e-3)
     first = None
     for _ in range(30):
-        terms = policy_loss(p(images, ids, mask), target, zt, zd, sigreg_directions=32, generator=sg)
+        terms = policy_loss(p(images, ids, mask), target, zt, zd, LossWeights(sigreg_directions=32), generator=sg)
         opt.zero_grad()
         terms["loss"].backward()
         opt.step()
@@ -279,18 +279,19 @@ def test_keypoint_tokens_and_grounding_loss(tok: Tokenizer) -> None:
     target = torch.full((6, 2, 2), 0.5)
     valid = torch.tensor([[True, True]] * 4 + [[True, False], [False, False]])
     acts = torch.zeros(6, 4, 7)
-    terms = policy_loss(out, acts, l_ground=1.0, target_ground=target, ground_valid=valid)
+    terms = policy_loss(out, acts, weights=LossWeights(l_ground=1.0), target_ground=target, ground_valid=valid)
     err = (out["keypoints"][:, :2] - 0.5).abs().sum(-1)
     assert torch.allclose(terms["ground"], err[valid].mean())
     with pytest.raises(ValueError, match="grounding targets"):
-        policy_loss(out, acts, l_ground=1.0, target_ground=torch.zeros(6, 5, 2))
+        policy_loss(out, acts, weights=LossWeights(l_ground=1.0), target_ground=torch.zeros(6, 5, 2))
     with pytest.raises(ValueError, match="keypoints"):
-        policy_loss(_policy(tok)(images, ids, mask), acts, l_ground=1.0, target_ground=target)
+        policy_loss(_policy(tok)(images, ids, mask), acts, weights=LossWeights(l_ground=1.0), target_ground=target)
     # the grounding term trains the first keypoint towards the target position
     opt = torch.optim.AdamW(p.parameters(), lr=1e-2)
     first = terms["ground"].item()
     for _ in range(40):
-        t = policy_loss(p(images, ids, mask), acts, l_act=0.0, l_ground=1.0, target_ground=target[:, :1])
+        t = policy_loss(p(images, ids, mask), acts, weights=LossWeights(l_act=0.0, l_ground=1.0),
+                        target_ground=target[:, :1])
         opt.zero_grad()
         t["loss"].backward()
         opt.step()

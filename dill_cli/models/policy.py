@@ -21,8 +21,8 @@ target is not given.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass, field, fields
+from typing import TYPE_CHECKING, Any
 
 import torch
 from torch import Tensor, nn
@@ -33,7 +33,10 @@ from dill_cli.losses import info_nce, sigreg
 from dill_cli.models.heads import ActionHead, AttentiveLatentHead
 from dill_cli.models.vl_backbone import SmallVLBackbone
 
-__all__ = ["PolicyConfig", "DillPolicy", "build_policy", "policy_loss", "POLICY_BACKBONES"]
+if TYPE_CHECKING:
+    from dill_cli.config import TrainPolicyConfig
+
+__all__ = ["PolicyConfig", "DillPolicy", "build_policy", "LossWeights", "policy_loss", "POLICY_BACKBONES"]
 
 POLICY_BACKBONES = ("small", "qwen2_5_vl")
 
@@ -203,24 +206,43 @@ def action_l1(pred: Tensor, target: Tensor, valid: Tensor | None = None) -> Tens
     return ((per_step * w).sum(1) / w.sum(1).clamp_min(1.0)).mean()
 
 
+@dataclass(frozen=True)
+class LossWeights:
+    """The weights and hyper-parameters of L_policy's terms (a term with weight 0 is not computed).
+
+    Attributes:
+        l_act, l_look, l_dis: weights of the L1 action, lookahead InfoNCE and SIGReg terms.
+        tau: InfoNCE temperature tau_look.
+        sigreg_directions, sigreg_sigma: SIGReg's M random directions and sigma.
+        l_ground: weight of the small backbone's grounding auxiliary (0: off).
+    """
+
+    l_act: float = 1.0
+    l_look: float = 1.0
+    l_dis: float = 1.0
+    tau: float = 0.1
+    sigreg_directions: int = 256
+    sigreg_sigma: float = 1.0
+    l_ground: float = 0.0
+
+    @classmethod
+    def of(cls, cfg: TrainPolicyConfig) -> LossWeights:
+        """The weights of a training config section (``pretrain_policy`` / ``finetune``), same field names."""
+        return cls(**{f.name: getattr(cfg, f.name) for f in fields(cls)})
+
+
 def policy_loss(
     out: dict[str, Tensor | None],
     target_actions: Tensor,
     target_task_latent: Tensor | None = None,
     target_domain_latent: Tensor | None = None,
+    weights: LossWeights = LossWeights(),
     *,
-    l_act: float = 1.0,
-    l_look: float = 1.0,
-    l_dis: float = 1.0,
-    tau: float = 0.1,
     action_valid: Tensor | None = None,
-    sigreg_directions: int = 256,
-    sigreg_sigma: float = 1.0,
-    generator: torch.Generator | None = None,
-    gather: Callable[[Tensor], Tensor] | None = None,
     target_ground: Tensor | None = None,
     ground_valid: Tensor | None = None,
-    l_ground: float = 0.0,
+    generator: torch.Generator | None = None,
+    gather: Callable[[Tensor], Tensor] | None = None,
 ) -> dict[str, Tensor]:
     """L_policy and its terms (paper Eq. 8-10 / Appendix A.3).
 
@@ -229,18 +251,17 @@ def policy_loss(
         target_actions: (B, K_a, 7) expert chunk.
         target_task_latent: E_task(o+) (B, d_z), precomputed; enables ``look``.
         target_domain_latent: E_dom(o+) (B, D), precomputed; enables ``dis``.
-        l_act, l_look, l_dis: weights; a term with weight 0 is not computed.
-        tau: InfoNCE temperature tau_look.
+        weights: the terms' weights and hyper-parameters (:class:`LossWeights`).
         action_valid: optional (B, K_a) mask of real (not padded) action steps.
-        sigreg_directions, sigreg_sigma, generator: SIGReg's M, sigma and direction RNG
-            (pass a seeded generator: directions are then resampled every call).
+        target_ground, ground_valid: image positions (B, J, 2) in o_t of J objects and
+            where they are known (B, J); ``ground`` is the mean L1 distance of keypoint j
+            to object j (the small backbone's grounding auxiliary, not part of the paper's
+            objective: a from-scratch CPU backbone has no pretrained grounding).
+        generator: SIGReg's direction RNG (pass a seeded generator: directions are then
+            resampled every call).
         gather: data-parallel training (``dill_cli.train.distributed.Dist.gather``):
             concatenates every rank's rows, so that InfoNCE's negatives and SIGReg's
             statistics are the global batch's; the per-sample L1 term stays local.
-        target_ground, ground_valid, l_ground: image positions (B, J, 2) in o_t of J
-            objects and where they are known (B, J); ``ground`` is the mean L1 distance of
-            keypoint j to object j (the small backbone's grounding auxiliary, not part of
-            the paper's objective: a from-scratch CPU backbone has no pretrained grounding).
 
     Returns:
         ``loss`` (the weighted sum) and the unweighted terms present: ``act``, ``look``,
@@ -259,19 +280,20 @@ def policy_loss(
         terms[name] = value
         total = weight * value if total is None else total + weight * value
 
-    if l_act:
-        add("act", l_act, action_l1(out["actions"], target_actions, action_valid))
-    if l_look and target_task_latent is not None:
+    if weights.l_act:
+        add("act", weights.l_act, action_l1(out["actions"], target_actions, action_valid))
+    if weights.l_look and target_task_latent is not None:
         if out.get("z_look") is None:
             raise ValueError("a lookahead target was given but the policy has no Lookahead Predictor (use_lookahead)")
-        add("look", l_look, info_nce(g(out["z_look"]), g(target_task_latent.detach()), tau))
-    if l_dis and target_domain_latent is not None:
+        add("look", weights.l_look, info_nce(g(out["z_look"]), g(target_task_latent.detach()), weights.tau))
+    if weights.l_dis and target_domain_latent is not None:
         if out.get("z_curr") is None:
             raise ValueError("a domain latent was given but the policy has no Current Representation Head")
         z_curr = out["z_curr"]
         u = g(torch.cat([z_curr, target_domain_latent.detach().to(z_curr.dtype)], dim=1))
-        add("dis", l_dis, sigreg(u, num_directions=sigreg_directions, sigma=sigreg_sigma, generator=generator))
-    if l_ground and target_ground is not None:
+        add("dis", weights.l_dis, sigreg(u, num_directions=weights.sigreg_directions, sigma=weights.sigreg_sigma,
+                                         generator=generator))
+    if weights.l_ground and target_ground is not None:
         if out.get("keypoints") is None:
             raise ValueError("a grounding target was given but the policy has no keypoints (policy.keypoints)")
         j = target_ground.shape[1]
@@ -282,7 +304,7 @@ def policy_loss(
         err = (out["keypoints"][:, :j] - target_ground.to(w.dtype)).abs().sum(-1)  # (B, J)
         # gathered: the valid count differs between ranks, so the mean must be the global batch's
         err, w = g(err), g(w)
-        add("ground", l_ground, (err * w).sum() / w.sum().clamp_min(1.0))
+        add("ground", weights.l_ground, (err * w).sum() / w.sum().clamp_min(1.0))
     if total is None:
         raise ValueError("policy_loss has no term to compute: every weight is 0 or every target missing")
     terms["loss"] = total

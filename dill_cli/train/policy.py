@@ -40,7 +40,7 @@ from dill_cli.config import PolicyModelConfig, TrainPolicyConfig, to_dict
 from dill_cli.data.policy_data import ActionStats, Augment, PolicySamples, load_or_compute_targets, make_batch, \
     sample_batch_indices
 from dill_cli.errors import ConfigError, DataError
-from dill_cli.models.policy import DillPolicy, PolicyConfig, build_policy, policy_loss
+from dill_cli.models.policy import DillPolicy, LossWeights, PolicyConfig, build_policy, policy_loss
 from dill_cli.models.tokenizer import Tokenizer
 from dill_cli.train.checkpoint import load_checkpoint
 from dill_cli.train.distributed import Dist, distributed
@@ -277,12 +277,12 @@ def _train(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant: Varian
                         f"{data.samples.action_horizon}")
     model.to(dist.device)
 
+    weights = LossWeights.of(cfg)
+
     def losses(pred: dict, b: dict, gen: torch.Generator) -> dict[str, torch.Tensor]:
-        return policy_loss(pred, b["actions"], b.get("look"), b.get("dom"), l_act=cfg.l_act, l_look=cfg.l_look,
-                           l_dis=cfg.l_dis, tau=cfg.tau, action_valid=b["action_valid"],
-                           sigreg_directions=cfg.sigreg_directions, sigreg_sigma=cfg.sigreg_sigma, generator=gen,
-                           gather=dist.gather, target_ground=b.get("ground"), ground_valid=b.get("ground_valid"),
-                           l_ground=cfg.l_ground)
+        return policy_loss(pred, b["actions"], b.get("look"), b.get("dom"), weights, action_valid=b["action_valid"],
+                           target_ground=b.get("ground"), ground_valid=b.get("ground_valid"), generator=gen,
+                           gather=dist.gather)
 
     def batch(i: int) -> dict:
         idx = dist.shard(sample_batch_indices(data.samples, cfg.batch, i, cfg.seed))
