@@ -1,0 +1,152 @@
+"""The shared training loop (``dill_cli.train.loop``) on a toy regression, no simulator: the
+plain AdamW step when its options are off, gradient clipping and weight EMA when on, resume
+after a kill, and the run identity that resume checks."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+import torch
+from conftest import SMOKE
+from torch import nn
+
+from dill_cli.config import load_section, to_dict
+from dill_cli.errors import ConfigError, DataError
+from dill_cli.train.distributed import Dist
+from dill_cli.train.loop import Step, recorded_config, train, warmup_cosine
+
+
+@dataclass
+class _Cfg:
+    seed: int = 0
+    steps: int = 6
+    lr: float = 0.05
+    weight_decay: float = 0.01
+    warmup_steps: int = 2
+    grad_clip: float = 0.0
+    ema: float = 0.0
+    checkpoint_every: int = 2
+
+
+class _Net(nn.Module):
+    def __init__(self, model: nn.Module):
+        super().__init__()
+        self.model = model
+
+    def forward(self, b: dict) -> dict:
+        return {"y": self.model(b["x"])}
+
+
+def _batch(i: int) -> dict:
+    x = torch.randn(8, 3, generator=torch.Generator().manual_seed(i))
+    return {"x": x, "y": x @ torch.tensor([[1.0], [-2.0], [0.5]]) * 10}
+
+
+def _losses(out: dict, b: dict, gen: torch.Generator) -> dict[str, torch.Tensor]:
+    return {"loss": ((out["y"] - b["y"]) ** 2).mean()}
+
+
+def _train(cfg: _Cfg, last: Path, resume: bool = False, on_step=None, identity: dict | None = None):
+    torch.manual_seed(0)
+    model = nn.Linear(3, 1)
+    run = train(cfg, Dist(), model, Step(_batch, _Net(model), _losses), last,
+                identity or {"config": recorded_config(cfg)}, resume, on_step)
+    return model, run
+
+
+def _by_hand(cfg: _Cfg) -> tuple[list[float], list[torch.Tensor]]:
+    """The same run written out: AdamW, the warm-up/cosine schedule, clipping, EMA."""
+    torch.manual_seed(0)
+    model = nn.Linear(3, 1)
+    params = list(model.parameters())
+    opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: warmup_cosine(s, cfg.steps, cfg.warmup_steps))
+    avg = [p.detach().clone() for p in params]
+    losses = []
+    for i in range(cfg.steps):
+        b = _batch(i)
+        loss = ((model(b["x"]) - b["y"]) ** 2).mean()
+        opt.zero_grad()
+        loss.backward()
+        if cfg.grad_clip:
+            torch.nn.utils.clip_grad_norm_(params, cfg.grad_clip)
+        opt.step()
+        sched.step()
+        with torch.no_grad():
+            for a, p in zip(avg, params):
+                a.mul_(cfg.ema).add_(p, alpha=1 - cfg.ema)
+        losses.append(float(loss.detach()))
+    return losses, [a.detach() for a in (avg if cfg.ema else params)]
+
+
+@pytest.mark.parametrize("options", [{}, {"grad_clip": 0.5}, {"ema": 0.9}, {"grad_clip": 0.5, "ema": 0.9}])
+def test_loop_is_the_plain_step_with_its_options(options, tmp_path):
+    cfg = _Cfg(**options)
+    model, run = _train(cfg, tmp_path / "last.pt")
+    losses, weights = _by_hand(cfg)
+    assert [r["loss"] for r in run.history] == pytest.approx(losses, rel=1e-6)
+    for p, w in zip(model.parameters(), weights):
+        torch.testing.assert_close(p.detach(), w)
+    if not options:  # off: the very same floats as a hand-written AdamW loop
+        assert [r["loss"] for r in run.history] == losses
+        assert all(torch.equal(p, w) for p, w in zip(model.parameters(), weights))
+    assert run.start == 0 and run.done == cfg.steps and set(run.final) == {"loss"}
+
+
+def test_options_change_the_result(tmp_path):
+    plain, _ = _train(_Cfg(), tmp_path / "a.pt")
+    for options in ({"grad_clip": 0.5}, {"ema": 0.9}):
+        other, _ = _train(_Cfg(**options), tmp_path / f"{sorted(options)[0]}.pt")
+        assert not torch.equal(plain.weight, other.weight), options
+
+
+@pytest.mark.parametrize("options", [{}, {"grad_clip": 0.5, "ema": 0.9}])
+def test_resume_after_a_kill_continues_exactly(options, tmp_path):
+    cfg = _Cfg(**options)
+    full, full_run = _train(cfg, tmp_path / "full.pt")
+
+    class Killed(Exception):
+        pass
+
+    def die(i: int, row: dict) -> None:
+        if i == 3:  # after the step-2 checkpoint, before the step-4 one
+            raise Killed
+
+    with pytest.raises(Killed):
+        _train(cfg, tmp_path / "cut.pt", on_step=die)
+    assert torch.load(tmp_path / "cut.pt", weights_only=False)["step"] == 2
+    resumed, run = _train(cfg, tmp_path / "cut.pt", resume=True)
+    assert run.start == 2 and run.history == full_run.history
+    assert all(torch.equal(a, b) for a, b in zip(full.parameters(), resumed.parameters()))
+
+
+def test_resume_checks_the_run_identity(tmp_path):
+    cfg = _Cfg(steps=2)
+    _train(cfg, tmp_path / "last.pt", identity={"config": recorded_config(cfg), "objective": "tdd"})
+    with pytest.raises(DataError, match="other parameters"):
+        _train(dataclasses.replace(cfg, lr=0.5), tmp_path / "last.pt", resume=True)
+    # a checkpoint without a key resumes when ``legacy`` gives that key's old value
+    ck = torch.load(tmp_path / "last.pt", weights_only=False)
+    del ck["objective"]
+    torch.save(ck, tmp_path / "old.pt")
+    torch.manual_seed(0)
+    model = nn.Linear(3, 1)
+    run = train(cfg, Dist(), model, Step(_batch, _Net(model), _losses), tmp_path / "old.pt",
+                {"config": recorded_config(cfg), "objective": "tdd"}, True, legacy={"objective": "tdd"})
+    assert run.start == 2
+
+
+def test_loop_options_are_validated_and_recorded_only_when_on():
+    for section in ("pretrain_encoder", "pretrain_policy", "finetune"):
+        cfg = load_section(section, SMOKE)
+        assert cfg.grad_clip == 0.0 and cfg.ema == 0.0
+        # off: the recorded config is the one runs recorded before the options existed
+        assert recorded_config(cfg) == {k: v for k, v in to_dict(cfg).items() if k not in ("grad_clip", "ema")}
+        on = load_section(section, SMOKE, [f"{section}.grad_clip=1.0", f"{section}.ema=0.99"])
+        assert recorded_config(on)["grad_clip"] == 1.0 and recorded_config(on)["ema"] == 0.99
+        for bad in ("grad_clip=-1", "ema=1.0", "ema=-0.1"):
+            with pytest.raises(ConfigError, match=f"{section}.{bad.split('=')[0]}"):
+                load_section(section, SMOKE, [f"{section}.{bad}"])
