@@ -56,8 +56,8 @@ class Step:
     ``batch(i)``: this rank's slice of step ``i``'s batch (CPU tensors; the loop moves them).
     ``net``: the module the loop calls as ``net(batch)`` under autocast (DDP wraps it, so it
     must run every forward pass of the step and hold exactly the trained parameters).
-    ``losses(outputs, batch, generator)``: the loss terms of the float32 outputs, ``loss`` their weighted sum;
-    ``generator`` is the step's seeded RNG (:func:`step_generator`).
+    ``losses(outputs, batch, generator)``: the loss terms of the (float32) outputs, ``loss``
+    their weighted sum; ``generator`` is the step's seeded RNG (:func:`step_generator`).
     ``find_unused_parameters``: some parameters get no gradient (DDP must not wait for them).
     """
 
