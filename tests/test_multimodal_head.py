@@ -10,7 +10,7 @@ from conftest import SMOKE
 from dill_cli.config import load_section, to_dict
 from dill_cli.errors import ConfigError
 from dill_cli.models.heads import ActionHead
-from dill_cli.models.policy import PolicyConfig, action_ce, build_policy, policy_loss
+from dill_cli.models.policy import LossWeights, PolicyConfig, action_ce, build_policy, policy_loss
 
 
 def test_categorical_head_shapes_decoding_and_loss():
@@ -50,7 +50,7 @@ def _fit(head: ActionHead, cond: torch.Tensor, target: torch.Tensor, steps: int 
             out["action_logits"] = head.logits(cond)
         else:
             out["actions"] = head(cond)
-        loss = policy_loss(out, target, l_act=1.0)["loss"]
+        loss = policy_loss(out, target, weights=LossWeights(l_act=1.0))["loss"]
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -84,7 +84,7 @@ def test_policy_with_a_categorical_head_trains_and_keeps_regression_checkpoints_
     out = model(images, ids, mask, proprio)
     assert out["action_logits"].shape == (2, cfg.chunk, 7, 16)
     assert out["actions"].abs().max() <= cfg.action_range
-    loss = policy_loss(out, torch.zeros(2, cfg.chunk, 7), l_act=1.0)["loss"]
+    loss = policy_loss(out, torch.zeros(2, cfg.chunk, 7), weights=LossWeights(l_act=1.0))["loss"]
     loss.backward()
     assert model.action_head.out[1].weight.grad.abs().sum() > 0
     assert "action_head.bin_values" in model.state_dict()
