@@ -75,8 +75,10 @@ stages:
       - data/source_views.h5
       - dill_cli/__init__.py
       - dill_cli/atomic.py
+      - dill_cli/checkpoints.py
       - dill_cli/cli.py
       - dill_cli/config.py
+      - dill_cli/devices.py
       - dill_cli/errors.py
       - dill_cli/interface.py
       - dill_cli/losses.py
@@ -114,8 +116,10 @@ stages:
         - data/pairs.npz
         - dill_cli/__init__.py
         - dill_cli/atomic.py
+        - dill_cli/checkpoints.py
         - dill_cli/cli.py
         - dill_cli/config.py
+        - dill_cli/devices.py
         - dill_cli/errors.py
         - dill_cli/interface.py
         - dill_cli/losses.py
@@ -155,8 +159,10 @@ stages:
       - data/source_views.h5
       - dill_cli/__init__.py
       - dill_cli/atomic.py
+      - dill_cli/checkpoints.py
       - dill_cli/cli.py
       - dill_cli/config.py
+      - dill_cli/devices.py
       - dill_cli/errors.py
       - dill_cli/interface.py
       - dill_cli/losses.py
@@ -197,14 +203,18 @@ stages:
         - data/encoder_entangled/encoder.pt
         - dill_cli/__init__.py
         - dill_cli/atomic.py
+        - dill_cli/checkpoints.py
         - dill_cli/cli.py
         - dill_cli/config.py
+        - dill_cli/devices.py
         - dill_cli/digest.py
         - dill_cli/errors.py
+        - dill_cli/inference.py
         - dill_cli/interface.py
         - dill_cli/losses.py
         - dill_cli/names.py
         - dill_cli/data/__init__.py
+        - dill_cli/data/action_stats.py
         - dill_cli/data/pairs.py
         - dill_cli/data/policy_data.py
         - dill_cli/data/store.py
@@ -236,14 +246,18 @@ stages:
         - data/encoder_entangled/encoder.pt
         - dill_cli/__init__.py
         - dill_cli/atomic.py
+        - dill_cli/checkpoints.py
         - dill_cli/cli.py
         - dill_cli/config.py
+        - dill_cli/devices.py
         - dill_cli/digest.py
         - dill_cli/errors.py
+        - dill_cli/inference.py
         - dill_cli/interface.py
         - dill_cli/losses.py
         - dill_cli/names.py
         - dill_cli/data/__init__.py
+        - dill_cli/data/action_stats.py
         - dill_cli/data/pairs.py
         - dill_cli/data/policy_data.py
         - dill_cli/data/store.py
@@ -275,14 +289,18 @@ stages:
         - data/encoder_entangled/encoder.pt
         - dill_cli/__init__.py
         - dill_cli/atomic.py
+        - dill_cli/checkpoints.py
         - dill_cli/cli.py
         - dill_cli/config.py
+        - dill_cli/devices.py
         - dill_cli/digest.py
         - dill_cli/errors.py
+        - dill_cli/inference.py
         - dill_cli/interface.py
         - dill_cli/losses.py
         - dill_cli/names.py
         - dill_cli/data/__init__.py
+        - dill_cli/data/action_stats.py
         - dill_cli/data/pairs.py
         - dill_cli/data/policy_data.py
         - dill_cli/data/store.py
@@ -314,14 +332,18 @@ stages:
         - data/encoder_entangled/encoder.pt
         - dill_cli/__init__.py
         - dill_cli/atomic.py
+        - dill_cli/checkpoints.py
         - dill_cli/cli.py
         - dill_cli/config.py
+        - dill_cli/devices.py
         - dill_cli/digest.py
         - dill_cli/errors.py
+        - dill_cli/inference.py
         - dill_cli/interface.py
         - dill_cli/losses.py
         - dill_cli/names.py
         - dill_cli/data/__init__.py
+        - dill_cli/data/action_stats.py
         - dill_cli/data/pairs.py
         - dill_cli/data/policy_data.py
         - dill_cli/data/store.py
@@ -350,23 +372,22 @@ stages:
         - data/policy/${item}/confounded/policy.pt
         - dill_cli/__init__.py
         - dill_cli/atomic.py
+        - dill_cli/checkpoints.py
         - dill_cli/cli.py
         - dill_cli/config.py
-        - dill_cli/digest.py
+        - dill_cli/devices.py
         - dill_cli/errors.py
+        - dill_cli/inference.py
         - dill_cli/interface.py
         - dill_cli/losses.py
         - dill_cli/names.py
         - dill_cli/parallel.py
         - dill_cli/data/__init__.py
-        - dill_cli/data/pairs.py
-        - dill_cli/data/policy_data.py
-        - dill_cli/data/store.py
+        - dill_cli/data/action_stats.py
         - dill_cli/eval
         - dill_cli/models
         - dill_cli/remote
         - dill_cli/sim
-        - dill_cli/train
         - dill_cli/transforms
       params:
         - evaluate.seed
@@ -384,23 +405,22 @@ stages:
         - data/policy/${item}/original/policy.pt
         - dill_cli/__init__.py
         - dill_cli/atomic.py
+        - dill_cli/checkpoints.py
         - dill_cli/cli.py
         - dill_cli/config.py
-        - dill_cli/digest.py
+        - dill_cli/devices.py
         - dill_cli/errors.py
+        - dill_cli/inference.py
         - dill_cli/interface.py
         - dill_cli/losses.py
         - dill_cli/names.py
         - dill_cli/parallel.py
         - dill_cli/data/__init__.py
-        - dill_cli/data/pairs.py
-        - dill_cli/data/policy_data.py
-        - dill_cli/data/store.py
+        - dill_cli/data/action_stats.py
         - dill_cli/eval
         - dill_cli/models
         - dill_cli/remote
         - dill_cli/sim
-        - dill_cli/train
         - dill_cli/transforms
       params:
         - evaluate.seed
@@ -418,23 +438,22 @@ stages:
         - data/policy/${item}/colour_view/policy.pt
         - dill_cli/__init__.py
         - dill_cli/atomic.py
+        - dill_cli/checkpoints.py
         - dill_cli/cli.py
         - dill_cli/config.py
-        - dill_cli/digest.py
+        - dill_cli/devices.py
         - dill_cli/errors.py
+        - dill_cli/inference.py
         - dill_cli/interface.py
         - dill_cli/losses.py
         - dill_cli/names.py
         - dill_cli/parallel.py
         - dill_cli/data/__init__.py
-        - dill_cli/data/pairs.py
-        - dill_cli/data/policy_data.py
-        - dill_cli/data/store.py
+        - dill_cli/data/action_stats.py
         - dill_cli/eval
         - dill_cli/models
         - dill_cli/remote
         - dill_cli/sim
-        - dill_cli/train
         - dill_cli/transforms
       params:
         - evaluate.seed
@@ -487,16 +506,18 @@ stages:
         - data/original.h5
         - dill_cli/__init__.py
         - dill_cli/atomic.py
+        - dill_cli/checkpoints.py
         - dill_cli/cli.py
         - dill_cli/config.py
-        - dill_cli/digest.py
+        - dill_cli/devices.py
         - dill_cli/errors.py
+        - dill_cli/inference.py
         - dill_cli/interface.py
         - dill_cli/losses.py
         - dill_cli/names.py
         - dill_cli/data/__init__.py
+        - dill_cli/data/action_stats.py
         - dill_cli/data/pairs.py
-        - dill_cli/data/policy_data.py
         - dill_cli/data/store.py
         - dill_cli/eval/__init__.py
         - dill_cli/eval/perturbations.py

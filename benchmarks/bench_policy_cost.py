@@ -56,7 +56,7 @@ def _latency(paths: dict[str, Path], store_path: Path, reps: int, threads: int) 
 
     from dill_cli.data.store import EpisodeStore
     from dill_cli.interface import Frame, Observation
-    from dill_cli.train.policy_io import load_policy
+    from dill_cli.inference import load_policy
 
     torch.set_num_threads(threads)
     policies = {v: load_policy(p) for v, p in paths.items()}

@@ -37,11 +37,11 @@ def _checkpoint(out: Path, params: str) -> Path:
     import torch
 
     from dill_cli.config import load_section, to_dict
-    from dill_cli.data.policy_data import ActionStats
+    from dill_cli.data.action_stats import ActionStats
+    from dill_cli.inference import save_policy
     from dill_cli.models.policy import PolicyConfig, build_policy
     from dill_cli.models.tokenizer import Tokenizer
     from dill_cli.sim.suite import SUITE_TASKS
-    from dill_cli.train.policy_io import save_policy
 
     torch.manual_seed(0)
     model_cfg = load_section("policy", params)
@@ -78,7 +78,7 @@ def main() -> None:
     from dill_cli.eval.evaluate import run_evaluate
     from dill_cli.interface import Frame, Observation
     from dill_cli.remote.client import RemoteChunkPolicy, probe_server
-    from dill_cli.train.policy_io import load_policy
+    from dill_cli.inference import load_policy
 
     tmp = Path(tempfile.mkdtemp(prefix="bench_remote_"))
     path = Path(args.policy) if args.policy else _checkpoint(tmp, args.params)

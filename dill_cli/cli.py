@@ -185,7 +185,7 @@ def pretrain_encoder(
             progress.update(task, advance=1, description=f"{objective} encoder  {terms}")
 
         if resume and (out_dir / "last.pt").exists():
-            from dill_cli.train.checkpoint import load_checkpoint
+            from dill_cli.checkpoints import load_checkpoint
 
             progress.update(task, advance=int(load_checkpoint(out_dir / "last.pt").get("step", 0)))
         m = run_pretrain_encoder(cfg, resume=resume, on_step=on_step, objective=objective, device=device)

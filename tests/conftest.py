@@ -125,11 +125,11 @@ def save_tiny_policy(path: Path, action_scale: float = 1.0, replan_every: int = 
     import torch
 
     from dill_cli.config import load_section, to_dict
-    from dill_cli.data.policy_data import ActionStats
+    from dill_cli.data.action_stats import ActionStats
+    from dill_cli.inference import save_policy
     from dill_cli.models.policy import PolicyConfig, build_policy
     from dill_cli.models.tokenizer import Tokenizer
     from dill_cli.sim.suite import SUITE_TASKS
-    from dill_cli.train.policy_io import save_policy
 
     torch.manual_seed(0)
     model_cfg = load_section("policy", SMOKE)

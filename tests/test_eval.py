@@ -273,7 +273,7 @@ def test_cli_robustness_with_the_expert(tmp_path):
         assert len(c["severities"]) == 1 and c["drop"] == m["original"]["rate"] - c["success"]["rate"]
 
 
-# --- a trained policy's contract (dill_cli.train.policy_io.load_policy), with a stand-in -------------------
+# --- a trained policy's contract (dill_cli.inference.load_policy), with a stand-in ------------------------
 
 class _StandInPolicy:
     """What ``load_policy`` returns, minus the network: the expert behind the LoadedPolicy contract."""
@@ -297,11 +297,11 @@ class _StandInPolicy:
 
 @pytest.mark.sim
 def test_checkpoint_policy_runs_at_its_resolution_and_replan_rate(tmp_path, monkeypatch, one_torch_thread):
-    policy_io = pytest.importorskip("dill_cli.train.policy_io")
+    inference = pytest.importorskip("dill_cli.inference")
     from dill_cli.eval.evaluate import run_evaluate
 
     stand_in = _StandInPolicy()
-    monkeypatch.setattr(policy_io, "load_policy", lambda path: stand_in)
+    monkeypatch.setattr(inference, "load_policy", lambda path: stand_in)
     ckpt = tmp_path / "ckpt" / "policy.pt"
     ckpt.parent.mkdir()
     ckpt.write_bytes(b"stand-in")

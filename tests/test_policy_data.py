@@ -8,14 +8,15 @@ import numpy as np
 import pytest
 import torch
 
+from dill_cli.checkpoints import save_checkpoint
+from dill_cli.data.action_stats import GRIPPER_DIM, ActionStats
 from dill_cli.data.pairs import FrameBank
-from dill_cli.data.policy_data import (GRIPPER_DIM, ActionStats, Augment, PolicySamples, cache_targets,
+from dill_cli.data.policy_data import (Augment, PolicySamples, cache_targets,
                                        default_cache_path, key_cache_path, load_or_compute_targets, make_batch,
                                        sample_batch_indices, target_fingerprint)
 from dill_cli.data.store import EpisodeStore, EpisodeWriter
 from dill_cli.models.encoders import EncoderConfig, build_encoder
 from dill_cli.models.tokenizer import Tokenizer
-from dill_cli.train.checkpoint import save_checkpoint
 
 CAMS = ("az000", "az045")
 STEPS = (7, 9, 5)

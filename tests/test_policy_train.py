@@ -12,7 +12,7 @@ from conftest import SMOKE, run_dill
 
 from dill_cli.config import load_section
 from dill_cli.train.policy import run_dir, run_finetune, run_pretrain_policy
-from dill_cli.train.policy_io import load_controller, load_policy, read_policy
+from dill_cli.inference import load_controller, load_policy, read_policy
 from dill_cli.train.variants import VARIANTS
 
 # Every variant also has the small backbone's grounding auxiliary (the smoke profile turns it on).
@@ -91,7 +91,7 @@ def test_checkpoint_round_trip_gives_identical_actions(trained, smoke_encoders, 
                                          torch.from_numpy(proprio[None, :8].astype(np.float32)))["actions"])
     assert a1.shape == (4, 7) and a1.dtype == np.float32
     np.testing.assert_array_equal(a1, direct[0].numpy())
-    from dill_cli.train.policy_io import save_policy
+    from dill_cli.inference import save_policy
 
     save_policy(tmp_path / "copy.pt", model, tok, stats, variant="dill", stage="finetune", split="confounded",
                 resolution=32, replan_every=2)

@@ -175,7 +175,7 @@ def test_server_answers_openpi_client_and_survives_bad_messages_and_disconnects(
 def test_serve_a_checkpoint_matches_in_process_inference(tiny_policy, one_torch_thread):
     from openpi_client.websocket_client_policy import WebsocketClientPolicy
 
-    from dill_cli.train.policy_io import load_policy
+    from dill_cli.inference import load_policy
 
     make, info, resolution = checkpoint_server_parts(str(tiny_policy))
     assert resolution == 32 and info["replan_every"] == 2 and info["action_horizon"] == 4

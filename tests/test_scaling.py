@@ -89,7 +89,7 @@ def test_qwen_policy_trains_through_the_trainer(smoke_encoders, tmp_path):
     pytest.importorskip("peft")
     from dill_cli.models.hf_tokenizer import HFTokenizer
     from dill_cli.train.policy import run_dir, run_pretrain_policy
-    from dill_cli.train.policy_io import read_policy
+    from dill_cli.inference import read_policy
 
     tok_dir = _tiny_tokenizer(tmp_path / "qwen")
     sets = [f"pretrain_policy.data_dir={smoke_encoders}",
@@ -110,7 +110,7 @@ def test_qwen_policy_trains_through_the_trainer(smoke_encoders, tmp_path):
 @pytest.mark.skipif(not NO_CUDA, reason="checks the error of a machine without CUDA")
 def test_cuda_without_cuda_is_one_line(tmp_path):
     from dill_cli.data.collect import resolve_sim_backend
-    from dill_cli.train.distributed import resolve_device
+    from dill_cli.devices import resolve_device
 
     assert resolve_device("auto").type == "cpu" and resolve_device("cpu").type == "cpu"
     with pytest.raises(ConfigError, match="CUDA is not available"):

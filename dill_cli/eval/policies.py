@@ -19,7 +19,7 @@ from dill_cli.interface import RecedingHorizon
 SCRIPTED: tuple[str, ...] = ("expert", "view-follower", "hesitator")
 #: kinds whose failures are recorded per episode instead of stopping the evaluation
 EXTERNAL: tuple[str, ...] = ("remote", "python")
-_POLICY_IO = "dill_cli.train.policy_io"
+_INFERENCE = "dill_cli.inference"
 
 
 @dataclass(frozen=True)
@@ -57,14 +57,14 @@ _CONTROLLERS: dict[PolicySpec, RecedingHorizon] = {}
 
 
 def load_trained(path: str):
-    """The trained policy at ``path`` (``dill_cli.train.policy_io.load_policy``), once per process."""
+    """The trained policy at ``path`` (``dill_cli.inference.load_policy``), once per process."""
     if path not in _LOADED:
         try:
-            from dill_cli.train.policy_io import load_policy
+            from dill_cli.inference import load_policy
         except ModuleNotFoundError as e:
-            if e.name != _POLICY_IO:
+            if e.name != _INFERENCE:
                 raise
-            raise DillError(f"cannot load trained policies: {_POLICY_IO} is not available") from None
+            raise DillError(f"cannot load trained policies: {_INFERENCE} is not available") from None
         import torch
 
         torch.set_num_threads(1)  # one core per worker: more threads would fight the renderer

@@ -288,7 +288,7 @@ class ProbeScene:
 # --- the policy ---------------------------------------------------------------------------------------
 def load_probe_policy(path: str | Path):
     """The policy at ``path`` (DataError, one line, for a missing or foreign file)."""
-    from dill_cli.train.policy_io import load_policy
+    from dill_cli.inference import load_policy
 
     path = Path(path)
     if not path.is_file():
@@ -312,7 +312,7 @@ def policy_latents(policy, images: np.ndarray, instructions: list[str], proprio:
     """(N, dim) float32: :meth:`LoadedPolicy.latent` of each (image, instruction, proprioception),
     computed in batches of one instruction (so that every input is exactly the one-observation
     input). Each observation goes through the policy's own input preparation
-    (``LoadedPolicy._inputs``: image size check, tokenizer, proprioception, device)."""
+    (:meth:`LoadedPolicy.inputs`: image size check, tokenizer, proprioception, device)."""
     import torch
 
     from dill_cli.interface import Frame, Observation
@@ -328,7 +328,7 @@ def policy_latents(policy, images: np.ndarray, instructions: list[str], proprio:
             rows = np.flatnonzero(text == instruction)
             for i in range(0, len(rows), batch):
                 chunk = rows[i:i + batch]
-                parts = [policy._inputs(Observation({CAMERA: Frame(images[j], seg)}, proprio[j]), instruction)
+                parts = [policy.inputs(Observation({CAMERA: Frame(images[j], seg)}, proprio[j]), instruction)
                          for j in chunk]
                 z = policy.model(*[torch.cat(column) for column in zip(*parts)])["cond"].float().cpu().numpy()
                 if out is None:

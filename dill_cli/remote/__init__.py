@@ -9,5 +9,5 @@ in-process ``py:MODULE:FACTORY`` plug-ins.
 * :mod:`~dill_cli.remote.plugin` — ``py:MODULE:FACTORY`` loading (``dill evaluate --policy py:...``).
 
 This package imports neither simulators nor models (a checkpoint is loaded through
-``dill_cli.train.policy_io`` only when ``dill serve`` is asked to serve one).
+``dill_cli.inference`` only when ``dill serve`` is asked to serve one).
 """

@@ -149,7 +149,7 @@ def checkpoint_server_parts(path: str, device: str = "cpu") -> tuple[Callable[[]
 
     if not Path(path).is_file():
         raise DataError(f"policy file not found: {path}")
-    from dill_cli.train.policy_io import LoadedPolicy, read_policy
+    from dill_cli.inference import LoadedPolicy, read_policy
 
     model, tokenizer, stats, meta = read_policy(path)
     first = LoadedPolicy(model, tokenizer, stats, meta, device=device)

@@ -1,4 +1,4 @@
-"""Data-parallel training (DDP on ``torch.distributed``), device selection and mixed precision.
+"""Data-parallel training (DDP on ``torch.distributed``) and mixed precision (device selection: :mod:`dill_cli.devices`).
 
 Every training stage runs unchanged in one process or under ``torchrun``::
 
@@ -43,41 +43,16 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
+from dill_cli.devices import resolve_device
 from dill_cli.errors import ConfigError
 
-__all__ = ["DEVICES", "Dist", "distributed", "resolve_device", "process_rank", "to_device"]
-
-DEVICES = ("auto", "cpu", "cuda")
+__all__ = ["Dist", "distributed", "process_rank", "to_device"]
 
 
 def process_rank() -> int:
     """This process's global rank as torchrun set it (0 when not launched by torchrun).
     Cheap (no torch.distributed call): the CLI uses it to keep non-zero ranks quiet."""
     return int(os.environ.get("RANK", "0") or 0)
-
-
-def resolve_device(name: str | torch.device = "auto", local_rank: int = 0) -> torch.device:
-    """``auto`` -> ``cuda`` if available else ``cpu``; ``cuda`` -> this rank's GPU
-    (``cuda:<LOCAL_RANK>``). ``cuda`` without a usable CUDA build or device is a one-line
-    ConfigError, never a silent fall-back to the CPU."""
-    if isinstance(name, torch.device):
-        name = name.type if name.index is None else str(name)
-    name = str(name).strip().lower()
-    base = name.split(":")[0]
-    if base not in DEVICES:
-        raise ConfigError(f"unknown device '{name}' (known: {', '.join(DEVICES)})")
-    if base == "auto":
-        base = "cuda" if torch.cuda.is_available() else "cpu"
-    if base == "cpu":
-        return torch.device("cpu")
-    if not torch.cuda.is_available():
-        raise ConfigError(f"--device {name}: CUDA is not available here (torch {torch.__version__}, "
-                          f"{'a CPU-only build' if torch.version.cuda is None else 'no visible GPU'}); "
-                          "use --device cpu")
-    index = int(name.split(":")[1]) if ":" in name else local_rank
-    if index >= torch.cuda.device_count():
-        raise ConfigError(f"--device {name}: cuda:{index} does not exist ({torch.cuda.device_count()} GPU(s) visible)")
-    return torch.device("cuda", index)
 
 
 def to_device(batch: dict, device: torch.device) -> dict:

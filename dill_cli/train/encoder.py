@@ -32,11 +32,12 @@ from typing import Callable
 import numpy as np
 import torch
 
+from dill_cli.checkpoints import load_checkpoint, save_checkpoint
 from dill_cli.config import PretrainEncoderConfig, to_dict
 from dill_cli.errors import ConfigError, DataError
 from dill_cli.losses import info_nce, sigreg
 from dill_cli.models.encoders import EncoderConfig, TaskDomainEncoder, build_encoder
-from dill_cli.train.checkpoint import load_checkpoint, optimizer_step, save_checkpoint, warmup_cosine
+from dill_cli.train.checkpoint import optimizer_step, warmup_cosine
 from dill_cli.train.distributed import Dist, distributed, to_device
 from dill_cli.train.plots import plot_history
 

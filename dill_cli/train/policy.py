@@ -34,16 +34,18 @@ from typing import Callable
 import numpy as np
 import torch
 
+from dill_cli.checkpoints import load_checkpoint, save_checkpoint
 from dill_cli.config import PolicyModelConfig, TrainPolicyConfig, to_dict
-from dill_cli.data.policy_data import ActionStats, Augment, PolicySamples, load_or_compute_targets, make_batch, \
+from dill_cli.data.action_stats import ActionStats
+from dill_cli.data.policy_data import Augment, PolicySamples, load_or_compute_targets, make_batch, \
     sample_batch_indices
 from dill_cli.errors import ConfigError, DataError
+from dill_cli.inference import read_policy, save_policy
 from dill_cli.models.policy import DillPolicy, PolicyConfig, build_policy, policy_loss
 from dill_cli.models.tokenizer import Tokenizer
-from dill_cli.train.checkpoint import load_checkpoint, optimizer_step, save_checkpoint, warmup_cosine
+from dill_cli.train.checkpoint import optimizer_step, warmup_cosine
 from dill_cli.train.distributed import Dist, distributed, to_device
 from dill_cli.train.plots import plot_history
-from dill_cli.train.policy_io import read_policy, save_policy
 from dill_cli.train.variants import SPLITS, Variant, get_variant
 
 __all__ = ["SPLITS", "run_pretrain_policy", "run_finetune", "run_dir", "PolicyData", "prepare_data"]

@@ -1,4 +1,8 @@
-"""Self-contained policy checkpoints and the inference-time policy object.
+"""The policy's inference side: self-contained checkpoints and the inference-time policy object.
+
+It sits below ``eval/``, ``probe/``, ``remote/`` and ``report/`` and imports nothing of the
+training code or the training-data pipeline (models, the tokenizer, the action statistics
+and the checkpoint file layer only), so that loading a policy never loads a trainer.
 
 ``policy.pt`` holds everything inference needs and nothing it does not: the weights, the
 architecture (``PolicyConfig``), the instruction tokenizer, the action normalisation
@@ -21,12 +25,13 @@ from typing import Any
 import numpy as np
 import torch
 
-from dill_cli.data.policy_data import ActionStats
+from dill_cli.checkpoints import load_checkpoint, save_checkpoint
+from dill_cli.data.action_stats import ActionStats
+from dill_cli.devices import resolve_device
 from dill_cli.errors import DataError
 from dill_cli.interface import Observation, RecedingHorizon
 from dill_cli.models.policy import DillPolicy, PolicyConfig, build_policy
 from dill_cli.models.tokenizer import Tokenizer
-from dill_cli.train.checkpoint import load_checkpoint, save_checkpoint
 
 __all__ = ["POLICY_KIND", "save_policy", "read_policy", "load_policy", "load_controller", "LoadedPolicy"]
 
@@ -79,8 +84,6 @@ class LoadedPolicy:
 
     def __init__(self, model: DillPolicy, tokenizer: Tokenizer, stats: ActionStats, meta: dict[str, Any],
                  camera: str | None = None, device: torch.device | str = "cpu"):
-        from dill_cli.train.distributed import resolve_device
-
         self.device = resolve_device(device)
         self.model, self.tokenizer, self.stats, self.meta = model.to(self.device), tokenizer, stats, meta
         self.camera = camera
@@ -91,8 +94,10 @@ class LoadedPolicy:
     def reset(self) -> None:
         """The policy is stateless between chunks; nothing to forget."""
 
-    def _inputs(self, observation: Observation, instruction: str) -> tuple[torch.Tensor, ...]:
-        """(images, ids, mask[, proprio]) of one observation, on the policy's device."""
+    def inputs(self, observation: Observation, instruction: str) -> tuple[torch.Tensor, ...]:
+        """(images, ids, mask[, proprio]) of one observation, batch of one, on the policy's device:
+        the camera pick, image size check, tokenisation and proprioception cut that every
+        caller of the model must share (the probes concatenate these rows into batches)."""
         frames = observation.frames
         if self.camera is not None:
             if self.camera not in frames:
@@ -120,13 +125,14 @@ class LoadedPolicy:
 
     @torch.no_grad()
     def predict_chunk(self, observation: Observation, instruction: str) -> np.ndarray:
-        chunk = self.model.act(*self._inputs(observation, instruction))[0]
+        """The (K_a, 7) action chunk for one observation, in raw action units (float32)."""
+        chunk = self.model.act(*self.inputs(observation, instruction))[0]
         return np.asarray(self.stats.denormalize(chunk.float().cpu()).numpy(), dtype=np.float32)
 
     @torch.no_grad()
     def latent(self, observation: Observation, instruction: str) -> np.ndarray:
         """The action-conditioning latent (``[z_look; z_curr]``), for the probes."""
-        return self.model(*self._inputs(observation, instruction))["cond"][0].float().cpu().numpy()
+        return self.model(*self.inputs(observation, instruction))["cond"][0].float().cpu().numpy()
 
 
 def load_policy(path: str | Path, camera: str | None = None, device: torch.device | str = "cpu") -> LoadedPolicy:
