@@ -487,7 +487,8 @@ def import_(
                                                                       "convention stores them so)."),
 ) -> None:
     """Import an external dataset (ManiSkill3, robomimic/MimicGen, LeRobot v3) into an episode store."""
-    from dill_cli.data.importers import ImportOptions, parse_action_map, run_import
+    from dill_cli.formats.common import ImportOptions, parse_action_map
+    from dill_cli.formats.run import run_import
 
     opts = ImportOptions(instruction=instruction, cameras=tuple(camera or ()), action_map=parse_action_map(action_map),
                          filter_key=filter_key, flip_vertical=flip_vertical)
@@ -513,7 +514,7 @@ def export(
     force: bool = typer.Option(False, "--force", help="Replace OUT_DIR if it exists."),
 ) -> None:
     """Export an episode store as a LeRobotDataset v3.0 directory (PNG image columns)."""
-    from dill_cli.data.lerobot import export_lerobot
+    from dill_cli.formats.lerobot import export_lerobot
 
     if fmt != "lerobot":
         raise ConfigError(f"unknown export format '{fmt}' (known: lerobot)")

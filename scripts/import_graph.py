@@ -5,7 +5,7 @@ Prints the import circles (strongly connected components of more than one module
 back-edges: imports that point up the layering of DESIGN.md, where the bottom modules
 (config, errors, atomic, interface, losses, names, parallel, digest, checkpoints, devices)
 import nothing above them and the rest follow
-``sim -> data -> transforms -> models/train/inference -> eval/probe/remote -> report -> cli``
+``sim -> data/formats -> transforms -> models/train/inference -> eval/probe/remote -> report -> cli``
 (a module may import its own layer and the layers before it). Function-level imports count
 (they are marked ``lazy``): they still tie the modules together.
 
@@ -23,7 +23,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 PACKAGE = "dill_cli"
 #: layer of each top-level part of the package (DESIGN.md); the bottom modules are layer 0
-LAYERS = {"sim": 1, "data": 2, "transforms": 3, "models": 4, "train": 4, "inference": 4,
+LAYERS = {"sim": 1, "data": 2, "formats": 2, "transforms": 3, "models": 4, "train": 4, "inference": 4,
           "eval": 5, "probe": 5, "remote": 5, "report": 6, "cli": 7}
 
 

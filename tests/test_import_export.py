@@ -19,11 +19,11 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from conftest import make_record, run_dill
-from dill_cli.data.importers import (UNLABELLED, ImportOptions, parse_action_map, pose_from_cam2world,
-                                     run_import)
-from dill_cli.data.lerobot import export_lerobot
 from dill_cli.data.store import EpisodeStore, EpisodeWriter
 from dill_cli.errors import ConfigError, DataError
+from dill_cli.formats.common import UNLABELLED, ImportOptions, parse_action_map, pose_from_cam2world
+from dill_cli.formats.lerobot import export_lerobot
+from dill_cli.formats.run import run_import
 from dill_cli.sim.base import CameraPose
 
 

@@ -1,11 +1,6 @@
 """What every importer shares: options, the action mapping, the reader interface and the
-record builder (the format readers are :mod:`dill_cli.data.importers` and
-:mod:`dill_cli.data.lerobot`; the mapping decisions are in the former's docstring).
-
-Its own module so that the LeRobot reader and the other importers both build on it without
-importing each other (they did: importers -> lerobot for the reader, lerobot -> importers
-for these helpers).
-"""
+record builder (the format readers build on it without importing each other; the mapping
+decisions are in :mod:`dill_cli.formats`' docstring)."""
 
 from __future__ import annotations
 

@@ -36,7 +36,7 @@ from typing import Iterator
 
 import numpy as np
 
-from dill_cli.data.import_common import ImportOptions, Reader, imported_record, instruction_from_name, pick_cameras
+from dill_cli.formats.common import ImportOptions, Reader, imported_record, instruction_from_name, pick_cameras
 from dill_cli.errors import ConfigError, DataError
 from dill_cli.interface import ACTION_DIM
 from dill_cli.sim.recording import EpisodeRecord
@@ -317,6 +317,8 @@ class LeRobotReader(Reader):
 
 @dataclass
 class ExportSummary:
+    """What ``dill export lerobot`` wrote (the CLI's summary table)."""
+
     out: str
     episodes: int
     frames: int
@@ -400,6 +402,170 @@ def _swap_into_place(tmp: Path, out: Path) -> None:
         shutil.rmtree(old)
 
 
+@dataclass(frozen=True)
+class _Layout:
+    """What every exported episode must share: one camera set, one image size per camera, one proprio size."""
+
+    cams: tuple[str, ...]
+    sizes: dict[str, tuple[int, int]]
+    proprio_dim: int
+    tasks: list[str]  # the instructions in first-seen order
+    task_index: dict[str, int]  # instruction -> its position in ``tasks``
+
+
+def _layout(store, store_path) -> _Layout:
+    """The store's export layout, from episode 0; a store with several camera sets is a DataError."""
+    infos = store.infos
+    cams = infos[0].cameras
+    sizes = {c: tuple(store.frames(0, c, 0, 1)[0].shape[1:3]) for c in cams}
+    proprio_dim = store.arrays(0)[1].shape[1]
+    for info in infos:
+        if info.cameras != cams:
+            raise DataError(f"{store_path}: episode {info.index} has cameras {list(info.cameras)}, episode 0 "
+                            f"{list(cams)}; a LeRobotDataset has one camera set")
+    tasks = list(dict.fromkeys(i.instruction for i in infos))
+    return _Layout(tuple(cams), sizes, proprio_dim, tasks, {t: k for k, t in enumerate(tasks)})
+
+
+def _features(layout: _Layout) -> dict:
+    """meta/info.json's ``features``, in LeRobot's order (images, state, action, then the index columns)."""
+    features: dict = {}
+    for c in layout.cams:
+        h, w = layout.sizes[c]
+        features[IMAGE_PREFIX + c] = {"dtype": "image", "shape": [h, w, 3], "names": ["height", "width", "channels"]}
+    if layout.proprio_dim:
+        features["observation.state"] = {"dtype": "float32", "shape": [layout.proprio_dim], "names": None}
+    features["action"] = {"dtype": "float32", "shape": [ACTION_DIM], "names": ACTION_NAMES}
+    features["next.success"] = {"dtype": "bool", "shape": [1], "names": None}
+    for k in ("timestamp", "frame_index", "episode_index", "index", "task_index"):
+        features[k] = {"dtype": "float32" if k == "timestamp" else "int64", "shape": [1], "names": None}
+    return features
+
+
+def _image_type(pa):
+    """The struct LeRobot stores an ``image`` feature as: PNG bytes and an (unused) path."""
+    return pa.struct([("bytes", pa.binary()), ("path", pa.string())])
+
+
+def _schema(pa, features: dict, proprio_dim: int):
+    """The data parquet's arrow schema, with the ``datasets.Features`` metadata LeRobot reads."""
+    fields = [pa.field(k, _image_type(pa)) for k in features if k.startswith(IMAGE_PREFIX)]
+    if proprio_dim:
+        fields.append(pa.field("observation.state", pa.list_(pa.float32(), proprio_dim)))
+    fields += [pa.field("action", pa.list_(pa.float32(), ACTION_DIM)), pa.field("next.success", pa.bool_()),
+               pa.field("timestamp", pa.float32())]
+    fields += [pa.field(k, pa.int64()) for k in ("frame_index", "episode_index", "index", "task_index")]
+    return pa.schema(fields, metadata={b"huggingface": json.dumps({"info": {"features": _hf_features(features)}})})
+
+
+def _episode_columns(store, info, layout: _Layout, fps: int, first: int, stats: dict[str, _Stats],
+                     store_path) -> tuple[dict, int]:
+    """(the data columns of one episode, its PNG bytes); ``first`` is its first frame's global index.
+    Adds the episode to ``stats``; an episode off the layout is a DataError."""
+    import cv2
+
+    pa, _, _ = _pa()
+    i, t = info.index, info.num_steps
+    actions, proprio, _ = store.arrays(i)
+    if proprio.shape[1] != layout.proprio_dim:
+        raise DataError(f"{store_path}: episode {i} has {proprio.shape[1]}-D proprio, episode 0 "
+                        f"{layout.proprio_dim}-D")
+    cols: dict = {}
+    png_bytes = 0
+    for c in layout.cams:
+        rgb, _ = store.frames(i, c)
+        if tuple(rgb.shape[1:3]) != layout.sizes[c]:
+            raise DataError(f"{store_path}: episode {i}, camera {c}: {rgb.shape[1]}x{rgb.shape[2]} "
+                            f"images, episode 0 has {layout.sizes[c][0]}x{layout.sizes[c][1]}")
+        pngs = [{"bytes": cv2.imencode(".png", cv2.cvtColor(f, cv2.COLOR_RGB2BGR))[1].tobytes(), "path": None}
+                for f in rgb]
+        cols[IMAGE_PREFIX + c] = pa.array(pngs, _image_type(pa))
+        stats[IMAGE_PREFIX + c].add(rgb.reshape(-1, 3) / 255.0)  # per channel, in [0, 1]
+        png_bytes += sum(len(p["bytes"]) for p in pngs)
+    if layout.proprio_dim:
+        cols["observation.state"] = pa.FixedSizeListArray.from_arrays(
+            pa.array(proprio.astype(np.float32).reshape(-1)), layout.proprio_dim)
+        stats["observation.state"].add(proprio)
+    cols["action"] = pa.FixedSizeListArray.from_arrays(pa.array(actions.astype(np.float32).reshape(-1)), ACTION_DIM)
+    stats["action"].add(actions)
+    done = np.zeros(t, bool)
+    done[-1] = info.success
+    cols["next.success"] = pa.array(done)
+    frame = np.arange(t, dtype=np.int64)
+    cols["timestamp"] = pa.array((frame / fps).astype(np.float32))
+    cols["frame_index"] = pa.array(frame)
+    cols["episode_index"] = pa.array(np.full(t, i, np.int64))
+    cols["index"] = pa.array(frame + first)
+    cols["task_index"] = pa.array(np.full(t, layout.task_index[info.instruction], np.int64))
+    return cols, png_bytes
+
+
+class _DataFiles:
+    """The data parquet files under ``root``, one row group per episode; like LeRobot, a new file is
+    started once the current one's images pass ``DATA_FILE_MB``, a new chunk directory every
+    ``CHUNKS_SIZE`` files."""
+
+    def __init__(self, root: Path, schema) -> None:
+        self.root, self.schema = root, schema
+        self.chunk = self.file = self.bytes = self.written = 0
+        self.writer = None
+
+    def write(self, table, png_bytes: int) -> tuple[int, int]:
+        """Append one episode's table; returns the (chunk, file) it went into."""
+        _, _, pq = _pa()
+        self.bytes += png_bytes
+        if self.writer is not None and self.bytes > DATA_FILE_MB * 1024 * 1024:
+            self.writer.close()
+            self.writer, self.bytes = None, 0
+            self.chunk, self.file = (self.chunk + 1, 0) if self.file == CHUNKS_SIZE - 1 else (self.chunk, self.file + 1)
+        if self.writer is None:
+            path = self.root / DATA_PATH.format(chunk_index=self.chunk, file_index=self.file)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            self.writer = pq.ParquetWriter(path, self.schema)
+            self.written += 1
+        self.writer.write_table(table)
+        return self.chunk, self.file
+
+    def close(self) -> None:
+        """Finish the open file (idempotent)."""
+        if self.writer is not None:
+            self.writer.close()
+            self.writer = None
+
+
+def _episode_row(info, chunk: int, file: int, first: int) -> dict:
+    """One row of meta/episodes: where the episode's frames are, plus dill's own attributes."""
+    return {
+        "episode_index": info.index, "tasks": [info.instruction], "length": info.num_steps,
+        "data/chunk_index": chunk, "data/file_index": file,
+        "dataset_from_index": first, "dataset_to_index": first + info.num_steps,
+        "meta/episodes/chunk_index": 0, "meta/episodes/file_index": 0,
+        "dill/task_id": info.task_id, "dill/simulator": info.simulator,
+        "dill/seed": info.seed, "dill/success": info.success,
+    }
+
+
+def _write_meta(root: Path, infos, layout: _Layout, features: dict, stats: dict[str, _Stats], rows: list[dict],
+                frames: int, fps: int) -> None:
+    """meta/: the episodes table, the tasks table, info.json and stats.json."""
+    pa, _, pq = _pa()
+    ep_path = root / EPISODES_PATH.format(chunk_index=0, file_index=0)
+    ep_path.parent.mkdir(parents=True, exist_ok=True)
+    pq.write_table(pa.Table.from_pylist(rows), ep_path)
+    pq.write_table(_tasks_table(layout.tasks), root / TASKS_PATH)
+    sims = sorted({i.simulator for i in infos})
+    info_json = {
+        "codebase_version": CODEBASE_VERSION, "robot_type": sims[0] if len(sims) == 1 else "mixed",
+        "total_episodes": len(infos), "total_frames": frames, "total_tasks": len(layout.tasks),
+        "chunks_size": CHUNKS_SIZE, "data_files_size_in_mb": DATA_FILE_MB, "video_files_size_in_mb": 500,
+        "fps": int(fps), "splits": {"train": f"0:{len(infos)}"}, "data_path": DATA_PATH, "video_path": None,
+        "features": features,
+    }
+    (root / INFO_PATH).write_text(json.dumps(info_json, indent=4))
+    stats_json = {k: s.to_dict(image=k.startswith(IMAGE_PREFIX)) for k, s in stats.items()}
+    (root / STATS_PATH).write_text(json.dumps(stats_json, indent=4))
+
+
 def export_lerobot(store_path: str | os.PathLike, out_dir: str | os.PathLike, fps: int = 20, force: bool = False,
                    progress=None) -> ExportSummary:
     """Write the episode store ``store_path`` as a LeRobotDataset v3.0 directory ``out_dir``.
@@ -407,11 +573,9 @@ def export_lerobot(store_path: str | os.PathLike, out_dir: str | os.PathLike, fp
     Everything is written into a hidden sibling directory that replaces ``out_dir`` only
     when complete; a failed export leaves ``out_dir`` as it was.
     """
-    import cv2
-
     from dill_cli.data.store import EpisodeStore
 
-    pa, _, pq = _pa()
+    pa, _, _ = _pa()
     t0 = time.perf_counter()
     out = Path(out_dir)
     if fps <= 0:
@@ -421,126 +585,31 @@ def export_lerobot(store_path: str | os.PathLike, out_dir: str | os.PathLike, fp
         if len(store) == 0:
             raise DataError(f"{store_path}: no episodes to export")
         infos = store.infos
-        cams = infos[0].cameras
-        sizes = {c: tuple(store.frames(0, c, 0, 1)[0].shape[1:3]) for c in cams}
-        proprio_dim = store.arrays(0)[1].shape[1]
-        for info in infos:
-            if info.cameras != cams:
-                raise DataError(f"{store_path}: episode {info.index} has cameras {list(info.cameras)}, episode 0 "
-                                f"{list(cams)}; a LeRobotDataset has one camera set")
-        tasks = list(dict.fromkeys(i.instruction for i in infos))
-        task_index = {t: k for k, t in enumerate(tasks)}
-        features: dict = {}
-        for c in cams:
-            h, w = sizes[c]
-            features[IMAGE_PREFIX + c] = {"dtype": "image", "shape": [h, w, 3], "names": ["height", "width", "channels"]}
-        if proprio_dim:
-            features["observation.state"] = {"dtype": "float32", "shape": [proprio_dim], "names": None}
-        features["action"] = {"dtype": "float32", "shape": [ACTION_DIM], "names": ACTION_NAMES}
-        features["next.success"] = {"dtype": "bool", "shape": [1], "names": None}
-        for k in ("timestamp", "frame_index", "episode_index", "index", "task_index"):
-            features[k] = {"dtype": "float32" if k == "timestamp" else "int64", "shape": [1], "names": None}
-        img_type = pa.struct([("bytes", pa.binary()), ("path", pa.string())])
-        fields = [pa.field(k, img_type) for k in features if k.startswith(IMAGE_PREFIX)]
-        if proprio_dim:
-            fields.append(pa.field("observation.state", pa.list_(pa.float32(), proprio_dim)))
-        fields += [pa.field("action", pa.list_(pa.float32(), ACTION_DIM)), pa.field("next.success", pa.bool_()),
-                   pa.field("timestamp", pa.float32())]
-        fields += [pa.field(k, pa.int64()) for k in ("frame_index", "episode_index", "index", "task_index")]
-        schema = pa.schema(fields, metadata={b"huggingface": json.dumps({"info": {"features": _hf_features(features)}})})
-
+        layout = _layout(store, store_path)
+        features = _features(layout)
         tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
         if tmp.exists():
             shutil.rmtree(tmp)
         stats = {k: _Stats() for k in features if k.startswith(IMAGE_PREFIX) or k in ("action", "observation.state")}
         task = progress.add_task("export lerobot", total=len(store)) if progress else None
-        writer = None
+        files = _DataFiles(tmp, _schema(pa, features, layout.proprio_dim))
         try:
             (tmp / "meta").mkdir(parents=True)
-            chunk = file = 0
-            file_bytes = total = 0
-            files_written = 0
-            episodes_rows = []
+            total, rows = 0, []
             for info in infos:
-                i = info.index
-                t = info.num_steps
-                actions, proprio, _ = store.arrays(i)
-                if proprio.shape[1] != proprio_dim:
-                    raise DataError(f"{store_path}: episode {i} has {proprio.shape[1]}-D proprio, episode 0 "
-                                    f"{proprio_dim}-D")
-                cols: dict = {}
-                for c in cams:
-                    rgb, _ = store.frames(i, c)
-                    if tuple(rgb.shape[1:3]) != sizes[c]:
-                        raise DataError(f"{store_path}: episode {i}, camera {c}: {rgb.shape[1]}x{rgb.shape[2]} "
-                                        f"images, episode 0 has {sizes[c][0]}x{sizes[c][1]}")
-                    pngs = []
-                    for f in rgb:
-                        _, buf = cv2.imencode(".png", cv2.cvtColor(f, cv2.COLOR_RGB2BGR))
-                        pngs.append({"bytes": buf.tobytes(), "path": None})
-                    cols[IMAGE_PREFIX + c] = pa.array(pngs, img_type)
-                    stats[IMAGE_PREFIX + c].add(rgb.reshape(-1, 3) / 255.0)  # per channel, in [0, 1]
-                    file_bytes += sum(len(p["bytes"]) for p in pngs)
-                if proprio_dim:
-                    cols["observation.state"] = pa.FixedSizeListArray.from_arrays(
-                        pa.array(proprio.astype(np.float32).reshape(-1)), proprio_dim)
-                    stats["observation.state"].add(proprio)
-                cols["action"] = pa.FixedSizeListArray.from_arrays(pa.array(actions.astype(np.float32).reshape(-1)),
-                                                                   ACTION_DIM)
-                stats["action"].add(actions)
-                done = np.zeros(t, bool)
-                done[-1] = info.success
-                cols["next.success"] = pa.array(done)
-                frame = np.arange(t, dtype=np.int64)
-                cols["timestamp"] = pa.array((frame / fps).astype(np.float32))
-                cols["frame_index"] = pa.array(frame)
-                cols["episode_index"] = pa.array(np.full(t, i, np.int64))
-                cols["index"] = pa.array(frame + total)
-                cols["task_index"] = pa.array(np.full(t, task_index[info.instruction], np.int64))
-                if writer is not None and file_bytes > DATA_FILE_MB * 1024 * 1024:
-                    writer.close()  # LeRobot starts a new data file past data_files_size_in_mb
-                    writer, file_bytes = None, 0
-                    chunk, file = (chunk + 1, 0) if file == CHUNKS_SIZE - 1 else (chunk, file + 1)
-                if writer is None:
-                    path = tmp / DATA_PATH.format(chunk_index=chunk, file_index=file)
-                    path.parent.mkdir(parents=True, exist_ok=True)
-                    writer = pq.ParquetWriter(path, schema)
-                    files_written += 1
-                writer.write_table(pa.table(cols, schema=schema))  # one row group per episode
-                episodes_rows.append({
-                    "episode_index": i, "tasks": [info.instruction], "length": t,
-                    "data/chunk_index": chunk, "data/file_index": file,
-                    "dataset_from_index": total, "dataset_to_index": total + t,
-                    "meta/episodes/chunk_index": 0, "meta/episodes/file_index": 0,
-                    "dill/task_id": info.task_id, "dill/simulator": info.simulator,
-                    "dill/seed": info.seed, "dill/success": info.success,
-                })
-                total += t
+                cols, png_bytes = _episode_columns(store, info, layout, fps, total, stats, store_path)
+                chunk, file = files.write(pa.table(cols, schema=files.schema), png_bytes)
+                rows.append(_episode_row(info, chunk, file, total))
+                total += info.num_steps
                 if progress:
                     progress.update(task, advance=1)
-            writer.close()
-            writer = None
-            ep_path = tmp / EPISODES_PATH.format(chunk_index=0, file_index=0)
-            ep_path.parent.mkdir(parents=True, exist_ok=True)
-            pq.write_table(pa.Table.from_pylist(episodes_rows), ep_path)
-            pq.write_table(_tasks_table(tasks), tmp / TASKS_PATH)
-            sims = sorted({i.simulator for i in infos})
-            info_json = {
-                "codebase_version": CODEBASE_VERSION, "robot_type": sims[0] if len(sims) == 1 else "mixed",
-                "total_episodes": len(infos), "total_frames": total, "total_tasks": len(tasks),
-                "chunks_size": CHUNKS_SIZE, "data_files_size_in_mb": DATA_FILE_MB, "video_files_size_in_mb": 500,
-                "fps": int(fps), "splits": {"train": f"0:{len(infos)}"}, "data_path": DATA_PATH, "video_path": None,
-                "features": features,
-            }
-            (tmp / INFO_PATH).write_text(json.dumps(info_json, indent=4))
-            stats_json = {k: s.to_dict(image=k.startswith(IMAGE_PREFIX)) for k, s in stats.items()}
-            (tmp / STATS_PATH).write_text(json.dumps(stats_json, indent=4))
+            files.close()
+            _write_meta(tmp, infos, layout, features, stats, rows, total, fps)
             size = sum(p.stat().st_size for p in tmp.rglob("*") if p.is_file())
             _swap_into_place(tmp, out)
         finally:
-            if writer is not None:
-                writer.close()
+            files.close()
             if tmp.exists():
                 shutil.rmtree(tmp)
-    return ExportSummary(str(out), len(infos), total, len(tasks), sizes, files_written, size,
+    return ExportSummary(str(out), len(infos), total, len(layout.tasks), layout.sizes, files.written, size,
                          time.perf_counter() - t0)
