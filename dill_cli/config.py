@@ -661,6 +661,47 @@ SECTIONS: dict[str, type] = {"collect": CollectConfig, "augment": AugmentConfig,
                              "study": StudyConfig, "report": ReportConfig}
 
 
+
+def _task_set(tasks: list[int] | None) -> list[int]:
+    # None means every suite task; the order only sets evaluate's cycling, not which tasks
+    return sorted(range(names.SUITE_TASK_COUNT) if tasks is None else set(tasks))
+
+
+#: values that two sections both hold and that must be equal: what one stage produces with and
+#: another reads back (the encoder's D_z as the policy's target size; the confounded split's view
+#: groups and task subset as the shortcut protocol's; the original split's view as the robustness
+#: protocol's nominal view). Each entry: (key, key, how a value is compared; None: as it is).
+AGREEING_KEYS: tuple[tuple[str, str, Any], ...] = (
+    ("policy.d_z", "pretrain_encoder.model.d_z", None),
+    ("collect.confounded.left_range", "evaluate.shortcut.left_range", None),
+    ("collect.confounded.right_range", "evaluate.shortcut.right_range", None),
+    ("collect.original.azimuth", "evaluate.robustness.nominal_azimuth", None),
+    ("collect.confounded.tasks", "evaluate.shortcut.tasks", _task_set),
+)
+
+
+def _value(configs: dict[str, Any], key: str) -> Any:
+    section, *path = key.split(".")
+    value = configs[section]
+    for name in path:
+        value = getattr(value, name)
+    return value
+
+
+def check_agreement(configs: dict[str, Any]) -> None:
+    """Raise :class:`ConfigError` naming both keys of the first :data:`AGREEING_KEYS` pair that
+    disagrees; a pair is checked only when ``configs`` (section name -> built section) has both
+    of its sections."""
+    for a, b, compared in AGREEING_KEYS:
+        if a.split(".")[0] not in configs or b.split(".")[0] not in configs:
+            continue
+        va, vb = _value(configs, a), _value(configs, b)
+        same = compared or (lambda v: v)
+        if same(va) != same(vb):
+            shown = ["null" if v is None else v for v in (va, vb)]
+            raise ConfigError(f"'{a}' ({shown[0]}) and '{b}' ({shown[1]}) disagree: they must be equal")
+
+
 # --- loading -------------------------------------------------------------------------------------
 
 def check_transform_types(values: list[str] | tuple[str, ...] | str) -> None:
@@ -799,6 +840,8 @@ def load_section(section: str, params: str | Path = "params.yaml", overrides: li
 
     Overrides name keys from the top of the file (``collect.resolution=32``); an override
     of another section is checked against that section too, so typos never pass silently.
+    Every section in the file is built, and values that two of them must share
+    (:data:`AGREEING_KEYS`) are checked against each other.
     """
     if section not in SECTIONS:
         raise ConfigError(f"unknown section '{section}'")
@@ -810,6 +853,7 @@ def load_section(section: str, params: str | Path = "params.yaml", overrides: li
     cfg = configs[section]
     if hasattr(cfg, "validate"):
         cfg.validate()
+    check_agreement({name: c for name, c in configs.items() if name in data})
     return cfg
 
 

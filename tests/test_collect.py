@@ -27,10 +27,11 @@ def test_plan_is_deterministic_and_confounded():
 def test_confounded_plan_on_a_task_subset_is_the_full_plans_episodes():
     """collect.confounded.tasks keeps those tasks' jobs, unchanged (same views, same initial states)."""
     sets = ["collect.suite=spatial", "collect.confounded.episodes_per_task=3"]
+    subset = ["collect.confounded.tasks=[0,4]", "evaluate.shortcut.tasks=[0,4]"]  # the protocol's subset too
     full = plan_jobs(load_section("collect", SMOKE, sets), "confounded")
-    sub = plan_jobs(load_section("collect", SMOKE, [*sets, "collect.confounded.tasks=[0,4]"]), "confounded")
+    sub = plan_jobs(load_section("collect", SMOKE, [*sets, *subset]), "confounded")
     assert sub == [j for j in full if j.task_pos in (0, 4)] and len(sub) == 6
-    orig = plan_jobs(load_section("collect", SMOKE, [*sets, "collect.confounded.tasks=[0,4]"]), "original")
+    orig = plan_jobs(load_section("collect", SMOKE, [*sets, *subset]), "original")
     assert len({j.task_pos for j in orig}) == 10  # the subset is the confounded split's only
 
 

@@ -81,3 +81,61 @@ def test_source_augmentation_is_a_pretraining_parameter(params):
             load_section("finetune", REPO / params, [f"finetune.{key}"])
     with pytest.raises(ConfigError, match="pretrain_policy.sa_conditions"):
         load_section("pretrain_policy", REPO / params, ["pretrain_policy.sa_conditions=0"])
+
+
+# --- values that two sections must share ---------------------------------------------------------
+
+@pytest.mark.parametrize("params", ["params.yaml", "configs/smoke.yaml", "configs/paper.yaml"])
+def test_every_profile_loads_every_section(params):
+    """Each shipped profile passes the cross-section checks, whichever section a stage reads."""
+    from dill_cli.config import SECTIONS
+
+    for section in SECTIONS:
+        load_section(section, REPO / params)
+
+
+@pytest.mark.parametrize("override, first, second", [
+    ("policy.d_z=8", "policy.d_z", "pretrain_encoder.model.d_z"),
+    ("pretrain_encoder.model.d_z=8", "policy.d_z", "pretrain_encoder.model.d_z"),
+    ("collect.confounded.left_range=[10, 20]", "collect.confounded.left_range", "evaluate.shortcut.left_range"),
+    ("evaluate.shortcut.right_range=[50, 70]", "collect.confounded.right_range", "evaluate.shortcut.right_range"),
+    ("evaluate.robustness.nominal_azimuth=30", "collect.original.azimuth", "evaluate.robustness.nominal_azimuth"),
+    ("collect.original.azimuth=30", "collect.original.azimuth", "evaluate.robustness.nominal_azimuth"),
+    ("collect.confounded.tasks=[0, 4]", "collect.confounded.tasks", "evaluate.shortcut.tasks"),
+    ("evaluate.shortcut.tasks=[0, 1, 4]", "collect.confounded.tasks", "evaluate.shortcut.tasks"),
+])
+@pytest.mark.parametrize("section", ["collect", "policy", "report"])
+def test_disagreeing_sections_are_one_error_naming_both_keys(override, first, second, section):
+    """Checked at load whatever section is asked for: a stage never runs on a file whose sections disagree."""
+    with pytest.raises(ConfigError) as e:
+        load_section(section, REPO / "configs/smoke.yaml", [override])
+    msg = str(e.value)
+    assert "\n" not in msg and f"'{first}'" in msg and f"'{second}'" in msg and "must be equal" in msg
+
+
+def test_agreeing_overrides_load():
+    cfg = load_section("evaluate", REPO / "configs/smoke.yaml", [
+        "policy.d_z=8", "pretrain_encoder.model.d_z=8",
+        "collect.confounded.left_range=[10, 10]", "evaluate.shortcut.left_range=[10.0, 10.0]",
+        "collect.original.azimuth=30", "evaluate.robustness.nominal_azimuth=30",
+        "collect.confounded.tasks=[0, 4]", "evaluate.shortcut.tasks=[4, 0]",  # the same subset, cycled 4 first
+    ])
+    assert cfg.shortcut.tasks == [4, 0] and cfg.robustness.nominal_azimuth == 30
+    # null is every task: the same as listing all ten
+    load_section("collect", REPO / "configs/smoke.yaml", ["collect.confounded.tasks=[0,1,2,3,4,5,6,7,8,9]"])
+
+
+def test_pairs_are_checked_only_when_both_sections_are_in_the_file(tmp_path):
+    params = tmp_path / "p.yaml"
+    params.write_text("collect:\n  original:\n    azimuth: 30\npolicy:\n  d_z: 8\n")
+    assert load_section("collect", params).original.azimuth == 30  # no evaluate section: nothing to agree with
+    assert load_section("policy", params).d_z == 8  # no pretrain_encoder section
+    with pytest.raises(ConfigError, match="evaluate.robustness.nominal_azimuth"):
+        load_section("collect", params, ["evaluate.robustness.severities=[1.0]"])  # an override adds the section
+
+
+def test_disagreement_on_the_command_line_is_one_line_exit_2():
+    r = _dill("collect", "--params", "configs/smoke.yaml", "--set", "evaluate.shortcut.tasks=[0,4]")
+    assert r.returncode == 2, r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "'collect.confounded.tasks'" in lines[0] and "'evaluate.shortcut.tasks'" in lines[0]

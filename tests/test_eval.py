@@ -61,10 +61,12 @@ def test_plans_are_fixed_paired_and_follow_the_protocol(tmp_path):
 
 
 def test_shortcut_plan_on_a_task_subset_and_fixed_views(tmp_path):
-    """Xing's rungs: one task per group (tasks 0 and 4) at fixed views 10 / 70, without center OOD."""
+    """Xing's rungs: one task per group (tasks 0 and 4) at fixed views 10 / 70, without center OOD
+    (collected so too: the confounded split's tasks and views must be the protocol's)."""
     sets = ["evaluate.suite=spatial", "evaluate.shortcut.episodes_per_condition=10", "evaluate.shortcut.tasks=[0,4]",
             "evaluate.shortcut.left_range=[10,10]", "evaluate.shortcut.right_range=[70,70]",
-            "evaluate.shortcut.conditions=[in_dist,counter_ood]"]
+            "evaluate.shortcut.conditions=[in_dist,counter_ood]", "collect.confounded.tasks=[0,4]",
+            "collect.confounded.left_range=[10,10]", "collect.confounded.right_range=[70,70]"]
     plans = plan_episodes("shortcut", _cfg(tmp_path, *sets))
     assert [p.condition for p in plans] == ["in_dist"] * 10 + ["counter_ood"] * 10
     assert [p.task for p in plans[:4]] == [0, 4, 0, 4]
