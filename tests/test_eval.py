@@ -61,10 +61,12 @@ def test_plans_are_fixed_paired_and_follow_the_protocol(tmp_path):
 
 
 def test_shortcut_plan_on_a_task_subset_and_fixed_views(tmp_path):
-    """Xing's rungs: one task per group (tasks 0 and 4) at fixed views 10 / 70, without center OOD."""
+    """Xing's rungs: one task per group (tasks 0 and 4) at fixed views 10 / 70, without center OOD
+    (collected so too: the confounded split's tasks and views must be the protocol's)."""
     sets = ["evaluate.suite=spatial", "evaluate.shortcut.episodes_per_condition=10", "evaluate.shortcut.tasks=[0,4]",
             "evaluate.shortcut.left_range=[10,10]", "evaluate.shortcut.right_range=[70,70]",
-            "evaluate.shortcut.conditions=[in_dist,counter_ood]"]
+            "evaluate.shortcut.conditions=[in_dist,counter_ood]", "collect.confounded.tasks=[0,4]",
+            "collect.confounded.left_range=[10,10]", "collect.confounded.right_range=[70,70]"]
     plans = plan_episodes("shortcut", _cfg(tmp_path, *sets))
     assert [p.condition for p in plans] == ["in_dist"] * 10 + ["counter_ood"] * 10
     assert [p.task for p in plans[:4]] == [0, 4, 0, 4]
@@ -273,7 +275,7 @@ def test_cli_robustness_with_the_expert(tmp_path):
         assert len(c["severities"]) == 1 and c["drop"] == m["original"]["rate"] - c["success"]["rate"]
 
 
-# --- a trained policy's contract (dill_cli.train.policy_io.load_policy), with a stand-in -------------------
+# --- a trained policy's contract (dill_cli.inference.load_policy), with a stand-in ------------------------
 
 class _StandInPolicy:
     """What ``load_policy`` returns, minus the network: the expert behind the LoadedPolicy contract."""
@@ -297,11 +299,11 @@ class _StandInPolicy:
 
 @pytest.mark.sim
 def test_checkpoint_policy_runs_at_its_resolution_and_replan_rate(tmp_path, monkeypatch, one_torch_thread):
-    policy_io = pytest.importorskip("dill_cli.train.policy_io")
+    inference = pytest.importorskip("dill_cli.inference")
     from dill_cli.eval.evaluate import run_evaluate
 
     stand_in = _StandInPolicy()
-    monkeypatch.setattr(policy_io, "load_policy", lambda path: stand_in)
+    monkeypatch.setattr(inference, "load_policy", lambda path: stand_in)
     ckpt = tmp_path / "ckpt" / "policy.pt"
     ckpt.parent.mkdir()
     ckpt.write_bytes(b"stand-in")

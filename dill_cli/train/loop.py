@@ -26,7 +26,7 @@ from torch import Tensor, nn
 
 from dill_cli.config import to_dict
 from dill_cli.errors import DataError
-from dill_cli.train.checkpoint import load_checkpoint, save_checkpoint
+from dill_cli.checkpoints import load_checkpoint, save_checkpoint
 from dill_cli.train.distributed import Dist, to_device
 
 __all__ = ["LoopConfig", "Step", "Trained", "train", "recorded_config", "step_generator", "warmup_cosine"]

@@ -1,4 +1,5 @@
-"""Atomic checkpoints that let a killed training run continue where it stopped."""
+"""Atomic torch checkpoints: the file layer under training's resume and the self-contained policy
+checkpoint (a bottom module: imports nothing above ``atomic`` and ``errors``)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,8 @@ import torch
 
 from dill_cli.atomic import atomic_output
 from dill_cli.errors import DataError
+
+__all__ = ["save_checkpoint", "load_checkpoint"]
 
 
 def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> None:
