@@ -38,6 +38,7 @@ collect:
     episodes_per_task: 50
     left_range: [10, 25]
     right_range: [55, 70]
+    tasks: null           # all ten (= evaluate.shortcut.tasks)
   original:
     episodes_per_task: 50
     azimuth: 40
@@ -139,6 +140,8 @@ policy:
   head_layers: 2
   action_hidden: 2048
   action_blocks: 2
+  action_bins: 0          # the paper's L1-regression head
+  action_range: 3.0
   chunk: 50               # K_a
   qwen_model: Qwen/Qwen2.5-VL-3B-Instruct   # weights and tokenizer
   qwen_config: null
@@ -226,6 +229,8 @@ evaluate:
     center_azimuth: 40
     counter_left: 10
     counter_right: 70
+    tasks: null
+    conditions: [in_dist, center_ood, counter_ood]
   robustness:
     episodes_per_condition: 50
     nominal_azimuth: 40
