@@ -187,6 +187,12 @@ study:                    # what dvc repro trains and evaluates
   colour_view_variants: [base, dill, dill_current]   # colour-view protocol (paper Table tab:real_world_main's rows)
   # pretrain-policy's list: every variant above (dill_current is tuned only on the colour-view split)
   pretrain_variants: [base, base_sa, entangled_la, dill_wo_ch, dill_wo_la, dill, dill_current]
+  # the headline comparison over training seeds: each seed variant is pretrained, tuned on the confounded split
+  # and evaluated on the shortcut protocol once per seed (pretrain_policy.seed = finetune.seed = the seed;
+  # stages *-seeds, files under data/policy_seeds/s<seed>/ and reports/eval_seeds/<variant>_s<seed>/);
+  # every other row of the report is one run. Each seed adds one pretrain + finetune + evaluate per variant.
+  seeds: [0, 1, 2]
+  seed_variants: [base, dill]                 # a subset of variants
 evaluate:                 # closed-loop rollouts in the benchmark suite (dill evaluate)
   seed: 0                 # initial states and perturbations derive from it, never from the policy
   suite: spatial          # = collect.suite: spatial (LIBERO-Spatial-style) | colour (LIBERO-Goal-style)

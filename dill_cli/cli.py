@@ -546,6 +546,8 @@ def report(params: Path = ParamsOpt, overrides: Optional[List[str]] = SetOpt) ->
     table.add_column("what")
     table.add_row(r["out"], "tables: shortcut diagnostic, ablation, visual robustness, latent similarity, linear "
                             "probes, costs, wall time per stage")
+    table.add_row(r["json"], f"every number of those tables, machine-readable (schema_version "
+                             f"{r['results']['schema_version']}: docs/results-json.md)")
     for f in r["figures"]:
         table.add_row(f, "figure")
     Console().print(table)

@@ -604,10 +604,24 @@ class StudyConfig:
     #: the variants DVC's pretrain-policy stage trains; null: every variant of the lists above. When given it
     #: must cover them (each tuning stage starts from the variant's pretrained policy)
     pretrain_variants: list[str] | None = None
+    #: training seeds of the headline comparison: each variant of ``seed_variants`` is pretrained, tuned on the
+    #: confounded split and evaluated on the shortcut protocol once per seed (pretrain_policy.seed and
+    #: finetune.seed; DVC stages *-seeds), beside the one-seed runs every variant gets
+    seeds: list[int] = field(default_factory=lambda: [0, 1, 2])
+    #: the variants run once per seed of ``seeds`` (a subset of ``variants``)
+    seed_variants: list[str] = field(default_factory=lambda: ["base", "dill"])
 
     def validate(self) -> None:
         for v in self.variants + self.robustness_variants + self.probe_variants + self.colour_view_variants:
             check_variant(v)
+        for v in self.seed_variants:
+            check_variant(v)
+        outside = [v for v in self.seed_variants if v not in self.variants]
+        _require(not outside, "study.seed_variants", f"must be among study.variants (not: {', '.join(outside)})")
+        _require(len(set(self.seed_variants)) == len(self.seed_variants), "study.seed_variants", "lists a variant twice")
+        _require(bool(self.seeds) and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in self.seeds),
+                 "study.seeds", "must be a non-empty list of integers >= 0")
+        _require(len(set(self.seeds)) == len(self.seeds), "study.seeds", "lists a seed twice")
         if self.pretrain_variants is not None:
             for v in self.pretrain_variants:
                 check_variant(v)

@@ -39,6 +39,10 @@ ROBUST = {"base_sa": (8, 4, 6, 5, 1), "dill": (8, 7, 7, 7, 5)}
 COLOUR_VIEW = {"base": ((9, 3), 5), "dill": ((9, 8), 0), "dill_current": ((8, 8), 1)}
 # per variant: train_seconds of the confounded tuning (target_seconds 5 each)
 TUNE = {"base": 40.0, "dill": 52.0}
+# per seeded variant, one entry per training seed (study.seeds 0, 1, 2), as SHORTCUT; seed 0 is the one-run
+# stage's configuration, so it repeats SHORTCUT's numbers
+SEEDED = {"base": [((7, 2, 0), 7), ((5, 1, 0), 9), ((9, 3, 0), 5)],
+          "dill": [((7, 6, 6), 1), ((6, 4, 4), 2), ((8, 8, 5), 0)]}
 
 
 def _eval_cfg(tmp_path):
@@ -143,6 +147,14 @@ def build_tree(root: Path, study: StudyConfig) -> Path:
         res = shortcut_results(cfg, successes, shortcuts)
         _write(root / "eval" / v / "shortcut.json", _eval_file(cfg, "shortcut", v, shortcut_metrics(res), len(res)))
         _write(root / "policy" / v / "confounded.json", _policy_file(v, "confounded", TUNE.get(v, 30.0), 5.0))
+    for v in (v for v in study.variants if v in study.seed_variants):  # the *-seeds stages' files
+        for i, seed in enumerate(study.seeds):
+            successes, shortcuts = SEEDED.get(v, [((5, 5, 5), 0)])[i % 3]
+            res = shortcut_results(cfg, successes, shortcuts)
+            _write(root / "eval_seeds" / f"{v}_s{seed}" / "shortcut.json",
+                   _eval_file(cfg, "shortcut", f"{v}_s{seed}", shortcut_metrics(res), len(res)))
+            for name, secs in (("pretrain", 60.0 + seed), ("confounded", 30.0 + seed)):
+                _write(root / "policy_seeds" / f"s{seed}" / v / f"{name}.json", _policy_file(v, name, secs, 5.0))
     for v in study.robustness_variants:
         res = robustness_results(cfg, ROBUST.get(v, (5, 5, 5, 5, 5)))
         _write(root / "eval" / v / "robustness.json",
@@ -227,14 +239,17 @@ def test_complete_tree_has_no_warnings_and_writes_everything(full):
 def test_shortcut_tables_show_our_rates_with_intervals_beside_the_papers(full):
     _, r = full
     md = r["markdown"]
-    # the paper's figure: DILL shortcut degree 0.05, OOD success 0.58
-    row = _cells(_row(md, "DILL", "## Shortcut diagnostic"))
+    # DILL's seed 0 (its row under the mean over seeds; the paper's figure: shortcut degree 0.05, OOD 0.58)
+    row = _cells(_row(md, "DILL (seed 0)", "## Shortcut diagnostic"))
     # counter OOD: 6 of 10 succeed; of the 10 (all eligible for the shortcut degree) 1 executed the view's group
     sd, ood = rate(1, EPISODES), rate(6, EPISODES)
     # graded: 6 followed (0), 1 went for the view's group (1), 3 committed to nothing (0.5 each) -> 0.25
-    assert row[:2] + row[3:] == ["DILL", f"{100 * sd['rate']:.0f}% [{100 * sd['low']:.0f}, {100 * sd['high']:.0f}]",
-                                 "5%", "60% [31, 83]", "58%"]
+    assert row[:2] + row[3:] == ["DILL (seed 0)",
+                                 f"{100 * sd['rate']:.0f}% [{100 * sd['low']:.0f}, {100 * sd['high']:.0f}]",
+                                 "", "60% [31, 83]", "", "seed 0"]
     assert row[2].startswith("25% [")
+    assert _cells(_row(md, "DILL", "## Shortcut diagnostic"))[3:] == ["5%", "50% [25, 75]", "58%",
+                                                                      "3: mean, t-interval"]
     assert ood["rate"] == 0.6
     base = _cells(_row(md, "Base VLA", "## Shortcut diagnostic"))
     assert base[1].startswith("70% [") and base[3] == "73%" and base[4].startswith("0% [0, ") and base[5] == "0%"
@@ -245,6 +260,7 @@ def test_shortcut_tables_show_our_rates_with_intervals_beside_the_papers(full):
                          f"57% [{100 * avg['low']:.0f}, {100 * avg['high']:.0f}]", "58%", "0% [0, 28]", "3%"]
     assert abl[11].startswith("20% [")  # graded: 6 followed (0), 4 committed to nothing (0.5 each)
     assert abl[12] == "40%"  # counter OOD: 4 of 10 episodes executed nothing
+    assert abl[13] == "1 (one run)"
     cur = _cells(_row(md, "DILL-Current", "## Ablation"))
     assert cur[1] == "50% [24, 76]" and cur[2] == "—"  # ours, and no paper row
     assert "tab:real_world_main" in md and "83.3%" in md
@@ -362,13 +378,15 @@ def test_cost_and_wall_time_tables(full):
     assert lat[4] == "69.9 ms per 30-action chunk"
     assert _cells(_row(md, "collect@source", "## Wall time"))[1] == "9.1 min"
     assert _cells(_row(md, "pretrain-encoder", "## Wall time"))[1] == "5.0 min"  # 600 x 0.5 s
-    per = _cells(_row(md, "DILL", "Per variant:"))
+    per = _cells(_row(md, "DILL", "Per variant (one run each):"))
     # evaluate: 40 s + 1 s per episode (30 shortcut, 5 x 10 robustness episodes)
     assert per[1:7] == ["70.0 s", "57.0 s", "24.0 s", "70.0 s", "90.0 s", "61.5 s"]
     assert per[7:] == ["33.0 s", "60.0 s"]  # colour view: 30 + 3 s tuning, 40 s + 20 episodes
-    assert _cells(_row(md, "Base VLA + SA", "Per variant:"))[7:] == ["", ""]  # not a colour-view variant
+    assert _cells(_row(md, "Base VLA + SA", "Per variant (one run each):"))[7:] == ["", ""]  # not a colour-view variant
     assert _cells(_row(md, "collect@colour_view", "## Wall time"))[1] == "50.0 s"
-    assert _cells(_row(md, "Entangled LA", "Per variant:"))[3] == ""  # not a robustness variant
+    assert _cells(_row(md, "Entangled LA", "Per variant (one run each):"))[3] == ""  # not a robustness variant
+    # the seeded runs: pretrain 60 + seed + 5 s, finetune 30 + seed + 5 s, evaluate 40 s + 30 episodes
+    assert _cells(_row(md, "DILL (seed 2)", "Per training seed"))[1:] == ["67.0 s", "37.0 s", "70.0 s"]
 
 
 @pytest.mark.slow
@@ -430,8 +448,10 @@ def test_figures_are_valid_pngs_and_linked(full):
 def test_report_is_deterministic(full):
     cfg, r = full
     before = {p: Path(p).read_bytes() for p in r["figures"]}
+    before_json = Path(r["json"]).read_bytes()
     r2 = run_report(cfg, STUDY)
     assert r2["markdown"] == r["markdown"] == Path(cfg.out).read_text()
+    assert Path(r2["json"]).read_bytes() == before_json
     assert {p: Path(p).read_bytes() for p in r2["figures"]} == before
 
 
@@ -475,12 +495,20 @@ def test_empty_reports_dir_still_writes_the_report(tmp_path):
     assert len(r["warnings"]) > 10 and all("missing" in w for w in r["warnings"])
     for p in r["figures"]:
         assert Path(p).read_bytes()[:8] == PNG_MAGIC
+    # results.json: written all the same, every number of ours null, every missing file listed
+    doc = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert doc["shortcut"]["dill"]["row"] == {k: None for k in doc["shortcut"]["dill"]["row"]}
+    assert doc["shortcut"]["dill"]["seeds_found"] == [] and doc["shortcut"]["dill"]["per_seed"]["2"]["in_dist"] is None
+    assert doc["shortcut"]["dill"]["paper"]["ablation"]["in_dist"] == 0.66  # the paper's numbers stay
+    assert doc["robustness"]["dill"]["row"]["original"] is None and doc["costs"]["peak_memory_mb"]["base"] is None
+    assert doc["wall_time"]["stages"]["collect@source"] is None and doc["wall_time"]["total_seconds"] == 0.0
+    assert doc["missing_inputs"] == r["warnings"]
 
 
 @pytest.mark.slow
 def test_default_run_names_are_accepted(tmp_path):
     """``dill evaluate`` without --run writes eval/<variant>_<split>/; the probe without --run final_<variant>_<split>."""
-    study = StudyConfig(variants=["dill"], robustness_variants=["dill"], probe_variants=["dill"])
+    study = StudyConfig(variants=["dill"], robustness_variants=["dill"], probe_variants=["dill"], seed_variants=[])
     reports = build_tree(tmp_path / "reports", study)
     (reports / "eval" / "dill").rename(reports / "eval" / "dill_confounded")
     (reports / "probe" / "final_dill.json").rename(reports / "probe" / "final_dill_confounded.json")
@@ -503,6 +531,14 @@ def test_report_section_validation(tmp_path):
         load_section("report", SMOKE, ["report.final_probe_variants=[nope]"])
     with pytest.raises(ConfigError, match="final_probe_split"):
         load_section("report", SMOKE, ["report.final_probe_split=source"])
+    study = load_section("study", "params.yaml")
+    assert study.seeds == [0, 1, 2] and study.seed_variants == ["base", "dill"]
+    with pytest.raises(ConfigError, match="must be among study.variants"):
+        load_section("study", SMOKE, ["study.seed_variants=[base_sa]"])
+    with pytest.raises(ConfigError, match="study.seeds"):
+        load_section("study", SMOKE, ["study.seeds=[]"])
+    with pytest.raises(ConfigError, match="lists a seed twice"):
+        load_section("study", SMOKE, ["study.seeds=[1,1]"])
 
 
 @pytest.mark.slow
@@ -515,7 +551,9 @@ def test_cli_writes_results_md_and_lists_what_is_missing(tmp_path):
                  "--set", f"report.figures_dir={tmp_path / 'site' / 'figures'}", cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
     md = (tmp_path / "site" / "results.md").read_text()
-    assert _cells(_row(md, "DILL", "## Ablation"))[1] == "70% [40, 89]"
+    assert _cells(_row(md, "DILL (seed 0)", "## Ablation"))[1] == "70% [40, 89]"
+    doc = json.loads((tmp_path / "site" / "results.json").read_text())
+    assert doc["schema_version"] == 1 and doc["shortcut"]["dill"]["per_seed"]["0"]["in_dist"]["k"] == 7
     assert "1 input(s) missing" in r.stderr and "evaluate-robustness@dill" in r.stderr
     assert "dill report" in r.stdout and "figure" in r.stdout
     assert sorted(p.name for p in (tmp_path / "site" / "figures").iterdir()) == \
@@ -552,3 +590,121 @@ def test_figures_draw_rates_of_zero_successes(tmp_path):
            "paper_shortcut_degree": 0.5, "paper_counter_ood": 0.3, "in_dist": zero, "paper": {"in_dist": 0.6}}
     assert shortcut_figure([row], tmp_path / "s.png").stat().st_size > 0
     assert grouped_bars([row], [("in_dist", "in-dist")], tmp_path / "g.png", "t").stat().st_size > 0
+
+
+# --- training seeds -------------------------------------------------------------------------------
+
+def test_seeded_variants_show_each_seed_their_mean_and_a_t_interval(full):
+    """3 seeds of DILL (counter-OOD success 6, 4, 5 of 10): mean 50 %, t-interval 50 +- t(2) * 10 / sqrt(3)."""
+    from dill_cli.eval.stats import t95
+
+    _, r = full
+    md = r["markdown"]
+    half = t95(2) * 0.1 / np.sqrt(3)
+    assert abs(half - 0.2484) < 1e-4
+    abl = _cells(_row(md, "DILL", "## Ablation"))
+    # in-dist 7, 6, 8 of 10; center 6, 4, 8; counter 6, 4, 5; strict shortcut 1, 2, 0 of 10
+    assert abl[1] == f"70% [{100 * (0.7 - half):.0f}, {100 * (0.7 + half):.0f}]"
+    center_sd = np.std([0.6, 0.4, 0.8], ddof=1)
+    c_half = t95(2) * center_sd / np.sqrt(3)
+    assert abl[3] == f"60% [{100 * max(0.0, 0.6 - c_half):.0f}, {100 * min(1.0, 0.6 + c_half):.0f}]"
+    assert abl[5] == "50% [25, 75]"
+    assert abl[9] == "10% [0, 35]"  # strict: 0.1 +- 0.248, clipped at 0
+    assert abl[13] == "3: mean, t-interval"
+    for seed, (successes, shortcuts) in enumerate(SEEDED["dill"]):
+        row = _cells(_row(md, f"DILL (seed {seed})", "## Ablation"))
+        w = rate(successes[0], EPISODES)
+        assert row[1] == f"{100 * w['rate']:.0f}% [{100 * w['low']:.0f}, {100 * w['high']:.0f}]"  # Wilson, per seed
+        assert row[2] == "" and row[13] == f"seed {seed}"  # the paper's number only on the variant's row
+    # base: counter-OOD success 0 in every seed, so the seed interval is zero-wide
+    assert _cells(_row(md, "Base VLA", "## Shortcut diagnostic"))[4] == "0% [0, 0]"
+    # the rows over one run say so
+    assert _cells(_row(md, "Base VLA + SA", "## Ablation"))[13] == "1 (one run)"
+    assert _cells(_row(md, "DILL w/o CH", "## Shortcut diagnostic"))[6] == "1 (one run)"
+    assert "95% Student-t interval over those rates" in md.split("## Ablation", 1)[1].split("\n## ", 1)[0]
+    # results.json: the same numbers, with the seeds' spread and pooled counts
+    dill = r["results"]["shortcut"]["dill"]
+    assert dill["seeds"] == [0, 1, 2] and dill["seeds_found"] == [0, 1, 2]
+    ood = dill["row"]["counter_ood"]
+    assert ood["interval"] == "t" and ood["seeds"] == 3 and (ood["k_total"], ood["n_total"]) == (15, 30)
+    assert abs(ood["rate"] - 0.5) < 1e-12 and abs(ood["low"] - (0.5 - half)) < 1e-12 and abs(ood["sd"] - 0.1) < 1e-12
+    assert [dill["per_seed"][str(s)]["counter_ood"]["k"] for s in (0, 1, 2)] == [6, 4, 5]
+    assert r["results"]["shortcut"]["base_sa"]["seeds"] is None and r["results"]["study"]["seed_interval"] == "t"
+
+
+def test_t_quantiles_match_scipy():
+    from dill_cli.eval.stats import mean_t_interval, t95
+
+    scipy_stats = pytest.importorskip("scipy.stats")
+    for df in (1, 2, 5, 29, 30, 31, 45, 200):
+        assert abs(t95(df) - scipy_stats.t.ppf(0.975, df)) < 2e-4, df
+    assert mean_t_interval([]) is None
+    assert mean_t_interval([0.4]) == {"rate": 0.4, "low": None, "high": None, "sd": None, "count": 1}
+
+
+# --- results.json ---------------------------------------------------------------------------------
+
+def test_results_json_beside_the_markdown_holds_the_tables_numbers(full):
+    from dill_cli.report.tables import fmt_rate
+
+    cfg, r = full
+    path = Path(cfg.out).with_name("results.json")
+    assert r["json"] == str(path)
+    doc = json.loads(path.read_text())
+    assert doc == r["results"] and doc["schema_version"] == 1 and doc["markdown"] == "results.md"
+    assert doc["missing_inputs"] == [] and doc["study"]["seed_variants"] == ["base", "dill"]
+    md = r["markdown"]
+    # a one-run rate, with its counts: DILL w/o LA in-dist 5 of 10
+    in_dist = doc["shortcut"]["dill_wo_la"]["row"]["in_dist"]
+    assert (in_dist["k"], in_dist["n"]) == (5, EPISODES)
+    assert fmt_rate(in_dist) == _cells(_row(md, "DILL w/o LA", "## Ablation"))[1]
+    graded = doc["shortcut"]["dill_wo_la"]["row"]["shortcut_graded"]
+    assert fmt_rate(graded) == _cells(_row(md, "DILL w/o LA", "## Ablation"))[11]
+    # the seeded DILL row and its seed 1
+    assert fmt_rate(doc["shortcut"]["dill"]["row"]["shortcut_degree"]) == \
+        _cells(_row(md, "DILL", "## Shortcut diagnostic"))[1]
+    assert fmt_rate(doc["shortcut"]["dill"]["per_seed"]["1"]["counter_ood"]) == \
+        _cells(_row(md, "DILL (seed 1)", "## Shortcut diagnostic"))[4]
+    assert doc["shortcut"]["dill"]["paper"]["figure"] == {"shortcut_degree": 0.05, "counter_ood": 0.58}
+    # robustness, colour view, probes, costs, wall time
+    cam = doc["robustness"]["dill"]["row"]["camera"]
+    assert (cam["k"], cam["n"]) == (7, ROB_EPISODES) and fmt_rate(cam) == _cells(_row(md, "DILL", "## Visual"))[3]
+    assert abs(doc["robustness"]["dill"]["row"]["drops"]["camera"] - 0.1) < 1e-9
+    assert doc["colour_view"]["base"]["row"]["ctf"]["k"] == 3 and doc["colour_view"]["base"]["paper"]["ctf"] == 0.297
+    latent = {row["representation"]: row for row in doc["latent_similarity"]}
+    assert f"{latent['Base VLA final latent']['row']['task_pair_mean']:.2f}" == "0.61"
+    assert latent["Task encoder"]["paper"]["task_pair"] == 0.88
+    probe = doc["linear_probes"]["dill"]
+    assert fmt_rate(probe["row"]["mean"]["accuracy"]) == _cells(_row(md, "DILL", "## Linear probes"))[4]
+    assert doc["costs"]["source"] == "benchmark" and doc["costs"]["peak_memory_mb"] == {"base": 800.0, "dill": 880.0}
+    assert doc["costs"]["tuning_seconds"] == {"base": 45.0, "dill": 57.0}
+    wall = doc["wall_time"]
+    assert wall["stages"]["collect@source"] == 543.6 and wall["per_variant"]["dill"]["evaluate shortcut"] == 70.0
+    assert "evaluate robustness" not in wall["per_variant"]["entangled_la"]  # not part of its study: no key
+    assert wall["per_seed"]["dill"]["2"] == {"pretrain-policy": 67.0, "finetune (confounded)": 37.0,
+                                             "evaluate shortcut": 70.0}
+    assert "sum of every recorded stage time: " in md and wall["total_seconds"] > 0
+
+
+@pytest.mark.slow
+def test_results_json_missing_inputs_are_nulls(tmp_path):
+    reports = build_tree(tmp_path / "reports", STUDY)
+    (reports / "eval" / "base_sa" / "shortcut.json").unlink()
+    (reports / "eval_seeds" / "dill_s2" / "shortcut.json").unlink()
+    (reports / "probe" / "final_base.json").write_text("{ not json")
+    r = run_report(_cfg(tmp_path, reports), STUDY)
+    doc = json.loads(Path(r["json"]).read_text())
+    assert doc["shortcut"]["base_sa"]["row"] == {k: None for k in doc["shortcut"]["base_sa"]["row"]}
+    assert doc["shortcut"]["base_sa"]["paper"]["ablation"]["in_dist"] == 0.82
+    dill = doc["shortcut"]["dill"]
+    assert dill["seeds_found"] == [0, 1] and dill["per_seed"]["2"]["counter_ood"] is None
+    assert dill["row"]["counter_ood"]["seeds"] == 2 and abs(dill["row"]["counter_ood"]["rate"] - 0.5) < 1e-12
+    md = r["markdown"]
+    assert _cells(_row(md, "DILL", "## Ablation"))[13] == "2 of 3: mean, t-interval"
+    assert _cells(_row(md, "DILL (seed 2)", "## Ablation"))[1] == "—"
+    assert "evaluate-shortcut-seeds@dill-2" in md[md.index("## Ablation"):md.index("## Visual robustness")]
+    latent = {row["representation"]: row for row in doc["latent_similarity"]}
+    assert latent["Base VLA final latent"]["row"] is None and doc["linear_probes"]["base"]["row"] is None
+    assert doc["wall_time"]["per_seed"]["dill"]["2"]["evaluate shortcut"] is None
+    assert len(doc["missing_inputs"]) == 3 and doc["missing_inputs"] == r["warnings"]
+    assert any("eval_seeds/dill_s2/shortcut.json` is missing" in w for w in doc["missing_inputs"])

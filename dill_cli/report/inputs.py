@@ -12,6 +12,8 @@ Layout under ``report.reports_dir`` (the stages' defaults):
 | ``policy/<variant>/{pretrain,confounded,original,colour_view}.json`` | ``dill pretrain-policy`` / ``dill finetune`` |
 | ``eval/<variant>/{shortcut,robustness}.json`` | ``dill evaluate ... --run <variant>`` (DVC); ``eval/<variant>_<split>/`` (the default run name) is accepted too |
 | ``eval/<variant>_colour_view/colour_view.json`` | ``dill evaluate --protocol colour_view ... --run <variant>_colour_view`` (DVC; also the default run name); ``eval/<variant>/colour_view.json`` is accepted too |
+| ``policy_seeds/s<seed>/<variant>/{pretrain,confounded}.json`` | ``dill pretrain-policy`` / ``dill finetune`` with ``--set {pretrain_policy,finetune}.seed=<seed>`` (DVC stages ``*-seeds@<variant>-<seed>``) |
+| ``eval_seeds/<variant>_s<seed>/shortcut.json`` | ``dill evaluate --protocol shortcut ... --run <variant>_s<seed>`` with ``--set evaluate.reports_dir=reports/eval_seeds`` (DVC stage ``evaluate-shortcut-seeds@<variant>-<seed>``) |
 | ``costs.json`` | ``python benchmarks/bench_policy_cost.py --json reports/costs.json`` |
 
 A missing or unreadable file is not an error: the report shows "—" in its cells, names the
@@ -156,6 +158,24 @@ class Inputs:
         return self.first([f"eval/{variant}/{protocol}.json", f"eval/{variant}_{split}/{protocol}.json"],
                           f"run `dill evaluate --protocol {protocol} --policy data/policy/{variant}/{split}/policy.pt "
                           f"--run {variant}` (DVC stage evaluate-{protocol}@{variant})")
+
+    # --- the runs over training seeds (study.seeds x study.seed_variants) -------------------------
+    def seeded_policy(self, variant: str, seed: int, name: str) -> dict | None:
+        """``policy_seeds/s<seed>/<variant>/<name>.json`` (``name``: pretrain or confounded)."""
+        section, stage = (("pretrain_policy", "pretrain-policy-seeds") if name == "pretrain"
+                          else ("finetune", "finetune-confounded-seeds"))
+        command = ("dill pretrain-policy" if name == "pretrain" else "dill finetune --split confounded")
+        return self.read(f"policy_seeds/s{seed}/{variant}/{name}.json",
+                         f"run `{command} --variant {variant} --set {section}.seed={seed} --set "
+                         f"{section}.out_dir=data/policy_seeds/s{seed} --set {section}.reports_dir=reports/policy_seeds/"
+                         f"s{seed}` (DVC stage {stage}@{variant}-{seed})")
+
+    def seeded_evaluation(self, variant: str, seed: int) -> dict | None:
+        """``eval_seeds/<variant>_s<seed>/shortcut.json``: the shortcut protocol of one training seed."""
+        return self.read(f"eval_seeds/{variant}_s{seed}/shortcut.json",
+                         f"run `dill evaluate --protocol shortcut --policy data/policy_seeds/s{seed}/{variant}/"
+                         f"confounded/policy.pt --run {variant}_s{seed} --set evaluate.reports_dir=reports/eval_seeds` "
+                         f"(DVC stage evaluate-shortcut-seeds@{variant}-{seed})")
 
     def costs(self) -> dict | None:
         return self.read("costs.json", "run `python benchmarks/bench_policy_cost.py --json "

@@ -1,22 +1,31 @@
-"""``dill report``: ``reports/results.md`` and ``reports/figures/*.png`` from the stages' metrics files.
+"""``dill report``: ``reports/results.md``, ``reports/results.json`` and ``reports/figures/*.png`` from the
+stages' metrics files.
 
 Every number of ours comes from a metrics file (:mod:`dill_cli.report.inputs`); the paper's
 reference numbers (:mod:`dill_cli.report.paper`) sit beside them, labelled "paper". A missing
-input never stops the report: its cells read "—", the notes under the table name the file and
-the stage that writes it, and the returned ``warnings`` list every such file. The output is a
-pure function of the metrics files and the params (no timestamps), written atomically.
+input never stops the report: its cells read "—" (null in the JSON), the notes under the table
+name the file and the stage that writes it, and the returned ``warnings`` list every such file.
+``results.json`` holds the numbers each table function formatted (the same objects, recorded
+while the table was built), keys documented in ``docs/results-json.md``. The outputs are a pure
+function of the metrics files and the params (no timestamps), written atomically.
 """
 
 from __future__ import annotations
 
+import json
+import math
 import os
 from pathlib import Path
+from typing import Any
 
 from dill_cli.atomic import write_text_atomic
 from dill_cli.config import ReportConfig, StudyConfig
 from dill_cli.errors import DillError
 from dill_cli.report import figures, paper, tables
 from dill_cli.report.inputs import Inputs
+
+#: version of results.json's layout (docs/results-json.md): bumped when a key changes meaning or moves
+SCHEMA_VERSION = 1
 
 
 def _rel(target: Path, start: Path) -> str:
@@ -31,28 +40,36 @@ def final_probe_variants(cfg: ReportConfig, study: StudyConfig) -> list[str]:
     return list(getattr(study, "probe_variants", ["base", "dill"]))
 
 
-def _figures(cfg: ReportConfig, study: StudyConfig, inputs: Inputs) -> list[tuple[str, Path]]:
+def json_path(cfg: ReportConfig) -> Path:
+    """``results.json`` beside the markdown (``report.out``)."""
+    return Path(cfg.out).with_name("results.json")
+
+
+def _figures(cfg: ReportConfig, study: StudyConfig, inputs: Inputs,
+             entries: dict[str, tables.ShortcutEntry]) -> list[tuple[str, Path]]:
     """Write the figures; (caption, path) of each."""
     out = Path(cfg.figures_dir)
     written: list[tuple[str, Path]] = []
+    empty = tables.shortcut_numbers(None)
 
     fig_rows = []
     for v in tables.ordered_variants(study.variants, paper.SHORTCUT_FIGURE["rows"]):
-        m = inputs.evaluation(v, "shortcut") if v in study.variants else None
-        o = tables.shortcut_numbers(m)
+        o = entries[v].numbers if v in entries else empty
         p = paper.SHORTCUT_FIGURE["rows"].get(v) or paper.ABLATION["rows"].get(v) or {}
         fig_rows.append({"variant": v, "label": tables.label(v), "shortcut_degree": o["shortcut_degree"],
                          "counter_ood": o["counter_ood"], "paper_shortcut_degree": p.get("shortcut_degree"),
                          "paper_counter_ood": p.get("counter_ood")})
-    written.append(("Shortcut degree and counter-OOD success per variant (diamonds: the paper's)",
+    seeded = ", ".join(tables.label(v) for v in entries if entries[v].seeds is not None)
+    over = f"; {seeded}: mean over training seeds, t-interval" if seeded else ""
+    written.append((f"Shortcut degree and counter-OOD success per variant (diamonds: the paper's{over})",
                     figures.shortcut_figure(fig_rows, out / "shortcut.png")))
 
     cond_rows = []
     for v in study.variants:
-        o = tables.shortcut_numbers(inputs.evaluation(v, "shortcut"))
+        o = entries[v].numbers
         cond_rows.append({"variant": v, "label": tables.label(v), **{c: o[c] for c, _ in tables.SHORTCUT_CONDITIONS},
                           "paper": paper.ABLATION["rows"].get(v, {})})
-    written.append(("Success per shortcut-diagnostic condition (diamonds: the paper's ablation table)",
+    written.append((f"Success per shortcut-diagnostic condition (diamonds: the paper's ablation table{over})",
                     figures.grouped_bars(cond_rows, tables.SHORTCUT_CONDITIONS, out / "shortcut_conditions.png",
                                          "Shortcut diagnostic: success per condition (ours, 95% CI)")))
 
@@ -68,11 +85,14 @@ def _figures(cfg: ReportConfig, study: StudyConfig, inputs: Inputs) -> list[tupl
     return written
 
 
-def render(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, figs: list[tuple[str, Path]]) -> str:
-    """The markdown of ``results.md``."""
+def render(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, figs: list[tuple[str, Path]],
+           entries: dict[str, tables.ShortcutEntry], data: dict[str, Any] | None = None) -> str:
+    """The markdown of ``results.md``; ``data`` gets every table's numbers (the body of results.json)."""
     here = Path(cfg.out).parent
     split = cfg.final_probe_split
     finals = final_probe_variants(cfg, study)
+    colour_view = getattr(study, "colour_view_variants", [])
+    seeded = [v for v in study.variants if v in study.seed_variants]
     parts = [
         "# DILL study results",
         "",
@@ -84,21 +104,23 @@ def render(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, figs: list[tup
         "",
         f"Study: shortcut variants `{', '.join(study.variants)}`; robustness variants "
         f"`{', '.join(study.robustness_variants)}`; colour-view variants "
-        f"`{', '.join(getattr(study, 'colour_view_variants', []))}`; final-latent probes of `{', '.join(finals)}` "
-        f"tuned on the {split} split.",
+        f"`{', '.join(colour_view)}`; final-latent probes of `{', '.join(finals)}` tuned on the {split} split. "
+        + (f"Training seeds `{', '.join(map(str, study.seeds))}` for `{', '.join(seeded)}` on the shortcut protocol "
+           "(their shortcut rows are means over the seeds); every other row is one training run."
+           if seeded else "Every row is one training run."),
         "",
-        tables.shortcut_figure_table(inputs, study.variants),
-        tables.ablation_table(inputs, study.variants),
-        tables.verb_outcome_table(inputs, study.variants),
-        tables.robustness_tables(inputs, study.robustness_variants),
-        tables.colour_view_table(inputs, getattr(study, "colour_view_variants", [])),
+        tables.shortcut_figure_table(entries),
+        tables.ablation_table(entries, data),
+        tables.verb_outcome_table(inputs, study.variants, data),
+        tables.robustness_tables(inputs, study.robustness_variants, data),
+        tables.colour_view_table(inputs, colour_view, data),
     ]
-    latent, hists = tables.latent_table(inputs, finals, split)
+    latent, hists = tables.latent_table(inputs, finals, split, data)
     parts += [latent,
-              tables.linear_probe_table(inputs, finals, split),
-              tables.cost_table(inputs),
-              tables.stage_tables(inputs, study.variants, study.robustness_variants, finals, split,
-                                  getattr(study, "colour_view_variants", []))[0]]
+              tables.linear_probe_table(inputs, finals, split, data),
+              tables.cost_table(inputs, data),
+              tables.stage_tables(inputs, study.variants, study.robustness_variants, finals, split, colour_view,
+                                  study.seeds, study.seed_variants, data)[0]]
     parts += ["## Figures", ""]
     for caption, path in figs:
         parts += [f"![{caption}]({_rel(path, here)})", "", f"*{caption}.*", ""]
@@ -124,18 +146,54 @@ def render(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, figs: list[tup
     return "\n".join(parts).rstrip() + "\n"
 
 
-def run_report(cfg: ReportConfig, study: StudyConfig | None = None) -> dict:
-    """Write ``cfg.out`` (markdown) and the figures under ``cfg.figures_dir``.
+def _finite(x: Any) -> Any:
+    """``x`` with every non-finite float as None: JSON has no NaN or infinity."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {str(k): _finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite(v) for v in x]
+    return x
 
-    ``study`` (the ``study`` params section) says which variants the tables list. Returns
-    ``{"out", "figures", "inputs" (files read), "warnings" (missing or unreadable inputs), "markdown"}``."""
+
+def results_document(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, data: dict[str, Any]) -> dict:
+    """results.json: the tables' numbers (``data``, filled by :func:`render`) with what they describe."""
+    return _finite({
+        "schema_version": SCHEMA_VERSION,
+        "written_by": "dill report",
+        "markdown": Path(cfg.out).name,
+        "reports_dir": str(inputs.root),
+        "study": {"variants": list(study.variants), "robustness_variants": list(study.robustness_variants),
+                  "colour_view_variants": list(getattr(study, "colour_view_variants", [])),
+                  "final_probe_variants": final_probe_variants(cfg, study), "final_probe_split": cfg.final_probe_split,
+                  "seeds": list(study.seeds), "seed_variants": [v for v in study.variants if v in study.seed_variants],
+                  "seed_interval": tables.SEED_INTERVAL},
+        **data,
+        "missing_inputs": inputs.warnings,
+        "inputs_read": [str(p) for p in inputs.used],
+    })
+
+
+def run_report(cfg: ReportConfig, study: StudyConfig | None = None) -> dict:
+    """Write ``cfg.out`` (markdown), ``results.json`` beside it and the figures under ``cfg.figures_dir``.
+
+    ``study`` (the ``study`` params section) says which variants the tables list and which run over
+    training seeds. Returns ``{"out", "json", "figures", "inputs" (files read), "warnings" (missing or
+    unreadable inputs), "markdown", "results" (the JSON document)}``."""
     study = study or StudyConfig()
     inputs = Inputs(cfg.reports_dir)
+    out_json = json_path(cfg)
     try:
-        figs = _figures(cfg, study, inputs)
-        text = render(cfg, study, inputs, figs)
+        entries = tables.shortcut_entries(inputs, study.variants, study.seeds, study.seed_variants)
+        figs = _figures(cfg, study, inputs, entries)
+        data: dict[str, Any] = {}
+        text = render(cfg, study, inputs, figs, entries, data)
+        doc = results_document(cfg, study, inputs, data)
+        # the JSON first: a report whose markdown exists always has its JSON beside it
+        write_text_atomic(out_json, json.dumps(doc, indent=2, ensure_ascii=False, allow_nan=False) + "\n")
         write_text_atomic(cfg.out, text)
     except OSError as e:  # an unwritable output folder: one line, not a traceback
         raise DillError(f"cannot write the report: {e.strerror or e} ({e.filename or cfg.out})") from None
-    return {"out": str(cfg.out), "figures": [str(p) for _, p in figs], "inputs": [str(p) for p in inputs.used],
-            "warnings": inputs.warnings, "markdown": text}
+    return {"out": str(cfg.out), "json": str(out_json), "figures": [str(p) for _, p in figs],
+            "inputs": [str(p) for p in inputs.used], "warnings": inputs.warnings, "markdown": text, "results": doc}

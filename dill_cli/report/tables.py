@@ -1,15 +1,20 @@
 """Markdown tables: our numbers (from the metrics files) beside the paper's reference numbers.
 
 Our rates are shown as ``62% [48, 74]``: the rate and its Wilson 95% interval in percent (the
-evaluator's ``{rate, low, high, k, n}``). The paper's numbers come from
+evaluator's ``{rate, low, high, k, n}``); a variant run over training seeds (``study.seed_variants``)
+shows the mean of its per-seed rates with a 95% t-interval over them (:func:`seed_mean`), and each
+seed beneath. Every table function can record the numbers it formats into a ``data`` dict, the
+body of ``results.json`` (one source for both). The paper's numbers come from
 :mod:`dill_cli.report.paper` and sit in columns headed "paper". "—" marks a number we do not
 have: the notes under each table name the missing file and the command that writes it.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from typing import Any, Iterable, Sequence
 
+from dill_cli.eval.stats import mean_t_interval
 from dill_cli.eval.stats import rate as wilson_rate
 from dill_cli.report import paper
 from dill_cli.report.inputs import Inputs, dig, number
@@ -102,8 +107,24 @@ def ordered_variants(*groups: Iterable[str]) -> list[str]:
 
 
 # --- the shortcut diagnostic ----------------------------------------------------------------------
+#: the numbers of one shortcut evaluation that the tables show (:func:`shortcut_numbers`)
+SHORTCUT_KEYS: tuple[str, ...] = ("in_dist", "center_ood", "counter_ood", "average", "shortcut_degree",
+                                  "shortcut_graded", "counter_nothing")
+#: what the "Seeds" column and the JSON say of a mean over seeds, and the notes under the tables
+SEED_INTERVAL = "t"
+SEED_NOTE = ("Seeds: the training runs behind a row. A row over several seeds (`study.seed_variants`, each pretrained, "
+             "tuned on the confounded split and evaluated once per seed of `study.seeds`: "
+             "`eval_seeds/<variant>_s<seed>/shortcut.json`) shows the mean of the per-seed rates with a 95% Student-t "
+             "interval over those rates (S - 1 degrees of freedom for S seeds, clipped to [0, 100]): it measures how "
+             "much the training seed moves the number, and it is zero-wide when every seed gives the same rate; the "
+             "rows under it give each seed with its own Wilson interval. \"1 (one run)\": a single training run "
+             "(`eval/<variant>/shortcut.json`), whose interval covers only the evaluation episodes")
+
+
 def shortcut_numbers(m: dict | None) -> dict:
-    """Our rate dicts of one shortcut.json: per condition, their average, the shortcut degree."""
+    """Our rate dicts of one shortcut.json: per condition, their average, the shortcut degree.
+
+    Every value is a rate dict (``rate``, ``low``, ``high`` and, where counted, ``k``, ``n``) or None."""
     out: dict = {c: dig(m, "conditions", c, "success") for c, _ in SHORTCUT_CONDITIONS}
     out["shortcut_degree"] = dig(m, "conditions", "counter_ood", "shortcut_degree")
     out["shortcut_graded"] = dig(m, "conditions", "counter_ood", "shortcut_graded")
@@ -117,24 +138,96 @@ def shortcut_numbers(m: dict | None) -> dict:
             # equal episode counts (the protocol's): pooled k/n is the unweighted mean, with an interval
             out["average"] = wilson_rate(int(sum(r["k"] for r in rates)), int(sum(r["n"] for r in rates)))
         else:  # unequal counts: the plain mean, as the paper's Avg, without an interval
-            out["average"] = sum(r["rate"] for r in rates) / len(rates)
-    return out
+            out["average"] = {"rate": sum(r["rate"] for r in rates) / len(rates), "low": None, "high": None}
+    return {k: out[k] for k in SHORTCUT_KEYS}
 
 
-def shortcut_figure_table(inputs: Inputs, study_variants: Sequence[str]) -> str:
-    ref = paper.SHORTCUT_FIGURE
-    rows = []
+def seed_mean(per_seed: Sequence[dict], key: str) -> dict | None:
+    """The mean over training seeds of one number of :func:`shortcut_numbers` (one dict per seed found),
+    with a 95% t-interval over the per-seed rates and the seeds' pooled counts; None when no seed has it."""
+    rates = [r for n in per_seed if isinstance(r := n.get(key), dict) and number(r.get("rate")) is not None]
+    m = mean_t_interval([float(r["rate"]) for r in rates])
+    if m is None:
+        return None
+    ks, ns = [number(r.get("k")) for r in rates], [number(r.get("n")) for r in rates]
+    return {"rate": m["rate"], "low": m["low"], "high": m["high"], "interval": SEED_INTERVAL, "sd": m["sd"],
+            "seeds": m["count"], "k_total": int(sum(ks)) if None not in ks else None,
+            "n_total": int(sum(ns)) if None not in ns else None}
+
+
+@dataclass
+class ShortcutEntry:
+    """One variant's shortcut-diagnostic numbers: what every shortcut table, figure and results.json shows."""
+
+    variant: str
+    #: the variant's row: its one run's numbers, or (seeded) the mean over the seeds found
+    numbers: dict
+    #: the seeds asked for (``study.seeds``); None: one run
+    seeds: list[int] | None = None
+    #: seed -> :func:`shortcut_numbers` of that seed's run (every seed asked for; all None when missing)
+    per_seed: dict[int, dict] = field(default_factory=dict)
+    #: the seeds whose evaluation was read
+    found: list[int] = field(default_factory=list)
+    #: the missing-input messages met while reading it (for the tables' notes)
+    notes: list[str] = field(default_factory=list)
+
+    def seeds_cell(self) -> str:
+        if self.seeds is None:
+            return "1 (one run)"
+        n = len(self.found)
+        return f"{n}{'' if n == len(self.seeds) else f' of {len(self.seeds)}'}: mean, {SEED_INTERVAL}-interval"
+
+    def rows(self) -> list[tuple[str, dict, str]]:
+        """(first cell, numbers, seeds cell) of the variant's rows: its own, then one per seed."""
+        out = [(label(self.variant), self.numbers, self.seeds_cell())]
+        out += [(f"{label(self.variant)} (seed {s})", self.per_seed[s], f"seed {s}") for s in self.seeds or []]
+        return out
+
+    def to_json(self) -> dict:
+        return {"label": label(self.variant), "seeds": self.seeds, "seeds_found": self.found if self.seeds else None,
+                "row": self.numbers,
+                "per_seed": None if self.seeds is None else {str(s): n for s, n in self.per_seed.items()}}
+
+
+def shortcut_entry(inputs: Inputs, variant: str, seeds: Sequence[int] | None) -> ShortcutEntry:
+    """``variant``'s shortcut numbers: over the training ``seeds`` (its seeded runs), or (None) its one run."""
     with inputs.track() as notes:
-        for v, p in ref["rows"].items():
-            if v in study_variants:
-                ours = shortcut_numbers(inputs.evaluation(v, "shortcut"))
-                sd, ood = fmt_rate(ours["shortcut_degree"]), fmt_rate(ours["counter_ood"])
-                graded = fmt_rate(ours["shortcut_graded"])
-            else:
-                sd = ood = graded = DASH
-            rows.append([label(v), sd, graded, fmt_paper(p["shortcut_degree"]), ood, fmt_paper(p["counter_ood"])])
-    notes = list(notes)
-    skipped = [label(v) for v in ref["rows"] if v not in study_variants]
+        if seeds is None:
+            entry = ShortcutEntry(variant, shortcut_numbers(inputs.evaluation(variant, "shortcut")))
+        else:
+            runs = {s: inputs.seeded_evaluation(variant, s) for s in seeds}
+            per_seed = {s: shortcut_numbers(m) for s, m in runs.items()}
+            found = [s for s, m in runs.items() if m is not None]
+            numbers = {k: seed_mean([per_seed[s] for s in found], k) for k in SHORTCUT_KEYS}
+            entry = ShortcutEntry(variant, numbers, list(seeds), per_seed, found)
+    entry.notes = list(notes)
+    return entry
+
+
+def shortcut_entries(inputs: Inputs, study_variants: Sequence[str], seeds: Sequence[int],
+                     seed_variants: Sequence[str]) -> dict[str, ShortcutEntry]:
+    """:func:`shortcut_entry` of every study variant, over ``seeds`` for those of ``seed_variants``."""
+    return {v: shortcut_entry(inputs, v, seeds if v in seed_variants else None) for v in study_variants}
+
+
+def _merge(notes: list[str], more: Iterable[str]) -> None:
+    notes.extend(n for n in more if n not in notes)
+
+
+def shortcut_figure_table(entries: dict[str, ShortcutEntry]) -> str:
+    ref = paper.SHORTCUT_FIGURE
+    rows: list[list[str]] = []
+    notes: list[str] = []
+    for v, p in ref["rows"].items():
+        if v not in entries:
+            rows.append([label(v), DASH, DASH, fmt_paper(p["shortcut_degree"]), DASH, fmt_paper(p["counter_ood"]), ""])
+            continue
+        _merge(notes, entries[v].notes)
+        for i, (first, o, seeds) in enumerate(entries[v].rows()):
+            rows.append([first, fmt_rate(o["shortcut_degree"]), fmt_rate(o["shortcut_graded"]),
+                         fmt_paper(p["shortcut_degree"]) if i == 0 else "", fmt_rate(o["counter_ood"]),
+                         fmt_paper(p["counter_ood"]) if i == 0 else "", seeds])
+    skipped = [label(v) for v in ref["rows"] if v not in entries]
     if skipped:
         notes.append(f"not in `study.variants`, so not run: {', '.join(skipped)}")
     ext = "; ".join(f"{k}: shortcut degree {fmt_paper(x['shortcut_degree'])}, OOD success {fmt_paper(x['counter_ood'])}"
@@ -143,36 +236,45 @@ def shortcut_figure_table(inputs: Inputs, study_variants: Sequence[str]) -> str:
     notes.append("strict: share of counter-OOD episodes that went for (completed, lifted or grasped at) a task of "
                  "the view's group acting on another object; graded: Xing et al.'s 1 / 0.5 / 0 scale computed from "
                  "the trajectory (freezing and hesitation score 0.5), which the paper's human-scored degree follows")
+    notes.append(SEED_NOTE)
     table = md_table(["Model", "Shortcut degree ↓ strict (ours)", "graded (ours)", "(paper)", "OOD success ↑ (ours)",
-                      "(paper)"], rows)
+                      "(paper)", "Seeds (ours)"], rows)
     intro = (f"Counter-OOD compositions (Task-R at the left view, Task-L at the right view). Paper: "
              f"`{ref['label']}` (Sec. 4.1; the numbers are printed in its TikZ source). Ours: "
-             f"`eval/<variant>/shortcut.json`, 95% Wilson intervals (graded: normal interval).")
+             f"`eval/<variant>/shortcut.json` (one run) or the mean over `eval_seeds/<variant>_s<seed>/shortcut.json` "
+             f"(training seeds); one run's rows: 95% Wilson intervals (graded: normal interval); rows over seeds: "
+             f"95% t-interval over the seeds.")
     return section("Shortcut diagnostic (paper Figure `fig:libero_shortcut_bar`)", intro, table, notes)
 
 
-def ablation_table(inputs: Inputs, study_variants: Sequence[str]) -> str:
+def ablation_table(entries: dict[str, ShortcutEntry], data: dict | None = None) -> str:
+    """The ablation table; ``data["shortcut"]`` gets every row's numbers (results.json)."""
     ref = paper.ABLATION["rows"]
-    rows = []
-    with inputs.track() as notes:
-        for v in ordered_variants(study_variants, ref):
-            p = ref.get(v, {})
-            if v in study_variants:
-                o = shortcut_numbers(inputs.evaluation(v, "shortcut"))
-            else:
-                o = {}
-            row = [label(v)]
+    rows: list[list[str]] = []
+    notes: list[str] = []
+    recorded: dict[str, dict] = {}
+    for v in ordered_variants(entries, ref):
+        p = ref.get(v, {})
+        e = entries.get(v)
+        recorded[v] = {**(e.to_json() if e else {"label": label(v), "seeds": None, "seeds_found": None, "row": None,
+                                                 "per_seed": None}),
+                       "run": e is not None, "paper": {"ablation": ref.get(v), "figure": paper.SHORTCUT_FIGURE["rows"].get(v)}}
+        if e is not None:
+            _merge(notes, e.notes)
+        for i, (first, o, seeds) in enumerate(e.rows() if e else [(label(v), {}, "")]):
+            row = [first]
             for key in ("in_dist", "center_ood", "counter_ood", "average", "shortcut_degree"):
-                row += [fmt_rate(o.get(key)), fmt_paper(p.get(key))]
+                row += [fmt_rate(o.get(key)), fmt_paper(p.get(key)) if i == 0 else ""]
             row.append(fmt_rate(o.get("shortcut_graded")))
             row.append(fmt_rate(o.get("counter_nothing"), interval=False))
+            row.append(seeds)
             rows.append(row)
-    notes = list(notes)
-    skipped = [label(v) for v in ref if v not in study_variants]
+    if data is not None:
+        data["shortcut"] = recorded
+    skipped = [label(v) for v in ref if v not in entries]
     if skipped:
         notes.append(f"not in `study.variants`, so not run: {', '.join(skipped)}")
-    absent = [v for v in study_variants if v not in ref]
-    for v in absent:
+    for v in (v for v in entries if v not in ref):
         rw = paper.REAL_WORLD["rows"].get(v)
         extra = (f"; it appears only in the real-world table `{paper.REAL_WORLD['label']}` "
                  f"(CTF {fmt_paper(rw['ctf'], 1)}, SD {fmt_paper(rw['sd'], 1)})") if rw else ""
@@ -181,12 +283,13 @@ def ablation_table(inputs: Inputs, study_variants: Sequence[str]) -> str:
                  "graded: Xing et al.'s scale from the trajectory (1 went for the view's group, 0.5 hesitated or "
                  "froze, 0 followed the instruction); counter nothing: counter-OOD episodes that committed to no task "
                  "(a policy that fails to act shows no strict shortcut, only incompetence; graded counts it 0.5)")
+    notes.append(SEED_NOTE)
     header = ["Variant"]
     for title in ("In-dist SR ↑", "Center OOD SR ↑", "Counter OOD SR ↑", "Avg SR ↑", "Shortcut degree ↓"):
         header += [f"{title} (ours)", "(paper)"]
-    header += ["Shortcut graded ↓ (ours)", "Counter: nothing done (ours)"]
-    intro = (f"Paper: `{paper.ABLATION['label']}` (App. B.2). Ours: `eval/<variant>/shortcut.json` of each variant "
-             f"tuned on the confounded split.")
+    header += ["Shortcut graded ↓ (ours)", "Counter: nothing done (ours)", "Seeds (ours)"]
+    intro = (f"Paper: `{paper.ABLATION['label']}` (App. B.2). Ours: the shortcut evaluations of each variant tuned on "
+             f"the confounded split (one run, or the mean over training seeds).")
     return section("Ablation on the shortcut diagnostic (paper Table `tab:app_libero_shortcut_ablations`)",
                    intro, md_table(header, rows), notes)
 
@@ -222,14 +325,16 @@ def verb_outcomes(m: dict | None) -> dict[str, dict[str, dict[str, int]]]:
     return out
 
 
-def verb_outcome_table(inputs: Inputs, study_variants: Sequence[str]) -> str:
+def verb_outcome_table(inputs: Inputs, study_variants: Sequence[str], data: dict | None = None) -> str:
+    """The outcomes-by-verb table; ``data["verb_outcomes"]`` gets its episode counts (results.json)."""
     rows = []
+    recorded: dict[str, dict] = {}
     with inputs.track() as notes:
         for v in ordered_variants(study_variants):
             m = inputs.evaluation(v, "shortcut")
             if isinstance(m, dict) and m.get("suite", "colour") != "colour":
                 continue  # verbs are the colour suite's; the spatial suite has one goal
-            by_verb = verb_outcomes(m)
+            by_verb = recorded[v] = verb_outcomes(m)
             for verb in sorted(by_verb):
                 conds = by_verb[verb]
                 row = [label(v), verb]
@@ -239,9 +344,12 @@ def verb_outcome_table(inputs: Inputs, study_variants: Sequence[str]) -> str:
                 row += [fmt_rate(wilson_rate(sum(c[k] for c in conds.values()), total), interval=False)
                         for k, _ in OUTCOMES[1:]]
                 rows.append(row)
+    if data is not None:
+        data["verb_outcomes"] = recorded
     notes = list(notes)
     notes.append("ours only (the paper has no such breakdown); from the per-task counts of "
-                 "`eval/<variant>/shortcut.json`. Last three columns: all three conditions pooled")
+                 "`eval/<variant>/shortcut.json`, one run per variant (the seeded variants' one-seed run too). "
+                 "Last three columns: all three conditions pooled")
     notes.append("a pick that hovers over its cube before closing the gripper is detected as pointing at it: "
                  "*other verb, same cube* is a clumsy grasp; *another cube* is acting on a cube the instruction "
                  "did not name, where a shortcut to the view shows in this suite (its groups differ by cube colour, "
@@ -263,14 +371,18 @@ def robustness_numbers(m: dict | None) -> dict:
     return out
 
 
-def robustness_tables(inputs: Inputs, robustness_variants: Sequence[str]) -> str:
+def robustness_tables(inputs: Inputs, robustness_variants: Sequence[str], data: dict | None = None) -> str:
+    """The success and drop tables; ``data["robustness"]`` gets their numbers (results.json)."""
     ref = paper.ROBUSTNESS["rows"]
     cols = [("original", "Original")] + list(CATEGORIES) + [("average", "Average")]
     success_rows, drop_rows = [], []
+    recorded: dict[str, dict] = {}
     with inputs.track() as notes:
         for v in ordered_variants(robustness_variants, ref):
             p = ref.get(v, {})
-            o = robustness_numbers(inputs.evaluation(v, "robustness")) if v in robustness_variants else {"drops": {}}
+            run = v in robustness_variants
+            o = robustness_numbers(inputs.evaluation(v, "robustness")) if run else {"drops": {}}
+            recorded[v] = {"label": label(v), "run": run, "row": o if run else None, "paper": ref.get(v)}
             row = [label(v)]
             for key, _ in cols:
                 row += [fmt_rate(o.get(key)), fmt_paper(p.get(key), 1)]
@@ -279,6 +391,8 @@ def robustness_tables(inputs: Inputs, robustness_variants: Sequence[str]) -> str
             for key, _ in cols[1:]:
                 drow += [fmt_points(o["drops"].get(key)), fmt_points(dig(p, "drops", key), 1)]
             drop_rows.append(drow)
+    if data is not None:
+        data["robustness"] = recorded
     notes = list(notes)
     skipped = [label(v) for v in ref if v not in robustness_variants]
     if skipped:
@@ -311,16 +425,22 @@ def colour_view_numbers(m: dict | None) -> dict:
             "nothing": dig(m, "conditions", "swapped", "no_commitment")}
 
 
-def colour_view_table(inputs: Inputs, colour_view_variants: Sequence[str]) -> str:
+def colour_view_table(inputs: Inputs, colour_view_variants: Sequence[str], data: dict | None = None) -> str:
+    """The colour-view table; ``data["colour_view"]`` gets its numbers (results.json)."""
     ref = paper.REAL_WORLD
     rows = []
+    recorded: dict[str, dict] = {}
     with inputs.track() as notes:
         for v in ordered_variants(colour_view_variants, ref["rows"]):
             p = ref["rows"].get(v, {})
-            o = colour_view_numbers(inputs.evaluation(v, "colour_view")) if v in colour_view_variants else {}
+            run = v in colour_view_variants
+            o = colour_view_numbers(inputs.evaluation(v, "colour_view")) if run else {}
+            recorded[v] = {"label": label(v), "run": run, "row": o if run else None, "paper": ref["rows"].get(v)}
             rows.append([label(v), fmt_rate(o.get("ctf")), fmt_paper(p.get("ctf"), 1), fmt_rate(o.get("sd")),
                          fmt_rate(o.get("sd_graded")), fmt_paper(p.get("sd"), 1), fmt_rate(o.get("in_dist")),
                          fmt_rate(o.get("nothing"), interval=False)])
+    if data is not None:
+        data["colour_view"] = recorded
     notes = list(notes)
     skipped = [label(v) for v in ref["rows"] if v not in colour_view_variants]
     if skipped:
@@ -347,10 +467,22 @@ def colour_view_table(inputs: Inputs, colour_view_variants: Sequence[str]) -> st
 
 
 # --- latent diagnostics ---------------------------------------------------------------------------
-def latent_table(inputs: Inputs, final_variants: Sequence[str], split: str) -> tuple[str, list[tuple[str, str]]]:
-    """The similarity table, and (title, histogram path relative to reports_dir) of every row found."""
+def latent_numbers(m: dict | None) -> dict | None:
+    """The numbers of one similarity report (``probe/*.json``) that the latent table shows, or None."""
+    if m is None:
+        return None
+    return {"task_pair_mean": number(dig(m, "task_pair_mean")), "domain_pair_mean": number(dig(m, "domain_pair_mean")),
+            "gap": number(dig(m, "gap")), "gap_centered": number(dig(m, "similarity_centered", "gap")),
+            "task_pairs": dig(m, "task_pairs"), "domain_pairs": dig(m, "domain_pairs")}
+
+
+def latent_table(inputs: Inputs, final_variants: Sequence[str], split: str,
+                 data: dict | None = None) -> tuple[str, list[tuple[str, str]]]:
+    """The similarity table, and (title, histogram path relative to reports_dir) of every row found;
+    ``data["latent_similarity"]`` gets its rows (results.json)."""
     ref = paper.LATENT["rows"]
     rows, hists = [], []
+    recorded: list[dict] = []
     with inputs.track() as notes:
         entries: list[tuple[str, dict | None, dict, str]] = [
             ("Task encoder", inputs.probe("task"), ref["task_encoder"], "probe/task_hist.png"),
@@ -367,16 +499,20 @@ def latent_table(inputs: Inputs, final_variants: Sequence[str], split: str) -> t
                                                                                 "rerun `dill probe --repr final`"), {},
                                 f"probe/final_{run}_hist.png"))
         for title, m, p, hist in entries:
+            o = latent_numbers(m)
+            recorded.append({"representation": title, "row": o, "paper": p or None})
+            o = o or {}
             gap_paper = fmt_float(p.get("gap"), signed=True)
             if p.get("gap_derived"):
                 gap_paper += " (derived)"
-            rows.append([title, fmt_float(dig(m, "task_pair_mean")), fmt_float(p.get("task_pair")),
-                         fmt_float(dig(m, "domain_pair_mean")), fmt_float(p.get("domain_pair")),
-                         fmt_float(dig(m, "gap"), signed=True), gap_paper,
-                         fmt_float(dig(m, "similarity_centered", "gap"), signed=True),
-                         DASH if m is None else f"{dig(m, 'task_pairs') or DASH}/{dig(m, 'domain_pairs') or DASH}"])
+            rows.append([title, fmt_float(o.get("task_pair_mean")), fmt_float(p.get("task_pair")),
+                         fmt_float(o.get("domain_pair_mean")), fmt_float(p.get("domain_pair")),
+                         fmt_float(o.get("gap"), signed=True), gap_paper, fmt_float(o.get("gap_centered"), signed=True),
+                         DASH if m is None else f"{o['task_pairs'] or DASH}/{o['domain_pairs'] or DASH}"])
             if m is not None:
                 hists.append((title, hist))
+    if data is not None:
+        data["latent_similarity"] = recorded
     notes = list(notes)
     skipped = [label(v) for v in ("base", "dill") if v not in final_variants]
     if skipped:
@@ -394,22 +530,46 @@ def latent_table(inputs: Inputs, final_variants: Sequence[str], split: str) -> t
                    intro, md_table(header, rows), notes), hists
 
 
-def linear_probe_table(inputs: Inputs, final_variants: Sequence[str], split: str) -> str:
+PROBE_FACTORS: tuple[str, ...] = ("viewpoint", "lighting", "noise")
+
+
+def linear_probe_numbers(m: dict | None) -> dict | None:
+    """The numbers of one final-probe report that the linear-probe table shows, or None."""
+    if m is None:
+        return None
+    out: dict = {}
+    for f in PROBE_FACTORS:
+        p = dig(m, "linear_probes", f)
+        out[f] = None if p is None else {"accuracy": p.get("accuracy"), "chance": p.get("chance")}
+    mean = dig(m, "linear_probe_mean")
+    out["mean"] = {k: dig(mean, k) for k in ("accuracy", "chance", "above_chance")}
+    return out
+
+
+def linear_probe_table(inputs: Inputs, final_variants: Sequence[str], split: str, data: dict | None = None) -> str:
+    """The linear-probe table; ``data["linear_probes"]`` gets its numbers (results.json)."""
     ref = paper.LINEAR_PROBES
     rows = []
-    factors = ("viewpoint", "lighting", "noise")
+    recorded: dict[str, dict] = {}
     with inputs.track() as notes:
         for v in ordered_variants(final_variants, ref["mean_accuracy"]):
-            m = inputs.final_probe(v, split) if v in final_variants else None
+            o = linear_probe_numbers(inputs.final_probe(v, split) if v in final_variants else None)
+            has_paper = v in ref["mean_accuracy"]
+            recorded[v] = {"label": label(v), "run": v in final_variants, "row": o,
+                           "paper": {"mean_accuracy": ref["mean_accuracy"][v], "chance": ref["chance"]} if has_paper
+                           else None}
+            o = o or {}
             row = [label(v)]
-            for f in factors:
-                p = dig(m, "linear_probes", f)
+            for f in PROBE_FACTORS:
+                p = o.get(f)
                 row.append(DASH if p is None else f"{fmt_rate(p.get('accuracy'))} (chance {fmt_rate(p.get('chance'))})")
-            mean = dig(m, "linear_probe_mean")
+            mean = o.get("mean")
             row += [fmt_rate(dig(mean, "accuracy")), fmt_paper(ref["mean_accuracy"].get(v), 1),
-                    fmt_rate(dig(mean, "chance")), fmt_paper(ref["chance"] if v in ref["mean_accuracy"] else None, 1),
+                    fmt_rate(dig(mean, "chance")), fmt_paper(ref["chance"] if has_paper else None, 1),
                     fmt_points(dig(mean, "above_chance"))]
             rows.append(row)
+    if data is not None:
+        data["linear_probes"] = recorded
     notes = list(notes)
     skipped = [label(v) for v in ref["mean_accuracy"] if v not in final_variants]
     if skipped:
@@ -436,7 +596,8 @@ def _ratio(a: float | None, b: float | None) -> str:
     return DASH if a is None or b is None or b <= 0 else f"{a / b:.2f}"
 
 
-def cost_table(inputs: Inputs) -> str:
+def cost_table(inputs: Inputs, data: dict | None = None) -> str:
+    """The cost table; ``data["costs"]`` gets its numbers (results.json)."""
     ref = paper.COSTS
     rows = []
     with inputs.track() as notes:
@@ -471,6 +632,15 @@ def cost_table(inputs: Inputs) -> str:
                      f"{ref['latency_ms']['base']} ms per {ref['latency_chunk']}-action chunk",
                      f"{ref['latency_ms']['dill']} ms per {ref['latency_chunk']}-action chunk",
                      _ratio(ref["latency_ms"]["dill"], ref["latency_ms"]["base"])])
+    if data is not None:
+        data["costs"] = {"source": "benchmark" if costs is not None else "pipeline",
+                         "tuning_seconds": {"base": tb, "dill": td},
+                         "benchmark_wall_seconds": {"base": wb, "dill": wd} if costs is not None else None,
+                         "peak_memory_mb": {"base": mb, "dill": md_}, "latency_ms": {"base": lb, "dill": ld},
+                         "latency_chunk": chunk,
+                         "targets_from_cache": {v: bool(dig(m, "targets_from_cache")) if m is not None else None
+                                                for v, m in (("base", base), ("dill", dill))},
+                         "paper": ref}
     notes = list(notes)
     cached = [label(v) for v, m in (("base", base), ("dill", dill)) if dig(m, "targets_from_cache")]
     notes.append("tuning cost: `train_seconds + target_seconds` of `policy/{base,dill}/confounded.json` (the "
@@ -498,16 +668,22 @@ def _encoder_seconds(m: dict | None) -> float | None:
 
 
 def stage_tables(inputs: Inputs, study_variants: Sequence[str], robustness_variants: Sequence[str],
-                 final_variants: Sequence[str], split: str,
-                 colour_view_variants: Sequence[str] = ()) -> tuple[str, float]:
-    """The wall-time tables and the sum of every recorded stage time (seconds)."""
+                 final_variants: Sequence[str], split: str, colour_view_variants: Sequence[str] = (),
+                 seeds: Sequence[int] = (), seed_variants: Sequence[str] = (),
+                 data: dict | None = None) -> tuple[str, float]:
+    """The wall-time tables and the sum of every recorded stage time (seconds); ``data["wall_time"]``
+    gets every time shown (results.json)."""
     total = 0.0
     rows = []
+    shared_times: dict[str, float | None] = {}
+    variant_times: dict[str, dict[str, float | None]] = {}
+    seed_times: dict[str, dict[str, dict[str, float | None]]] = {}
 
     def add(stage: str, seconds: float | None, what: str, source: str) -> None:
         nonlocal total
         if seconds is not None:
             total += seconds
+        shared_times[stage] = seconds
         rows.append([stage, fmt_seconds(seconds), what, f"`{source}`"])
 
     with inputs.track() as notes:
@@ -537,51 +713,62 @@ def stage_tables(inputs: Inputs, study_variants: Sequence[str], robustness_varia
     shared = md_table(["Stage", "Wall time", "What", "Metrics file"], rows, align="lrl")
 
     prow = []
+    columns = ["pretrain-policy", "finetune (confounded)", "finetune (original)", "evaluate shortcut",
+               "evaluate robustness", "probe --repr final"]
+    if colour_view_variants:
+        columns += ["finetune (colour_view)", "evaluate colour_view"]
     with inputs.track() as vnotes:
         for v in ordered_variants(study_variants, robustness_variants, final_variants, colour_view_variants):
-            row = [label(v)]
-            for name, members in (("pretrain", set(study_variants) | set(robustness_variants)
-                                   | set(colour_view_variants)),
-                                  ("confounded", study_variants), ("original", robustness_variants)):
-                if v in members:
-                    secs = _tuning_seconds(inputs.policy(v, name))
-                    total += secs or 0.0
-                    row.append(fmt_seconds(secs))
-                else:
-                    row.append("")
-            for protocol, members in (("shortcut", study_variants), ("robustness", robustness_variants)):
-                if v in members:
-                    secs = number(dig(inputs.evaluation(v, protocol), "seconds"))
-                    total += secs or 0.0
-                    row.append(fmt_seconds(secs))
-                else:
-                    row.append("")
-            if v in final_variants:
-                secs = number(dig(inputs.final_probe(v, split), "seconds", "total"))
-                total += secs or 0.0
-                row.append(fmt_seconds(secs))
-            else:
-                row.append("")
+            cells: list[tuple[bool, Any]] = [  # (part of the study for v, a getter of the seconds)
+                (v in set(study_variants) | set(robustness_variants) | set(colour_view_variants),
+                 lambda: _tuning_seconds(inputs.policy(v, "pretrain"))),
+                (v in study_variants, lambda: _tuning_seconds(inputs.policy(v, "confounded"))),
+                (v in robustness_variants, lambda: _tuning_seconds(inputs.policy(v, "original"))),
+                (v in study_variants, lambda: number(dig(inputs.evaluation(v, "shortcut"), "seconds"))),
+                (v in robustness_variants, lambda: number(dig(inputs.evaluation(v, "robustness"), "seconds"))),
+                (v in final_variants, lambda: number(dig(inputs.final_probe(v, split), "seconds", "total")))]
             if colour_view_variants:  # the colour-view protocol's tuning and evaluation
-                for get in (lambda: _tuning_seconds(inputs.policy(v, "colour_view")),
-                            lambda: number(dig(inputs.evaluation(v, "colour_view"), "seconds"))):
-                    secs = get() if v in colour_view_variants else None
-                    total += secs or 0.0
-                    row.append(fmt_seconds(secs) if v in colour_view_variants else "")
+                cells += [(v in colour_view_variants, lambda: _tuning_seconds(inputs.policy(v, "colour_view"))),
+                          (v in colour_view_variants,
+                           lambda: number(dig(inputs.evaluation(v, "colour_view"), "seconds")))]
+            row = [label(v)]
+            variant_times[v] = {}
+            for column, (member, get) in zip(columns, cells):
+                secs = get() if member else None
+                total += secs or 0.0
+                row.append(fmt_seconds(secs) if member else "")
+                if member:
+                    variant_times[v][column] = secs
             prow.append(row)
-    per_header = ["Variant", "pretrain-policy", "finetune (confounded)", "finetune (original)",
-                  "evaluate shortcut", "evaluate robustness", "probe --repr final"]
-    if colour_view_variants:
-        per_header += ["finetune (colour_view)", "evaluate colour_view"]
-    per_variant = md_table(per_header, prow)
+    per_variant = md_table(["Variant"] + columns, prow)
+
+    srow = []
+    seed_columns = ["pretrain-policy", "finetune (confounded)", "evaluate shortcut"]
+    with inputs.track() as snotes:
+        for v in (v for v in study_variants if v in seed_variants):
+            seed_times[v] = {}
+            for s in seeds:
+                times = [_tuning_seconds(inputs.seeded_policy(v, s, "pretrain")),
+                         _tuning_seconds(inputs.seeded_policy(v, s, "confounded")),
+                         number(dig(inputs.seeded_evaluation(v, s), "seconds"))]
+                total += sum(t for t in times if t is not None)
+                seed_times[v][str(s)] = dict(zip(seed_columns, times))
+                srow.append([f"{label(v)} (seed {s})"] + [fmt_seconds(t) for t in times])
+    body = shared + "\n\nPer variant (one run each):\n\n" + per_variant
+    if srow:
+        body += ("\n\nPer training seed (`study.seeds` x `study.seed_variants`, the `*-seeds` stages):\n\n"
+                 + md_table(["Run"] + seed_columns, srow))
     all_notes = []
-    if notes or vnotes:
-        all_notes.append(f"—: the stage's metrics file is missing ({len(set(notes) | set(vnotes))} file(s); each is "
+    missing = set(notes) | set(vnotes) | set(snotes)
+    if missing:
+        all_notes.append(f"—: the stage's metrics file is missing ({len(missing)} file(s); each is "
                          "listed with the command that writes it under Missing inputs)")
     all_notes.append("policy stages: `train_seconds + target_seconds` (training loop and encoder targets); "
                      "evaluate: wall time of the rollouts; encoders: the training loop; blank: not part of the "
                      "study for that variant")
     all_notes.append(f"sum of every recorded stage time: {fmt_seconds(total)}")
-    body = shared + "\n\nPer variant:\n\n" + per_variant
+    if data is not None:
+        data["wall_time"] = {"stages": shared_times, "per_variant": variant_times, "per_seed": seed_times,
+                             "total_seconds": total}
     return section("Wall time per stage", "From the metrics files each stage writes (no stage is timed here).",
                    body, all_notes), total
