@@ -443,7 +443,133 @@ stages:
       metrics:
         - reports/eval/${item}_colour_view/colour_view.json:
             cache: false
-  report:                 # reports/results.md and figures: every table beside the paper's numbers
+  # The headline comparison over training seeds (study.seeds x study.seed_variants): the same commands as
+  # pretrain-policy, finetune-confounded and evaluate-shortcut, with the seed set and the files under
+  # data/policy_seeds/s<seed>/, reports/policy_seeds/s<seed>/ and reports/eval_seeds/<variant>_s<seed>/.
+  # finetune finds its start under its own out_dir (<out_dir>/<variant>/pretrain), so each seed pretrains
+  # too, with the same seed: the seed covers the policy's whole training (the encoders stay one run).
+  pretrain-policy-seeds:
+    matrix:
+      variant: ${study.seed_variants}
+      seed: ${study.seeds}
+    cmd: dill pretrain-policy --variant ${item.variant} --set pretrain_policy.seed=${item.seed}
+      --set pretrain_policy.out_dir=data/policy_seeds/s${item.seed}
+      --set pretrain_policy.reports_dir=reports/policy_seeds/s${item.seed}
+    deps:
+      - data/source.h5
+      - data/source_views.h5
+      - data/textures.npz
+      - data/encoder/encoder.pt
+      - data/encoder_entangled/encoder.pt
+      - dill_cli/__init__.py
+      - dill_cli/atomic.py
+      - dill_cli/cli.py
+      - dill_cli/config.py
+      - dill_cli/digest.py
+      - dill_cli/errors.py
+      - dill_cli/interface.py
+      - dill_cli/losses.py
+      - dill_cli/names.py
+      - dill_cli/data/__init__.py
+      - dill_cli/data/pairs.py
+      - dill_cli/data/policy_data.py
+      - dill_cli/data/store.py
+      - dill_cli/models
+      - dill_cli/sim/__init__.py
+      - dill_cli/sim/base.py
+      - dill_cli/sim/recording.py
+      - dill_cli/train
+      - dill_cli/transforms
+    params:
+      - policy
+      - pretrain_policy
+    outs:
+      - data/policy_seeds/s${item.seed}/${item.variant}/pretrain/policy.pt
+    metrics:
+      - reports/policy_seeds/s${item.seed}/${item.variant}/pretrain.json:
+          cache: false
+    plots:
+      - reports/policy_seeds/s${item.seed}/${item.variant}/pretrain_loss.png:
+          cache: false
+  finetune-confounded-seeds:
+    matrix:
+      variant: ${study.seed_variants}
+      seed: ${study.seeds}
+    cmd: dill finetune --variant ${item.variant} --split confounded --set finetune.seed=${item.seed}
+      --set finetune.out_dir=data/policy_seeds/s${item.seed}
+      --set finetune.reports_dir=reports/policy_seeds/s${item.seed}
+    deps:
+      - data/confounded.h5
+      - data/policy_seeds/s${item.seed}/${item.variant}/pretrain/policy.pt
+      - data/encoder/encoder.pt
+      - data/encoder_entangled/encoder.pt
+      - dill_cli/__init__.py
+      - dill_cli/atomic.py
+      - dill_cli/cli.py
+      - dill_cli/config.py
+      - dill_cli/digest.py
+      - dill_cli/errors.py
+      - dill_cli/interface.py
+      - dill_cli/losses.py
+      - dill_cli/names.py
+      - dill_cli/data/__init__.py
+      - dill_cli/data/pairs.py
+      - dill_cli/data/policy_data.py
+      - dill_cli/data/store.py
+      - dill_cli/models
+      - dill_cli/sim/__init__.py
+      - dill_cli/sim/base.py
+      - dill_cli/sim/recording.py
+      - dill_cli/train
+      - dill_cli/transforms
+    params:
+      - policy
+      - finetune
+    outs:
+      - data/policy_seeds/s${item.seed}/${item.variant}/confounded/policy.pt
+    metrics:
+      - reports/policy_seeds/s${item.seed}/${item.variant}/confounded.json:
+          cache: false
+    plots:
+      - reports/policy_seeds/s${item.seed}/${item.variant}/confounded_loss.png:
+          cache: false
+  evaluate-shortcut-seeds:
+    matrix:
+      variant: ${study.seed_variants}
+      seed: ${study.seeds}
+    cmd: dill evaluate --protocol shortcut --policy data/policy_seeds/s${item.seed}/${item.variant}/confounded/policy.pt
+      --run ${item.variant}_s${item.seed} --set evaluate.reports_dir=reports/eval_seeds
+    deps:
+      - data/policy_seeds/s${item.seed}/${item.variant}/confounded/policy.pt
+      - dill_cli/__init__.py
+      - dill_cli/atomic.py
+      - dill_cli/cli.py
+      - dill_cli/config.py
+      - dill_cli/digest.py
+      - dill_cli/errors.py
+      - dill_cli/interface.py
+      - dill_cli/losses.py
+      - dill_cli/names.py
+      - dill_cli/parallel.py
+      - dill_cli/data/__init__.py
+      - dill_cli/data/pairs.py
+      - dill_cli/data/policy_data.py
+      - dill_cli/data/store.py
+      - dill_cli/eval
+      - dill_cli/models
+      - dill_cli/remote
+      - dill_cli/sim
+      - dill_cli/train
+      - dill_cli/transforms
+    params:
+      - evaluate.seed
+      - evaluate.suite
+      - evaluate.max_steps
+      - evaluate.shortcut
+    metrics:
+      - reports/eval_seeds/${item.variant}_s${item.seed}/shortcut.json:
+          cache: false
+  report:                 # reports/results.md, results.json and figures: every table beside the paper's numbers
     cmd: dill report
     deps:                 # the other stages' metrics, by directory (whatever variants the study runs)
       - reports/collect
@@ -453,6 +579,8 @@ stages:
       - reports/probe
       - reports/policy
       - reports/eval
+      - reports/policy_seeds
+      - reports/eval_seeds
       - docs/study_log.md
       - dill_cli/__init__.py
       - dill_cli/atomic.py
@@ -470,6 +598,8 @@ stages:
       - study
     outs:
       - reports/results.md:
+          cache: false
+      - reports/results.json:
           cache: false
       - reports/figures/shortcut.png:
           cache: false

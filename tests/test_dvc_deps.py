@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import ast
 import functools
+import itertools
 import re
 import shlex
 from pathlib import Path
@@ -190,19 +191,29 @@ def _interpolate(value, variables: dict):
     return value
 
 
+def _items(items, params: dict) -> list:
+    """A ``foreach`` list or a ``matrix`` axis: given inline, or ``${study.variants}`` (a list in params.yaml)."""
+    if isinstance(items, str):
+        return _lookup(params, re.fullmatch(r"\$\{\s*([\w.]+)\s*\}", items).group(1))
+    return items
+
+
 def dvc_stages(root: Path = REPO) -> dict[str, dict]:
-    """The stages of dvc.yaml with ``foreach`` expanded: ``name@item`` -> ``{"cmd", "deps"}``."""
+    """The stages of dvc.yaml with ``foreach`` and ``matrix`` expanded: ``name@item`` (``name@a-b`` for a
+    matrix, DVC's naming for scalar axes) -> ``{"cmd", "deps"}``."""
     doc = yaml.safe_load((root / "dvc.yaml").read_text())
     params = _params(root)
     stages = {}
     for name, spec in doc["stages"].items():
         if "foreach" in spec:
-            items = spec["foreach"]
-            if isinstance(items, str):  # ${study.variants}: a list in params.yaml
-                items = _lookup(params, re.fullmatch(r"\$\{\s*([\w.]+)\s*\}", items).group(1))
-            for item in items:
+            for item in _items(spec["foreach"], params):
                 body = _interpolate(spec["do"], {**params, "item": item})
                 stages[f"{name}@{item}"] = body
+        elif "matrix" in spec:
+            axes = {key: _items(values, params) for key, values in spec["matrix"].items()}
+            body = {k: v for k, v in spec.items() if k != "matrix"}
+            for combo in itertools.product(*axes.values()):
+                stages[f"{name}@{'-'.join(map(str, combo))}"] = _interpolate(body, {**params, "item": dict(zip(axes, combo))})
         else:
             stages[name] = _interpolate(spec, params)
     return {n: {"cmd": s["cmd"], "deps": [d if isinstance(d, str) else next(iter(d)) for d in s.get("deps", [])]}
