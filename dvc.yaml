@@ -482,14 +482,18 @@ stages:
       - data/encoder_entangled/encoder.pt
       - dill_cli/__init__.py
       - dill_cli/atomic.py
+      - dill_cli/checkpoints.py
       - dill_cli/cli.py
       - dill_cli/config.py
+      - dill_cli/devices.py
       - dill_cli/digest.py
       - dill_cli/errors.py
+      - dill_cli/inference.py
       - dill_cli/interface.py
       - dill_cli/losses.py
       - dill_cli/names.py
       - dill_cli/data/__init__.py
+      - dill_cli/data/action_stats.py
       - dill_cli/data/pairs.py
       - dill_cli/data/policy_data.py
       - dill_cli/data/store.py
@@ -524,14 +528,18 @@ stages:
       - data/encoder_entangled/encoder.pt
       - dill_cli/__init__.py
       - dill_cli/atomic.py
+      - dill_cli/checkpoints.py
       - dill_cli/cli.py
       - dill_cli/config.py
+      - dill_cli/devices.py
       - dill_cli/digest.py
       - dill_cli/errors.py
+      - dill_cli/inference.py
       - dill_cli/interface.py
       - dill_cli/losses.py
       - dill_cli/names.py
       - dill_cli/data/__init__.py
+      - dill_cli/data/action_stats.py
       - dill_cli/data/pairs.py
       - dill_cli/data/policy_data.py
       - dill_cli/data/store.py
@@ -562,23 +570,22 @@ stages:
       - data/policy_seeds/s${item.seed}/${item.variant}/confounded/policy.pt
       - dill_cli/__init__.py
       - dill_cli/atomic.py
+      - dill_cli/checkpoints.py
       - dill_cli/cli.py
       - dill_cli/config.py
-      - dill_cli/digest.py
+      - dill_cli/devices.py
       - dill_cli/errors.py
+      - dill_cli/inference.py
       - dill_cli/interface.py
       - dill_cli/losses.py
       - dill_cli/names.py
       - dill_cli/parallel.py
       - dill_cli/data/__init__.py
-      - dill_cli/data/pairs.py
-      - dill_cli/data/policy_data.py
-      - dill_cli/data/store.py
+      - dill_cli/data/action_stats.py
       - dill_cli/eval
       - dill_cli/models
       - dill_cli/remote
       - dill_cli/sim
-      - dill_cli/train
       - dill_cli/transforms
     params:
       - evaluate.seed
