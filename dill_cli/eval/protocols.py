@@ -10,7 +10,8 @@ protocol, ``e``), shared by every condition of the protocol, so the conditions a
 under the counterfactual view; or with and without a perturbation) and differences between
 conditions are not layout noise. The per-episode draws of a condition (an in-distribution
 azimuth, a perturbation) come from :func:`condition_rng` of (seed, protocol, condition,
-``e``). Tasks cycle over the ten suite tasks: episode ``e`` commands task ``e % 10``.
+``e``). Tasks cycle over the ten suite tasks: episode ``e`` commands task ``e % 10`` (the
+shortcut diagnostic cycles over ``evaluate.shortcut.tasks`` instead when it names a subset).
 
 **Shortcut diagnostic** (paper Sec. 4.1, App. B.1). Conditions ``in_dist`` (Task-L at an
 azimuth drawn from the left training range, Task-R from the right one), ``center_ood``
