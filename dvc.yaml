@@ -216,7 +216,6 @@ stages:
         - dill_cli/data/__init__.py
         - dill_cli/data/action_stats.py
         - dill_cli/data/pairs.py
-        - dill_cli/data/policy_data.py
         - dill_cli/data/store.py
         - dill_cli/models
         - dill_cli/sim/__init__.py
@@ -259,7 +258,6 @@ stages:
         - dill_cli/data/__init__.py
         - dill_cli/data/action_stats.py
         - dill_cli/data/pairs.py
-        - dill_cli/data/policy_data.py
         - dill_cli/data/store.py
         - dill_cli/models
         - dill_cli/sim/__init__.py
@@ -302,7 +300,6 @@ stages:
         - dill_cli/data/__init__.py
         - dill_cli/data/action_stats.py
         - dill_cli/data/pairs.py
-        - dill_cli/data/policy_data.py
         - dill_cli/data/store.py
         - dill_cli/models
         - dill_cli/sim/__init__.py
@@ -345,7 +342,6 @@ stages:
         - dill_cli/data/__init__.py
         - dill_cli/data/action_stats.py
         - dill_cli/data/pairs.py
-        - dill_cli/data/policy_data.py
         - dill_cli/data/store.py
         - dill_cli/models
         - dill_cli/sim/__init__.py
@@ -495,7 +491,6 @@ stages:
       - dill_cli/data/__init__.py
       - dill_cli/data/action_stats.py
       - dill_cli/data/pairs.py
-      - dill_cli/data/policy_data.py
       - dill_cli/data/store.py
       - dill_cli/models
       - dill_cli/sim/__init__.py
@@ -541,7 +536,6 @@ stages:
       - dill_cli/data/__init__.py
       - dill_cli/data/action_stats.py
       - dill_cli/data/pairs.py
-      - dill_cli/data/policy_data.py
       - dill_cli/data/store.py
       - dill_cli/models
       - dill_cli/sim/__init__.py

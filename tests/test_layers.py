@@ -19,6 +19,6 @@ def test_inference_side_loads_no_training_code() -> None:
     trainers or the training-data pipeline (nor make their stages depend on that code)."""
     reached = _closure("dill_cli.inference")
     assert "dill_cli/data/action_stats.py" in reached
-    heavy = sorted(f for f in reached if f.startswith(("dill_cli/train/", "dill_cli/data/policy_data.py",
-                                                       "dill_cli/eval/", "dill_cli/probe/", "dill_cli/sim/")))
+    heavy = sorted(f for f in reached if f.startswith(("dill_cli/train/", "dill_cli/eval/", "dill_cli/probe/",
+                                                       "dill_cli/sim/")))
     assert not heavy, f"dill_cli.inference reaches {heavy}"

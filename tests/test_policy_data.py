@@ -11,9 +11,9 @@ import torch
 from dill_cli.checkpoints import save_checkpoint
 from dill_cli.data.action_stats import GRIPPER_DIM, ActionStats
 from dill_cli.data.pairs import FrameBank
-from dill_cli.data.policy_data import (Augment, PolicySamples, cache_targets,
-                                       default_cache_path, key_cache_path, load_or_compute_targets, make_batch,
-                                       sample_batch_indices, target_fingerprint)
+from dill_cli.train.policy_data import (Augment, PolicySamples, cache_targets,
+                                        default_cache_path, key_cache_path, load_or_compute_targets, make_batch,
+                                        sample_batch_indices, target_fingerprint)
 from dill_cli.data.store import EpisodeStore, EpisodeWriter
 from dill_cli.models.encoders import EncoderConfig, build_encoder
 from dill_cli.models.tokenizer import Tokenizer
@@ -208,7 +208,7 @@ def test_augmentation_is_deterministic_and_changes_images(data):
 def test_augmented_targets_share_the_frames_domain_condition(data):
     """Cached targets of version k are the encoder on the k-th condition of the future chunk,
     the same condition make_batch applies to the current frame."""
-    from dill_cli.data.policy_data import _chunk
+    from dill_cli.train.policy_data import _chunk
     from dill_cli.transforms import TexturePool, apply
 
     _, store, enc = data
@@ -239,7 +239,7 @@ def test_augmented_targets_share_the_frames_domain_condition(data):
 
 
 def test_random_shift_is_a_seeded_translation(data):
-    from dill_cli.data.policy_data import random_shift
+    from dill_cli.train.policy_data import random_shift
 
     _, store, _ = data
     s = PolicySamples.build(store, K_A, T_V)
@@ -261,7 +261,7 @@ def test_random_shift_is_a_seeded_translation(data):
 
 
 def test_grounding_target_is_the_instructed_objects_centroid(data):
-    from dill_cli.data.policy_data import instructed_object, object_centroid
+    from dill_cli.train.policy_data import instructed_object, object_centroid
 
     labels = {0: "background", 2: "table", 4: "red_cube", 5: "green_cube"}
     assert instructed_object("pick up the red cube", labels) == 4
@@ -291,7 +291,7 @@ def test_grounding_target_is_the_instructed_objects_centroid(data):
             e, c, t = s.sample(int(i))
             seg = store.frames(e, c, t, t + 1)[1][0]
             if shift:
-                from dill_cli.data.policy_data import random_shift
+                from dill_cli.train.policy_data import random_shift
                 seg = random_shift(seg, shift, np.random.default_rng([1, 3, int(i), 1]))
             for b, slot, lab in ((one, 0, label), (every, 0, objects[0]), (every, 1, objects[1])):
                 want, ok = object_centroid(seg, lab)

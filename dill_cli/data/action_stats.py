@@ -20,7 +20,7 @@ from dill_cli.errors import DataError
 from dill_cli.interface import ACTION_DIM
 
 if TYPE_CHECKING:
-    from dill_cli.data.policy_data import PolicySamples
+    from dill_cli.train.policy_data import PolicySamples
 
 __all__ = ["GRIPPER_DIM", "ActionStats"]
 

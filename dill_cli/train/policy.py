@@ -5,7 +5,7 @@
 
 with the terms each variant keeps (:mod:`dill_cli.train.variants`). The frozen encoders
 run once per dataset, before the first step: their latents are cached next to the
-checkpoints (:func:`~dill_cli.data.policy_data.load_or_compute_targets`), so a DILL step
+checkpoints (:func:`~dill_cli.train.policy_data.load_or_compute_targets`), so a DILL step
 costs a behaviour-cloning step plus two small loss terms.
 
 Pretraining reads the multi-view source collection (every recorded camera is a sample;
@@ -39,7 +39,7 @@ import torch
 from dill_cli.checkpoints import load_checkpoint, save_checkpoint
 from dill_cli.config import PolicyModelConfig, TrainPolicyConfig, to_dict
 from dill_cli.data.action_stats import ActionStats
-from dill_cli.data.policy_data import Augment, PolicySamples, load_or_compute_targets, make_batch, \
+from dill_cli.train.policy_data import Augment, PolicySamples, load_or_compute_targets, make_batch, \
     sample_batch_indices
 from dill_cli.errors import ConfigError, DataError
 from dill_cli.models.policy import DillPolicy, LossWeights, PolicyConfig, build_policy, policy_loss

@@ -43,14 +43,14 @@ from dill_cli.atomic import atomic_output
 from dill_cli.data.action_stats import GRIPPER_DIM, ActionStats
 from dill_cli.data.pairs import FrameBank, batch_indices
 from dill_cli.data.store import EpisodeStore
-from dill_cli.digest import file_sha256  # re-exported (__all__): it lived here before dill_cli.digest
+from dill_cli.digest import file_sha256
 from dill_cli.errors import DataError
 from dill_cli.interface import ACTION_DIM
 
 __all__ = [
     "PolicySamples", "Augment", "PolicyBatch", "FrameSource",
     "cache_targets", "target_fingerprint", "save_targets", "load_targets", "load_or_compute_targets",
-    "default_cache_path", "key_cache_path", "file_sha256", "make_batch", "sample_batch_indices", "TARGETS_VERSION", "TARGET_KEYS",
+    "default_cache_path", "key_cache_path", "make_batch", "sample_batch_indices", "TARGETS_VERSION", "TARGET_KEYS",
 ]
 
 #: bump when the meaning of cached targets changes (invalidates every cache)
