@@ -45,9 +45,6 @@ stages:
       - dill_cli/names.py
       - dill_cli/parallel.py
       - dill_cli/data/__init__.py
-      - dill_cli/data/augment.py
-      - dill_cli/data/pairs.py
-      - dill_cli/data/preview.py
       - dill_cli/data/store.py
       - dill_cli/sim
       - dill_cli/transforms
@@ -84,7 +81,6 @@ stages:
       - dill_cli/losses.py
       - dill_cli/names.py
       - dill_cli/data/__init__.py
-      - dill_cli/data/pairs.py
       - dill_cli/data/store.py
       - dill_cli/models
       - dill_cli/sim/__init__.py
@@ -95,7 +91,17 @@ stages:
       - dill_cli/train/encoder.py
       - dill_cli/train/loop.py
       - dill_cli/train/plots.py
-      - dill_cli/transforms
+      - dill_cli/transforms/__init__.py
+      - dill_cli/transforms/_common.py
+      - dill_cli/transforms/appearance.py
+      - dill_cli/transforms/camera.py
+      - dill_cli/transforms/chunk.py
+      - dill_cli/transforms/degradation.py
+      - dill_cli/transforms/eta.py
+      - dill_cli/transforms/pairs.py
+      - dill_cli/transforms/registry.py
+      - dill_cli/transforms/textures.py
+      - dill_cli/transforms/viewpoint.py
     params:
       - pretrain_encoder
     outs:
@@ -125,7 +131,6 @@ stages:
         - dill_cli/losses.py
         - dill_cli/names.py
         - dill_cli/data/__init__.py
-        - dill_cli/data/pairs.py
         - dill_cli/data/store.py
         - dill_cli/models
         - dill_cli/probe/__init__.py
@@ -138,7 +143,17 @@ stages:
         - dill_cli/train/encoder.py
         - dill_cli/train/loop.py
         - dill_cli/train/plots.py
-        - dill_cli/transforms
+        - dill_cli/transforms/__init__.py
+        - dill_cli/transforms/_common.py
+        - dill_cli/transforms/appearance.py
+        - dill_cli/transforms/camera.py
+        - dill_cli/transforms/chunk.py
+        - dill_cli/transforms/degradation.py
+        - dill_cli/transforms/eta.py
+        - dill_cli/transforms/pairs.py
+        - dill_cli/transforms/registry.py
+        - dill_cli/transforms/textures.py
+        - dill_cli/transforms/viewpoint.py
       params:
         - probe.seed
         - probe.data_dir
@@ -168,7 +183,6 @@ stages:
       - dill_cli/losses.py
       - dill_cli/names.py
       - dill_cli/data/__init__.py
-      - dill_cli/data/pairs.py
       - dill_cli/data/store.py
       - dill_cli/models
       - dill_cli/sim/__init__.py
@@ -179,7 +193,17 @@ stages:
       - dill_cli/train/encoder.py
       - dill_cli/train/loop.py
       - dill_cli/train/plots.py
-      - dill_cli/transforms
+      - dill_cli/transforms/__init__.py
+      - dill_cli/transforms/_common.py
+      - dill_cli/transforms/appearance.py
+      - dill_cli/transforms/camera.py
+      - dill_cli/transforms/chunk.py
+      - dill_cli/transforms/degradation.py
+      - dill_cli/transforms/eta.py
+      - dill_cli/transforms/pairs.py
+      - dill_cli/transforms/registry.py
+      - dill_cli/transforms/textures.py
+      - dill_cli/transforms/viewpoint.py
     params:
       - pretrain_encoder
     outs:
@@ -215,14 +239,23 @@ stages:
         - dill_cli/names.py
         - dill_cli/data/__init__.py
         - dill_cli/data/action_stats.py
-        - dill_cli/data/pairs.py
         - dill_cli/data/store.py
         - dill_cli/models
         - dill_cli/sim/__init__.py
         - dill_cli/sim/base.py
         - dill_cli/sim/recording.py
         - dill_cli/train
-        - dill_cli/transforms
+        - dill_cli/transforms/__init__.py
+        - dill_cli/transforms/_common.py
+        - dill_cli/transforms/appearance.py
+        - dill_cli/transforms/camera.py
+        - dill_cli/transforms/chunk.py
+        - dill_cli/transforms/degradation.py
+        - dill_cli/transforms/eta.py
+        - dill_cli/transforms/pairs.py
+        - dill_cli/transforms/registry.py
+        - dill_cli/transforms/textures.py
+        - dill_cli/transforms/viewpoint.py
       params:
         - policy
         - pretrain_policy
@@ -257,14 +290,23 @@ stages:
         - dill_cli/names.py
         - dill_cli/data/__init__.py
         - dill_cli/data/action_stats.py
-        - dill_cli/data/pairs.py
         - dill_cli/data/store.py
         - dill_cli/models
         - dill_cli/sim/__init__.py
         - dill_cli/sim/base.py
         - dill_cli/sim/recording.py
         - dill_cli/train
-        - dill_cli/transforms
+        - dill_cli/transforms/__init__.py
+        - dill_cli/transforms/_common.py
+        - dill_cli/transforms/appearance.py
+        - dill_cli/transforms/camera.py
+        - dill_cli/transforms/chunk.py
+        - dill_cli/transforms/degradation.py
+        - dill_cli/transforms/eta.py
+        - dill_cli/transforms/pairs.py
+        - dill_cli/transforms/registry.py
+        - dill_cli/transforms/textures.py
+        - dill_cli/transforms/viewpoint.py
       params:
         - policy
         - finetune
@@ -299,14 +341,23 @@ stages:
         - dill_cli/names.py
         - dill_cli/data/__init__.py
         - dill_cli/data/action_stats.py
-        - dill_cli/data/pairs.py
         - dill_cli/data/store.py
         - dill_cli/models
         - dill_cli/sim/__init__.py
         - dill_cli/sim/base.py
         - dill_cli/sim/recording.py
         - dill_cli/train
-        - dill_cli/transforms
+        - dill_cli/transforms/__init__.py
+        - dill_cli/transforms/_common.py
+        - dill_cli/transforms/appearance.py
+        - dill_cli/transforms/camera.py
+        - dill_cli/transforms/chunk.py
+        - dill_cli/transforms/degradation.py
+        - dill_cli/transforms/eta.py
+        - dill_cli/transforms/pairs.py
+        - dill_cli/transforms/registry.py
+        - dill_cli/transforms/textures.py
+        - dill_cli/transforms/viewpoint.py
       params:
         - policy
         - finetune
@@ -341,14 +392,23 @@ stages:
         - dill_cli/names.py
         - dill_cli/data/__init__.py
         - dill_cli/data/action_stats.py
-        - dill_cli/data/pairs.py
         - dill_cli/data/store.py
         - dill_cli/models
         - dill_cli/sim/__init__.py
         - dill_cli/sim/base.py
         - dill_cli/sim/recording.py
         - dill_cli/train
-        - dill_cli/transforms
+        - dill_cli/transforms/__init__.py
+        - dill_cli/transforms/_common.py
+        - dill_cli/transforms/appearance.py
+        - dill_cli/transforms/camera.py
+        - dill_cli/transforms/chunk.py
+        - dill_cli/transforms/degradation.py
+        - dill_cli/transforms/eta.py
+        - dill_cli/transforms/pairs.py
+        - dill_cli/transforms/registry.py
+        - dill_cli/transforms/textures.py
+        - dill_cli/transforms/viewpoint.py
       params:
         - policy
         - finetune
@@ -384,7 +444,16 @@ stages:
         - dill_cli/models
         - dill_cli/remote
         - dill_cli/sim
-        - dill_cli/transforms
+        - dill_cli/transforms/__init__.py
+        - dill_cli/transforms/_common.py
+        - dill_cli/transforms/appearance.py
+        - dill_cli/transforms/camera.py
+        - dill_cli/transforms/chunk.py
+        - dill_cli/transforms/degradation.py
+        - dill_cli/transforms/eta.py
+        - dill_cli/transforms/registry.py
+        - dill_cli/transforms/textures.py
+        - dill_cli/transforms/viewpoint.py
       params:
         - evaluate.seed
         - evaluate.suite
@@ -417,7 +486,16 @@ stages:
         - dill_cli/models
         - dill_cli/remote
         - dill_cli/sim
-        - dill_cli/transforms
+        - dill_cli/transforms/__init__.py
+        - dill_cli/transforms/_common.py
+        - dill_cli/transforms/appearance.py
+        - dill_cli/transforms/camera.py
+        - dill_cli/transforms/chunk.py
+        - dill_cli/transforms/degradation.py
+        - dill_cli/transforms/eta.py
+        - dill_cli/transforms/registry.py
+        - dill_cli/transforms/textures.py
+        - dill_cli/transforms/viewpoint.py
       params:
         - evaluate.seed
         - evaluate.suite
@@ -450,7 +528,16 @@ stages:
         - dill_cli/models
         - dill_cli/remote
         - dill_cli/sim
-        - dill_cli/transforms
+        - dill_cli/transforms/__init__.py
+        - dill_cli/transforms/_common.py
+        - dill_cli/transforms/appearance.py
+        - dill_cli/transforms/camera.py
+        - dill_cli/transforms/chunk.py
+        - dill_cli/transforms/degradation.py
+        - dill_cli/transforms/eta.py
+        - dill_cli/transforms/registry.py
+        - dill_cli/transforms/textures.py
+        - dill_cli/transforms/viewpoint.py
       params:
         - evaluate.seed
         - evaluate.max_steps
@@ -490,14 +577,23 @@ stages:
       - dill_cli/names.py
       - dill_cli/data/__init__.py
       - dill_cli/data/action_stats.py
-      - dill_cli/data/pairs.py
       - dill_cli/data/store.py
       - dill_cli/models
       - dill_cli/sim/__init__.py
       - dill_cli/sim/base.py
       - dill_cli/sim/recording.py
       - dill_cli/train
-      - dill_cli/transforms
+      - dill_cli/transforms/__init__.py
+      - dill_cli/transforms/_common.py
+      - dill_cli/transforms/appearance.py
+      - dill_cli/transforms/camera.py
+      - dill_cli/transforms/chunk.py
+      - dill_cli/transforms/degradation.py
+      - dill_cli/transforms/eta.py
+      - dill_cli/transforms/pairs.py
+      - dill_cli/transforms/registry.py
+      - dill_cli/transforms/textures.py
+      - dill_cli/transforms/viewpoint.py
     params:
       - policy
       - pretrain_policy
@@ -535,14 +631,23 @@ stages:
       - dill_cli/names.py
       - dill_cli/data/__init__.py
       - dill_cli/data/action_stats.py
-      - dill_cli/data/pairs.py
       - dill_cli/data/store.py
       - dill_cli/models
       - dill_cli/sim/__init__.py
       - dill_cli/sim/base.py
       - dill_cli/sim/recording.py
       - dill_cli/train
-      - dill_cli/transforms
+      - dill_cli/transforms/__init__.py
+      - dill_cli/transforms/_common.py
+      - dill_cli/transforms/appearance.py
+      - dill_cli/transforms/camera.py
+      - dill_cli/transforms/chunk.py
+      - dill_cli/transforms/degradation.py
+      - dill_cli/transforms/eta.py
+      - dill_cli/transforms/pairs.py
+      - dill_cli/transforms/registry.py
+      - dill_cli/transforms/textures.py
+      - dill_cli/transforms/viewpoint.py
     params:
       - policy
       - finetune
@@ -580,7 +685,16 @@ stages:
       - dill_cli/models
       - dill_cli/remote
       - dill_cli/sim
-      - dill_cli/transforms
+      - dill_cli/transforms/__init__.py
+      - dill_cli/transforms/_common.py
+      - dill_cli/transforms/appearance.py
+      - dill_cli/transforms/camera.py
+      - dill_cli/transforms/chunk.py
+      - dill_cli/transforms/degradation.py
+      - dill_cli/transforms/eta.py
+      - dill_cli/transforms/registry.py
+      - dill_cli/transforms/textures.py
+      - dill_cli/transforms/viewpoint.py
     params:
       - evaluate.seed
       - evaluate.suite
@@ -648,15 +762,28 @@ stages:
         - dill_cli/names.py
         - dill_cli/data/__init__.py
         - dill_cli/data/action_stats.py
-        - dill_cli/data/pairs.py
         - dill_cli/data/store.py
         - dill_cli/eval/__init__.py
         - dill_cli/eval/perturbations.py
         - dill_cli/models
         - dill_cli/probe
         - dill_cli/sim
-        - dill_cli/train
-        - dill_cli/transforms
+        - dill_cli/train/__init__.py
+        - dill_cli/train/distributed.py
+        - dill_cli/train/encoder.py
+        - dill_cli/train/loop.py
+        - dill_cli/train/plots.py
+        - dill_cli/transforms/__init__.py
+        - dill_cli/transforms/_common.py
+        - dill_cli/transforms/appearance.py
+        - dill_cli/transforms/camera.py
+        - dill_cli/transforms/chunk.py
+        - dill_cli/transforms/degradation.py
+        - dill_cli/transforms/eta.py
+        - dill_cli/transforms/pairs.py
+        - dill_cli/transforms/registry.py
+        - dill_cli/transforms/textures.py
+        - dill_cli/transforms/viewpoint.py
       params:
         - probe.seed
         - probe.final

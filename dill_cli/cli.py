@@ -137,7 +137,7 @@ def collect(
 def augment(params: Path = ParamsOpt, overrides: Optional[List[str]] = SetOpt) -> None:
     """Build the texture pool, re-render extra source views, mine positive pairs, write a preview."""
     from dill_cli.config import load_section
-    from dill_cli.data.augment import run_augment
+    from dill_cli.transforms.augment import run_augment
 
     cfg = load_section("augment", params, overrides)
     t0 = time.perf_counter()

@@ -12,7 +12,7 @@ scene appearance included; nothing asks it to drop them.
 
 The steps run in the shared loop (:func:`dill_cli.train.loop.train`: optimiser, resume,
 checkpoints, DDP, timing); this module supplies the batch and the losses. Every step is a
-pure function of (params, step): batches come from :func:`~dill_cli.data.pairs.batch_indices`
+pure function of (params, step): batches come from :func:`~dill_cli.transforms.pairs.batch_indices`
 and SIGReg's directions from the step's generator
 (:func:`~dill_cli.train.loop.step_generator`), so a run resumed from its last checkpoint
 continues exactly as the uninterrupted run would have.
@@ -108,7 +108,7 @@ def tdd_loss(model: TaskDomainEncoder, task: torch.Tensor, domain: torch.Tensor,
 
 def _open_data(cfg: PretrainEncoderConfig):
     """Manifest, frame bank and texture pool of ``dill augment``'s outputs."""
-    from dill_cli.data.pairs import FrameBank, Manifest, PairDataset
+    from dill_cli.transforms.pairs import FrameBank, Manifest, PairDataset
     from dill_cli.data.store import EpisodeStore
     from dill_cli.transforms.textures import TexturePool
 
@@ -172,7 +172,7 @@ def _batch(ds, step: int, cfg: PretrainEncoderConfig, objective: str = "tdd",
            shard: Callable[[np.ndarray], np.ndarray] | None = None) -> dict:
     """The pairs of training step ``step``; with ``shard`` (DDP), only this rank's slice of
     the global batch is materialised."""
-    from dill_cli.data.pairs import batch_indices, stack_pairs
+    from dill_cli.transforms.pairs import batch_indices, stack_pairs
 
     shard = shard or (lambda idx: idx)
     # the entangled encoder sees as many clips per step as L_TDD's task pairs do

@@ -41,11 +41,11 @@ from torch import Tensor
 
 from dill_cli.atomic import atomic_output
 from dill_cli.data.action_stats import GRIPPER_DIM, ActionStats
-from dill_cli.data.pairs import FrameBank, batch_indices
 from dill_cli.data.store import EpisodeStore
 from dill_cli.digest import file_sha256
 from dill_cli.errors import DataError
 from dill_cli.interface import ACTION_DIM
+from dill_cli.transforms.pairs import FrameBank, batch_indices
 
 __all__ = [
     "PolicySamples", "Augment", "PolicyBatch", "FrameSource",
@@ -249,7 +249,7 @@ class PolicySamples:
 
 def sample_batch_indices(samples: PolicySamples, batch_size: int, step: int, seed: int) -> np.ndarray:
     """Sample rows of training step ``step``: a seeded permutation per epoch
-    (:func:`dill_cli.data.pairs.batch_indices`), so a resumed run draws the same batches."""
+    (:func:`dill_cli.transforms.pairs.batch_indices`), so a resumed run draws the same batches."""
     return batch_indices(len(samples), batch_size, step, seed)
 
 

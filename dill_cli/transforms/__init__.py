@@ -4,6 +4,10 @@ A domain condition ``eta`` (:class:`DomainCondition`) lists one or several trans
 their sampled parameters and seeds; :func:`apply` renders a :class:`Chunk` under it, purely and
 identically on every frame. Four families: viewpoint, environment appearance, camera
 heterogeneity and visual degradation (see :data:`FAMILIES`).
+
+Their users in this package (not imported here): the ``dill augment`` stage
+(:mod:`~dill_cli.transforms.augment`), the positive pairs it mines and materialises
+(:mod:`~dill_cli.transforms.pairs`) and its preview (:mod:`~dill_cli.transforms.preview`).
 """
 
 from dill_cli.transforms.chunk import Chunk

@@ -118,7 +118,7 @@ def render_views(cfg: AugmentConfig, source_path: Path, out_path: Path, progress
 def run_augment(cfg: AugmentConfig, progress=None, reports_dir: str | Path = "reports/augment") -> dict:
     """Build every augment output; returns the summary (also written as JSON)."""
     from dill_cli.atomic import write_text_atomic
-    from dill_cli.data.pairs import FrameBank, Manifest, PairDataset, mine_pairs, split_holdout
+    from dill_cli.transforms.pairs import FrameBank, Manifest, PairDataset, mine_pairs, split_holdout
     from dill_cli.transforms import TRANSFORM_TYPES
     from dill_cli.transforms.textures import TexturePool
 
@@ -162,7 +162,7 @@ def run_augment(cfg: AugmentConfig, progress=None, reports_dir: str | Path = "re
                 views.close()
     summary["pairs_seconds"] = round(time.perf_counter() - t0, 2)
 
-    from dill_cli.data.preview import write_preview
+    from dill_cli.transforms.preview import write_preview
 
     preview_manifest = Manifest.load(data / "pairs.npz")
     write_preview(Path(reports_dir) / "preview.png", bank, preview_manifest, pool, cfg.seed)
