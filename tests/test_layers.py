@@ -22,3 +22,14 @@ def test_inference_side_loads_no_training_code() -> None:
     heavy = sorted(f for f in reached if f.startswith(("dill_cli/train/", "dill_cli/eval/", "dill_cli/probe/",
                                                        "dill_cli/sim/")))
     assert not heavy, f"dill_cli.inference reaches {heavy}"
+
+
+def test_no_import_circles_and_no_upward_imports() -> None:
+    """DESIGN.md's one-way layering (scripts/import_graph.py): no import circles, and no module imports
+    a layer above its own, not even inside a function."""
+    sys.path.insert(0, str(REPO / "scripts"))
+    from import_graph import back_edges, circles, graph
+
+    g = graph(REPO)
+    assert not circles(g), f"import circles in dill_cli: {circles(g)}"
+    assert not back_edges(g), f"imports up the layering: {back_edges(g)}"

@@ -11,10 +11,10 @@ Outputs under ``<evaluate.reports_dir>/<run>/``:
 Episodes run in ``evaluate.workers`` processes (:func:`dill_cli.parallel.ordered_map`); results
 come back in plan order, so the files do not depend on scheduling.
 
-Episodes of ``ws://`` and ``py:`` policies that fail (:mod:`dill_cli.eval.external`) carry an
-``error`` in their row, are left out of the rates and are listed under ``failed_episodes`` in
-the metrics; ``--resume`` re-runs them and any episode an interrupted run did not finish
-(:mod:`dill_cli.eval.resume`).
+Episodes of ``ws://`` and ``py:`` policies that fail (:func:`dill_cli.eval.rollout.run_episode_recorded`)
+carry an ``error`` in their row, are left out of the rates and are listed under
+``failed_episodes`` in the metrics; ``--resume`` re-runs them and any episode an interrupted
+run did not finish (:mod:`dill_cli.eval.resume`).
 """
 
 from __future__ import annotations
@@ -34,9 +34,8 @@ from dill_cli.eval.metrics import (colour_view_metrics, condition_metrics, robus
                                    task_name)
 from dill_cli.eval.policies import resolve_policy
 from dill_cli.eval.protocols import EpisodePlan, check_protocol, plan_episodes
-from dill_cli.eval.external import run_episode_recorded
 from dill_cli.eval.resume import Journal, failures, partial_path, resumable
-from dill_cli.eval.rollout import EpisodeJob, EpisodeResult, close_worker
+from dill_cli.eval.rollout import EpisodeJob, EpisodeResult, close_worker, run_episode_recorded
 from dill_cli.eval.videos import contact_sheet, write_video
 from dill_cli.parallel import ordered_map
 from dill_cli.sim.suites import get_suite

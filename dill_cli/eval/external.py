@@ -2,28 +2,22 @@
 
 :func:`resolve_external` checks the argument once in the main process (the server answers with
 metadata that fits, or the plug-in imports and builds), and fixes what the workers need in a
-picklable :class:`~dill_cli.eval.policies.PolicySpec`: the URL or plug-in, ``replan_every``,
+picklable :class:`~dill_cli.eval.spec.PolicySpec`: the URL or plug-in, ``replan_every``,
 the image size and the timeouts. Each worker then builds its own policy (:func:`build_external`:
 its own connection, its own plug-in instance).
 
-Failures of these policies are the policy's, not the evaluation's: :func:`run_episode_recorded`
-turns any exception of an episode into an :class:`~dill_cli.eval.rollout.EpisodeResult` with an
-``error`` (one line), so the evaluation finishes, and the results files list the failed
-episodes (``--resume`` re-runs them).
+Failures of these policies are the policy's, not the evaluation's:
+:func:`~dill_cli.eval.rollout.run_episode_recorded` turns any exception of an episode into an
+:class:`~dill_cli.eval.rollout.EpisodeResult` with an ``error`` (one line), so the evaluation
+finishes, and the results files list the failed episodes (``--resume`` re-runs them).
 """
 
 from __future__ import annotations
 
-import re
-import time
-from urllib.parse import urlsplit
-
 import numpy as np
 
 from dill_cli.config import EvaluateConfig
-from dill_cli.errors import DillError
-from dill_cli.eval.policies import EXTERNAL, PolicySpec, controller_for
-from dill_cli.eval.rollout import EpisodeJob, EpisodeResult, run_episode
+from dill_cli.eval.spec import PolicySpec
 from dill_cli.interface import INTERFACE_VERSION
 
 #: replan_every of a policy that says nothing: execute its whole chunk, then ask again
@@ -87,41 +81,3 @@ def build_external(spec: PolicySpec):
     from dill_cli.remote.plugin import PublicView, load_plugin
 
     return PublicView(load_plugin(spec.path))
-
-
-def default_run(spec: PolicySpec) -> str:
-    """``remote_<host>_<port>`` or ``py_<module>_<factory>``: a folder name of safe characters."""
-    if spec.kind == "remote":
-        parts = urlsplit(spec.path)
-        name = f"remote_{parts.hostname}_{parts.port}"
-    else:
-        from dill_cli.remote.plugin import parse
-
-        module, factory = parse(spec.path)
-        stem = module.rsplit("/", 1)[-1].removesuffix(".py").rsplit(".", 1)[-1]
-        name = f"py_{stem}_{factory}"
-    return re.sub(r"[^A-Za-z0-9_.-]", "_", name)
-
-
-def _message(e: BaseException) -> str:
-    lines = str(e).strip().splitlines()
-    text = lines[0] if lines else ""
-    return (text if isinstance(e, DillError) else f"{type(e).__name__}: {text}" if text else type(e).__name__)[:300]
-
-
-def run_episode_recorded(job: EpisodeJob) -> EpisodeResult:
-    """:func:`~dill_cli.eval.rollout.run_episode`; for ``ws://`` and ``py:`` policies a failure of the
-    episode (no answer in time, a dropped connection, NaN or a wrong shape, an exception in the
-    plug-in) becomes a result with ``error`` set instead of stopping the evaluation."""
-    if job.policy.kind not in EXTERNAL:
-        return run_episode(job)
-    t0 = time.perf_counter()
-    try:
-        return run_episode(job)
-    except Exception as e:
-        try:
-            chunks = len(controller_for(job.policy).chunk_seconds)
-        except Exception:  # the policy cannot even be built in this worker
-            chunks = 0
-        return EpisodeResult(job.plan, None, 0, time.perf_counter() - t0, None, (),
-                             error=f"after {chunks} chunk{'s' if chunks != 1 else ''}: {_message(e)}")

@@ -4,53 +4,20 @@ server (``ws://HOST:PORT``) or a plug-in (``py:MODULE:FACTORY``, see :mod:`dill_
 The main process checks the argument once (:func:`resolve_policy`: a missing or bad file is
 one clear error before any worker starts); each worker process then builds its controller
 once and keeps it (:func:`controller_for`), a trained policy loaded with one torch thread
-(the worker owns one core).
+(the worker owns one core). The picklable spec itself is :class:`~dill_cli.eval.spec.PolicySpec`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 from dill_cli.config import EvaluateConfig
 from dill_cli.errors import DataError, DillError
+from dill_cli.eval.external import build_external, is_external, resolve_external
+from dill_cli.eval.spec import EXTERNAL, SCRIPTED, PolicySpec
 from dill_cli.interface import RecedingHorizon
 
-SCRIPTED: tuple[str, ...] = ("expert", "view-follower", "hesitator")
-#: kinds whose failures are recorded per episode instead of stopping the evaluation
-EXTERNAL: tuple[str, ...] = ("remote", "python")
 _INFERENCE = "dill_cli.inference"
-
-
-@dataclass(frozen=True)
-class PolicySpec:
-    """A policy in a form that a worker process can rebuild (picklable, hashable)."""
-
-    kind: str  # "expert", "view-follower", "hesitator", "checkpoint", "remote" or "python"
-    path: str | None  # the checkpoint file, the server's URL (remote) or py:MODULE:FACTORY (python)
-    replan_every: int  # actions of each chunk executed before re-planning
-    resolution: int  # the image size it is shown
-    left_range: tuple[float, float] = (10.0, 25.0)  # the view-follower's view groups
-    right_range: tuple[float, float] = (55.0, 70.0)
-    variant: str = ""  # a checkpoint's variant (its metadata), for the default run name
-    suite: str = "colour"  # the benchmark suite (the scripted policies' expert and task pairing)
-    pairing: tuple[tuple[int, int], ...] = ()  # the view-follower's protocol-specific pairs (wins over the suite's)
-    timeouts: tuple[float, float] = (10.0, 30.0)  # remote: (connect, response) seconds
-
-    @property
-    def default_run(self) -> str:
-        """The run name when ``--run`` is not given: the scripted policy's name, or the checkpoint's
-        folder, prefixed with its variant (training writes ``<variant>/<split>/policy.pt``, so the
-        folder alone would give every variant of a split the same run)."""
-        if self.kind in EXTERNAL:
-            from dill_cli.eval.external import default_run
-
-            return default_run(self)
-        if self.kind != "checkpoint":
-            return self.kind
-        folder = Path(self.path).parent.name
-        return folder if not self.variant or self.variant == folder else f"{self.variant}_{folder}"
-
 
 _LOADED: dict[str, object] = {}
 _CONTROLLERS: dict[PolicySpec, RecedingHorizon] = {}
@@ -85,8 +52,6 @@ def resolve_policy(arg: str, cfg: EvaluateConfig, protocol: str | None = None) -
                       suite="colour", pairing=COLOUR_VIEW_PAIRING)
     if arg in SCRIPTED:
         return PolicySpec(arg, None, cfg.scripted_replan_every, cfg.resolution, **ranges), {"kind": arg}
-    from dill_cli.eval.external import is_external, resolve_external
-
     if is_external(arg):
         return resolve_external(arg, cfg, ranges)
     path = Path(arg)
@@ -122,8 +87,6 @@ def controller_for(spec: PolicySpec) -> RecedingHorizon:
 
             policy = Hesitator()
         elif spec.kind in EXTERNAL:
-            from dill_cli.eval.external import build_external
-
             policy = build_external(spec)
         else:
             policy = load_trained(spec.path)

@@ -5,6 +5,8 @@ lights and textures costs milliseconds) and one controller per policy. An episod
 the commanded task's success or after ``max_steps`` control steps, never on another
 task's predicate (a slow pick passes through a point on its way down); what it did is
 decided from the whole episode by the suite's detector (:class:`~dill_cli.sim.outcome.EpisodeOutcome`).
+The evaluation runs :func:`run_episode_recorded`, which records a ``ws://`` or ``py:`` policy's
+failure as the episode's ``error`` (:mod:`~dill_cli.eval.external`).
 """
 
 from __future__ import annotations
@@ -17,8 +19,9 @@ import numpy as np
 
 from dill_cli.errors import DillError
 from dill_cli.eval.perturbations import Perturbation, apply_noise
-from dill_cli.eval.policies import PolicySpec, close_policies, controller_for
+from dill_cli.eval.policies import close_policies, controller_for
 from dill_cli.eval.protocols import EpisodePlan
+from dill_cli.eval.spec import EXTERNAL, PolicySpec
 from dill_cli.interface import Frame, Observation
 from dill_cli.sim.base import CameraPose
 from dill_cli.sim.outcome import EpisodeOutcome
@@ -45,7 +48,7 @@ class EpisodeResult:
     frames: np.ndarray | None = None  # (steps + 1, H, W, 3) uint8 when recorded: every observation and the end state
     chunk_seconds: tuple[float, ...] = ()  # wall time of each predict_chunk (inference latency, one thread)
     outcome: EpisodeOutcome | None = None  # what the episode did, from the whole episode (None: executed only)
-    error: str | None = None  # why the episode failed (ws:// and py: policies, see eval/external.py); None: it ran
+    error: str | None = None  # why the episode failed (ws:// and py: policies, run_episode_recorded); None: it ran
 
     def __post_init__(self) -> None:
         if self.outcome is None:
@@ -115,6 +118,30 @@ def run_episode(job: EpisodeJob) -> EpisodeResult:
     outcome = env.outcome()
     return EpisodeResult(plan, outcome.executed, steps, time.perf_counter() - t0,
                          np.stack(frames) if job.record else None, tuple(controller.chunk_seconds), outcome)
+
+
+def _message(e: BaseException) -> str:
+    lines = str(e).strip().splitlines()
+    text = lines[0] if lines else ""
+    return (text if isinstance(e, DillError) else f"{type(e).__name__}: {text}" if text else type(e).__name__)[:300]
+
+
+def run_episode_recorded(job: EpisodeJob) -> EpisodeResult:
+    """:func:`run_episode`; for ``ws://`` and ``py:`` policies a failure of the
+    episode (no answer in time, a dropped connection, NaN or a wrong shape, an exception in the
+    plug-in) becomes a result with ``error`` set instead of stopping the evaluation."""
+    if job.policy.kind not in EXTERNAL:
+        return run_episode(job)
+    t0 = time.perf_counter()
+    try:
+        return run_episode(job)
+    except Exception as e:
+        try:
+            chunks = len(controller_for(job.policy).chunk_seconds)
+        except Exception:  # the policy cannot even be built in this worker
+            chunks = 0
+        return EpisodeResult(job.plan, None, 0, time.perf_counter() - t0, None, (),
+                             error=f"after {chunks} chunk{'s' if chunks != 1 else ''}: {_message(e)}")
 
 
 def close_worker() -> None:
