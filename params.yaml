@@ -248,3 +248,4 @@ report:                   # dill report: reports/results.md + reports/figures/*.
   final_probe_variants: null          # final-latent probes listed (null: study.probe_variants)
   final_probe_split: confounded       # the split those policies were tuned on
   study_log: docs/study_log.md        # what was tried and what it moved (kept by hand), included verbatim
+  stamp: null                         # one line above the report (configs/quick.yaml: "not a result")

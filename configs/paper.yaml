@@ -260,3 +260,4 @@ report:
   final_probe_variants: [base, dill]
   final_probe_split: confounded
   study_log: docs/study_log.md
+  stamp: null

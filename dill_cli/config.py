@@ -674,8 +674,13 @@ class ReportConfig:
     final_probe_split: str = "confounded"  # the split those policies were tuned on
     #: hand-kept log of the training changes tried and what they moved, included verbatim (null: none)
     study_log: str | None = "docs/study_log.md"
+    #: a line printed above everything else in results.md and kept in results.json (e.g. the quick profile's
+    #: "not a result"); null: none
+    stamp: str | None = None
 
     def validate(self) -> None:
+        _require(self.stamp is None or (isinstance(self.stamp, str) and self.stamp.strip() != ""
+                                        and "\n" not in self.stamp), "report.stamp", "must be one line of text or null")
         for v in self.final_probe_variants or []:
             check_variant(v)
         _require(self.final_probe_split in names.SPLITS, "report.final_probe_split",

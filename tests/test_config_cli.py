@@ -69,7 +69,7 @@ def test_help_lists_stages():
     assert r.returncode == 0 and "collect" in r.stdout
 
 
-@pytest.mark.parametrize("params", ["params.yaml", "configs/smoke.yaml", "configs/paper.yaml"])
+@pytest.mark.parametrize("params", ["params.yaml", "configs/smoke.yaml", "configs/paper.yaml", "configs/quick.yaml"])
 def test_source_augmentation_is_a_pretraining_parameter(params):
     """SA augments the source collection only: pretrain_policy has sa_*, finetune rejects them
     (a value there would do nothing but invalidate the finetune stages)."""
@@ -85,7 +85,7 @@ def test_source_augmentation_is_a_pretraining_parameter(params):
 
 # --- values that two sections must share ---------------------------------------------------------
 
-@pytest.mark.parametrize("params", ["params.yaml", "configs/smoke.yaml", "configs/paper.yaml"])
+@pytest.mark.parametrize("params", ["params.yaml", "configs/smoke.yaml", "configs/paper.yaml", "configs/quick.yaml"])
 def test_every_profile_loads_every_section(params):
     """Each shipped profile passes the cross-section checks, whichever section a stage reads."""
     from dill_cli.config import SECTIONS

@@ -708,3 +708,20 @@ def test_results_json_missing_inputs_are_nulls(tmp_path):
     assert doc["wall_time"]["per_seed"]["dill"]["2"]["evaluate shortcut"] is None
     assert len(doc["missing_inputs"]) == 3 and doc["missing_inputs"] == r["warnings"]
     assert any("eval_seeds/dill_s2/shortcut.json` is missing" in w for w in doc["missing_inputs"])
+
+
+def test_stamp_heads_the_markdown_and_is_kept_in_the_json(tmp_path):
+    """The quick profile's "not a result" line comes before every table, and results.json keeps it."""
+    cfg = dataclasses.replace(_cfg(tmp_path, tmp_path / "nothing"), stamp="Quick profile: not a result.")
+    run_report(cfg, StudyConfig(variants=["dill"], robustness_variants=["dill"], probe_variants=["dill"]))
+    md = Path(cfg.out).read_text()
+    assert md.index("> **Quick profile: not a result.**") < md.index("|")
+    assert json.loads((tmp_path / "out" / "results.json").read_text())["stamp"] == "Quick profile: not a result."
+    plain = _cfg(tmp_path / "plain", tmp_path / "nothing")
+    run_report(plain, StudyConfig(variants=["dill"], robustness_variants=["dill"], probe_variants=["dill"]))
+    assert "not a result" not in Path(plain.out).read_text()
+
+
+def test_stamp_must_be_one_line():
+    with pytest.raises(ConfigError, match="report.stamp"):
+        ReportConfig(stamp="two\nlines").validate()

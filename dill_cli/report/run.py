@@ -96,6 +96,7 @@ def render(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, figs: list[tup
     parts = [
         "# DILL study results",
         "",
+        *([f"> **{cfg.stamp}**", ""] if cfg.stamp else []),
         "Written by `dill report` from the metrics files under "
         f"`{inputs.root}/`. Columns headed **(paper)** hold the paper's reference numbers (LIBERO / "
         f"LIBERO-Plus at paper scale), transcribed from `{paper.SOURCE}` for comparison: they are not results of "
@@ -163,6 +164,7 @@ def results_document(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, data
         "schema_version": SCHEMA_VERSION,
         "written_by": "dill report",
         "markdown": Path(cfg.out).name,
+        "stamp": cfg.stamp,
         "reports_dir": str(inputs.root),
         "study": {"variants": list(study.variants), "robustness_variants": list(study.robustness_variants),
                   "colour_view_variants": list(getattr(study, "colour_view_variants", [])),
