@@ -1,4 +1,4 @@
-"""The paper's reference numbers, transcribed from ``paper/dill-paper.tex``.
+"""The paper's reference numbers, transcribed from its LaTeX source (:data:`SOURCE` names the paper).
 
 These are the **paper's** results (LIBERO / LIBERO-Plus, Qwen2.5-VL + V-JEPA 2 on A100s), shown
 beside ours in ``reports/results.md`` for comparison only. Nothing here is a result of this
@@ -9,8 +9,9 @@ block names the tex label it was copied from. Keys are our variant names
 
 from __future__ import annotations
 
-#: where the numbers come from
-SOURCE = "paper/dill-paper.tex"
+#: where the numbers come from: the paper, by title (its source names no arXiv id)
+SOURCE = ("*Disentangling Spurious Correlations in Vision-Language-Action Models via Predicting "
+          "Domain-Invariant Latent Lookahead* (Kim et al.)")
 
 #: The shortcut-diagnostic bar chart (``fig:libero_shortcut_bar``, Sec. 4.1): the numbers are
 #: printed in the TikZ source (``\crdiagrow{model}{y}{shortcut degree}{OOD success}...``).

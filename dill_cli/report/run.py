@@ -99,7 +99,7 @@ def render(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, figs: list[tup
         *([f"> **{cfg.stamp}**", ""] if cfg.stamp else []),
         "Written by `dill report` from the metrics files under "
         f"`{inputs.root}/`. Columns headed **(paper)** hold the paper's reference numbers (LIBERO / "
-        f"LIBERO-Plus at paper scale), transcribed from `{paper.SOURCE}` for comparison: they are not results of "
+        f"LIBERO-Plus at paper scale), transcribed from the paper, {paper.SOURCE}, for comparison: they are not results of "
         "this run. Our rates are `rate [95% Wilson interval]` in percent. \"—\": no number (the notes say which "
         "stage to run).",
         "",
