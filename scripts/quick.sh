@@ -16,6 +16,7 @@ start=$(date +%s)
 (
     cd "$work"
     dvc config --local core.no_scm true   # a copy, not a git checkout
+    export PYTHONPATH="$PWD${PYTHONPATH:+:$PYTHONPATH}"   # the copy's code, whatever dill is installed
     if [ -x /usr/bin/time ]; then /usr/bin/time -v -o reports/time.txt dvc repro --quiet; else dvc repro --quiet; fi
 )
 rm -rf "$dest" && mv "$work" "$dest"
