@@ -65,7 +65,8 @@ def read_policy(path: str | Path) -> tuple[DillPolicy, Tokenizer, ActionStats, d
         from dill_cli.models.hf_tokenizer import tokenizer_from_dict
 
         tokenizer = tokenizer_from_dict(ck["tokenizer"])
-        model = build_policy(_policy_config(ck["policy_config"]), tokenizer.vocab_size)
+        model = build_policy(_policy_config(ck["policy_config"]), tokenizer.vocab_size,
+                             getattr(tokenizer, "table", None))
         model.load_state_dict(ck["model"])
         stats = ActionStats.from_dict(ck["action_stats"])
     except (KeyError, TypeError, ValueError, RuntimeError) as e:

@@ -53,6 +53,9 @@ class PolicyConfig:
         max_text_len: the most instruction tokens (small backbone).
         proprio_dim: P > 0 feeds proprioception as one more token; 0 ignores it.
         keypoints: K > 0 adds K instruction-conditioned spatial-softmax keypoint tokens (small).
+        text_encoder: "" learns the instruction's word embeddings (small backbone); a wheel's
+            short name ("minilm") or a local model directory reads it through a frozen
+            pretrained sentence encoder instead, as LIBERO's baselines do.
         d_z: D_z of both latent heads [4096]; must equal the encoder's D_z for InfoNCE.
         num_queries: learned queries per latent head [8].
         num_heads: attention heads per latent head layer [16].
@@ -83,6 +86,7 @@ class PolicyConfig:
     max_text_len: int = 32
     proprio_dim: int = 0
     keypoints: int = 0
+    text_encoder: str = ""
     d_z: int = 128
     num_queries: int = 4
     num_heads: int = 4
@@ -116,6 +120,9 @@ class PolicyConfig:
                               f"{self.action_bins}, {self.action_range}")
         if self.proprio_dim < 0 or self.action_blocks < 0 or self.keypoints < 0:
             raise ConfigError("policy proprio_dim, keypoints and action_blocks must be >= 0")
+        if self.text_encoder and self.backbone != "small":
+            raise ConfigError("policy text_encoder is a small-backbone option: set policy.text_encoder='' for "
+                              f"{self.backbone}")
         if self.keypoints and self.backbone != "small":
             raise ConfigError("policy keypoints are a small-backbone option: set policy.keypoints=0 for "
                               f"{self.backbone}")
@@ -181,8 +188,9 @@ class DillPolicy(nn.Module):
         return self.forward(images, ids, mask, proprio)["actions"]
 
 
-def build_policy(cfg: PolicyConfig, vocab_size: int | None = None) -> DillPolicy:
-    """Build the policy for ``cfg``; the small backbone needs the tokenizer's ``vocab_size``.
+def build_policy(cfg: PolicyConfig, vocab_size: int | None = None, vocabulary: list[str] | None = None) -> DillPolicy:
+    """Build the policy for ``cfg``; the small backbone needs the tokenizer's ``vocab_size``
+    (and with a frozen ``text_encoder`` its id -> word ``vocabulary``, ``Tokenizer.table``).
 
     Raises:
         ConfigError: small backbone without a vocabulary size.
@@ -194,7 +202,7 @@ def build_policy(cfg: PolicyConfig, vocab_size: int | None = None) -> DillPolicy
         backbone: nn.Module = SmallVLBackbone(
             vocab_size, d_model=cfg.d_model, channels=cfg.channels, num_layers=cfg.backbone_layers,
             num_heads=cfg.backbone_heads, max_text_len=cfg.max_text_len, proprio_dim=cfg.proprio_dim,
-            keypoints=cfg.keypoints,
+            keypoints=cfg.keypoints, text_encoder=cfg.text_encoder, vocabulary=vocabulary,
         )
     else:
         from dill_cli.models.qwen_vl import QwenVLBackbone  # keeps the extra optional

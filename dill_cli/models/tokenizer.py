@@ -68,6 +68,11 @@ class Tokenizer:
         """Number of ids, specials included (the embedding table size)."""
         return len(self.words) + len(_SPECIALS)
 
+    @property
+    def table(self) -> list[str]:
+        """The word of every id, specials first (``decode``'s lookup table)."""
+        return [*_SPECIALS, *self.words]
+
     def encode(self, texts: list[str]) -> tuple[Tensor, Tensor]:
         """Encode a batch, right-padded to its longest instruction (at least one position).
 
@@ -86,7 +91,7 @@ class Tokenizer:
 
     def decode(self, ids: Tensor) -> list[str]:
         """ids (B, L) -> the words joined by spaces (padding dropped, unknowns as <unk>)."""
-        table = [*_SPECIALS, *self.words]
+        table = self.table
         return [" ".join(table[i] for i in row.tolist() if i != PAD_ID) for row in ids]
 
     def to_dict(self) -> dict[str, Any]:

@@ -2,7 +2,8 @@
 
     image (B, 3, H, W) -> ConvVideoBackbone with one-frame tubelets (k4/s4 then k3/s2:
     downsampled at once, DESIGN.md's cost rule) -> (H/8 * W/8) patch tokens -> Linear to d
-    instruction ids (B, L) -> word embedding + learned position
+    instruction ids (B, L) -> word embedding + learned position, or with a frozen sentence
+        encoder (``text_encoder``): the ids' words -> one frozen sentence embedding -> Linear
     proprio (B, P), optional -> Linear to one token
     keypoints, optional: a stride-2 conv map of the image, FiLM-modulated by the mean word embedding,
         -> K maps -> SpatialSoftmax -> K expected (x, y) -> Linear to K tokens: where the
@@ -22,6 +23,7 @@ from torch import Tensor, nn
 
 from dill_cli.models.backbones import ConvVideoBackbone, normalize_clips
 from dill_cli.models.pooling import SpatialSoftmax
+from dill_cli.models.tokenizer import PAD_ID
 
 __all__ = ["SmallVLBackbone"]
 
@@ -39,6 +41,10 @@ class SmallVLBackbone(nn.Module):
         proprio_dim: P > 0 adds proprioception as one more token; 0 ignores it.
         dropout: transformer dropout (0 keeps training deterministic given the seed).
         keypoints: K > 0 adds K instruction-conditioned spatial-softmax keypoint tokens.
+        text_encoder: "" learns word embeddings; otherwise ``policy.text_encoder``, a frozen
+            sentence encoder whose embedding of the instruction is one text token.
+        vocabulary: the word of each id (specials first), to turn ids back into the
+            instruction for the frozen encoder (``Tokenizer.table``).
     """
 
     def __init__(
@@ -53,6 +59,8 @@ class SmallVLBackbone(nn.Module):
         proprio_dim: int = 0,
         dropout: float = 0.0,
         keypoints: int = 0,
+        text_encoder: str = "",
+        vocabulary: list[str] | None = None,
     ) -> None:
         super().__init__()
         if vocab_size < 2:
@@ -63,6 +71,15 @@ class SmallVLBackbone(nn.Module):
         self.cnn = ConvVideoBackbone(channels=channels, tubelet=1)
         self.patch_proj = nn.Linear(self.cnn.out_dim, d_model)
         self.word = nn.Embedding(vocab_size, d_model, padding_idx=0)
+        self.sentence = None
+        if text_encoder:
+            from dill_cli.models.sentence_encoder import FrozenSentenceEncoder
+
+            if vocabulary is None or len(vocabulary) != vocab_size:
+                raise ValueError("a frozen text encoder needs the tokenizer's vocabulary (one word per id)")
+            self.vocabulary = list(vocabulary)
+            self.sentence = FrozenSentenceEncoder(text_encoder)
+            self.sentence_proj = nn.Linear(self.sentence.dim, d_model)
         self.text_pos = nn.Parameter(torch.zeros(max_text_len, d_model))
         self.proprio = nn.Linear(proprio_dim, d_model) if proprio_dim > 0 else None
         self.keypoints = keypoints
@@ -89,9 +106,14 @@ class SmallVLBackbone(nn.Module):
         # enable_nested_tensor is a no-op (and warns) with norm_first layers.
         self.encoder = nn.TransformerEncoder(layer, num_layers, norm=nn.LayerNorm(d_model), enable_nested_tensor=False)
 
-    def resize_vocab(self, vocab_size: int) -> None:
+    def resize_vocab(self, vocab_size: int, vocabulary: list[str] | None = None) -> None:
         """Grow the word table to ``vocab_size`` ids (after ``Tokenizer.extend``): existing rows
-        are kept, new rows start like a fresh embedding (seeded by the caller's torch RNG)."""
+        are kept, new rows start like a fresh embedding (seeded by the caller's torch RNG).
+        ``vocabulary`` (``Tokenizer.table``) is the frozen text encoder's new id -> word list."""
+        if self.sentence is not None:
+            if vocabulary is None or len(vocabulary) != vocab_size:
+                raise ValueError("a frozen text encoder needs the grown vocabulary (one word per id)")
+            self.vocabulary = list(vocabulary)
         old = self.word
         if vocab_size < old.num_embeddings:
             raise ValueError(f"cannot shrink the vocabulary from {old.num_embeddings} to {vocab_size}")
@@ -111,8 +133,14 @@ class SmallVLBackbone(nn.Module):
         if length > self.max_text_len:
             raise ValueError(f"instruction of {length} tokens exceeds max_text_len={self.max_text_len}")
         patches = self.patch_proj(self.cnn(images[:, None])) + self.type_emb[0]
-        embedded = self.word(ids)
-        words = embedded + self.text_pos[:length] + self.type_emb[1]
+        if self.sentence is None:
+            embedded = self.word(ids)
+            words = embedded + self.text_pos[:length] + self.type_emb[1]
+        else:
+            texts = [" ".join(self.vocabulary[i] for i in row.tolist() if i != PAD_ID) for row in ids]
+            embedded = self.sentence_proj(self.sentence(texts).to(patches))[:, None]
+            words = embedded + self.type_emb[1]
+            mask = torch.ones(b, 1, dtype=torch.bool, device=ids.device)
         parts, valid = [patches, words], [torch.ones(b, patches.shape[1], dtype=torch.bool, device=ids.device), mask.bool()]
         if self.proprio is not None:
             if proprio is None or proprio.shape != (b, self.proprio_dim):

@@ -220,7 +220,7 @@ def _initial_model(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant
     torch.manual_seed(cfg.seed)
     if split is None or cfg.init == "scratch":
         tok = _new_tokenizer(model_cfg, instructions)
-        return build_policy(_policy_config(model_cfg), tok.vocab_size), tok, {"init": "scratch"}
+        return build_policy(_policy_config(model_cfg), tok.vocab_size, getattr(tok, "table", None)), tok, {"init": "scratch"}
     src = run_dir(cfg, variant.name, None) / POLICY_FILE
     if not src.exists():
         raise DataError(f"{src}: no pretrained policy for variant {variant.name} "
@@ -230,7 +230,7 @@ def _initial_model(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant
         raise DataError(f"{src}: holds variant {meta.get('variant')!r}, not {variant.name!r}")
     if isinstance(tok, Tokenizer):  # a sub-word tokenizer (Qwen's) has a fixed vocabulary: nothing to grow
         tok = tok.extend(instructions)
-        model.backbone.resize_vocab(tok.vocab_size)
+        model.backbone.resize_vocab(tok.vocab_size, tok.table)
     return model, tok, {"init": str(src)}
 
 
