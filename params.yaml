@@ -124,6 +124,7 @@ policy:                   # architecture shared by every variant (paper scale: c
   max_text_len: 32
   proprio_dim: 8          # end-effector position + quaternion + gripper opening (0: images and words only)
   keypoints: 16           # instruction-conditioned spatial-softmax keypoint tokens (stride-2 map); 0: none
+  text_encoder: ""        # "": learned word embeddings; minilm: frozen all-MiniLM-L6-v2 sentence embedding (its wheel)
   d_z: 128                # = pretrain_encoder.model.d_z
   num_queries: 4
   num_heads: 4
