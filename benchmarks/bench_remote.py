@@ -36,17 +36,17 @@ def _checkpoint(out: Path, params: str) -> Path:
     import numpy as np
     import torch
 
-    from dill_cli.config import load_section, to_dict
+    from dill_cli.config import load_section
     from dill_cli.data.action_stats import ActionStats
     from dill_cli.inference import save_policy
-    from dill_cli.models.policy import PolicyConfig, build_policy
+    from dill_cli.models.policy import build_policy
     from dill_cli.models.tokenizer import Tokenizer
     from dill_cli.sim.suite import SUITE_TASKS
 
     torch.manual_seed(0)
     model_cfg = load_section("policy", params)
     tok = Tokenizer.build([t.instruction for t in SUITE_TASKS], max_len=model_cfg.max_text_len)
-    model = build_policy(PolicyConfig(**to_dict(model_cfg)), tok.vocab_size)
+    model = build_policy(model_cfg, tok.vocab_size)
     stats = ActionStats.from_actions(np.random.default_rng(0).normal(size=(64, 7)) * 0.01)
     path = out / "bench" / "policy.pt"
     save_policy(path, model, tok, stats, variant="bench", stage="finetune", split="confounded",

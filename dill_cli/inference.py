@@ -5,9 +5,9 @@ training code or the training-data pipeline (models, the tokenizer, the action s
 and the checkpoint file layer only), so that loading a policy never loads a trainer.
 
 ``policy.pt`` holds everything inference needs and nothing it does not: the weights, the
-architecture (``PolicyConfig``), the instruction tokenizer, the action normalisation
-statistics, the variant, the stage and split it was trained on, and how to execute it
-(``replan_every``). The Task-Domain Encoder is *not* in it: it is a training-time target
+architecture (``dill_cli.config.PolicyConfig``, the ``policy`` section, as a dict), the
+instruction tokenizer, the action normalisation statistics, the variant, the stage and split
+it was trained on, and how to execute it (``replan_every``). The Task-Domain Encoder is *not* in it: it is a training-time target
 only (paper Sec. 3.3).
 
 :func:`load_policy` gives a :class:`LoadedPolicy`, a :class:`~dill_cli.interface.ChunkPolicy`
@@ -26,11 +26,12 @@ import numpy as np
 import torch
 
 from dill_cli.checkpoints import load_checkpoint, save_checkpoint
+from dill_cli.config import PolicyConfig
 from dill_cli.data.action_stats import ActionStats
 from dill_cli.devices import resolve_device
 from dill_cli.errors import DataError
 from dill_cli.interface import Observation, RecedingHorizon
-from dill_cli.models.policy import DillPolicy, PolicyConfig, build_policy
+from dill_cli.models.policy import DillPolicy, build_policy
 from dill_cli.models.tokenizer import Tokenizer
 
 __all__ = ["POLICY_KIND", "save_policy", "read_policy", "load_policy", "load_controller", "LoadedPolicy"]
@@ -49,7 +50,8 @@ def save_policy(path: str | Path, model: DillPolicy, tokenizer: Tokenizer, stats
     })
 
 
-def _policy_config(d: dict[str, Any]) -> PolicyConfig:
+def _checkpoint_policy_config(d: dict[str, Any]) -> PolicyConfig:
+    """The architecture a ``policy.pt`` recorded (keys it lacks, newer than the checkpoint, take their defaults)."""
     d = dict(d)
     if d.get("lora_targets") is not None:
         d["lora_targets"] = tuple(d["lora_targets"])
@@ -65,7 +67,7 @@ def read_policy(path: str | Path) -> tuple[DillPolicy, Tokenizer, ActionStats, d
         from dill_cli.models.hf_tokenizer import tokenizer_from_dict
 
         tokenizer = tokenizer_from_dict(ck["tokenizer"])
-        model = build_policy(_policy_config(ck["policy_config"]), tokenizer.vocab_size,
+        model = build_policy(_checkpoint_policy_config(ck["policy_config"]), tokenizer.vocab_size,
                              getattr(tokenizer, "table", None))
         model.load_state_dict(ck["model"])
         stats = ActionStats.from_dict(ck["action_stats"])

@@ -21,6 +21,8 @@ TRANSFORM_TYPES: tuple[str, ...] = (
 
 #: video backbones of the Task-Domain Encoder (``dill_cli.models.encoders``)
 ENCODER_BACKBONES: tuple[str, ...] = ("conv", "vjepa2")
+#: vision-language backbones of the policy (``dill_cli.models.policy``)
+POLICY_BACKBONES: tuple[str, ...] = ("small", "qwen2_5_vl")
 
 #: the policy variants (``dill_cli.train.variants.VARIANTS``, same order)
 VARIANTS: tuple[str, ...] = ("base", "base_sa", "entangled_la", "dill_wo_ch", "dill_wo_la", "dill", "dill_current")

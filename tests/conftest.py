@@ -124,17 +124,17 @@ def save_tiny_policy(path: Path, action_scale: float = 1.0, replan_every: int = 
     """A random-weight dill checkpoint at the smoke profile's size (32 px), saved the way training saves it."""
     import torch
 
-    from dill_cli.config import load_section, to_dict
+    from dill_cli.config import load_section
     from dill_cli.data.action_stats import ActionStats
     from dill_cli.inference import save_policy
-    from dill_cli.models.policy import PolicyConfig, build_policy
+    from dill_cli.models.policy import build_policy
     from dill_cli.models.tokenizer import Tokenizer
     from dill_cli.sim.suite import SUITE_TASKS
 
     torch.manual_seed(0)
     model_cfg = load_section("policy", SMOKE)
     tok = Tokenizer.build([t.instruction for t in SUITE_TASKS], max_len=model_cfg.max_text_len)
-    model = build_policy(PolicyConfig(**to_dict(model_cfg)), tok.vocab_size)
+    model = build_policy(model_cfg, tok.vocab_size)
     stats = ActionStats.from_actions(np.random.default_rng(0).normal(size=(32, 7)) * action_scale)
     save_policy(path, model, tok, stats, variant="dill", stage="finetune", split="confounded", resolution=32,
                 replan_every=replan_every)

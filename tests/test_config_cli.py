@@ -1,3 +1,4 @@
+import dataclasses
 import subprocess
 import sys
 from pathlib import Path
@@ -46,6 +47,8 @@ def _dill(*args, cwd=REPO):
     (["collect", "--split", "everything"], "unknown split 'everything'"),
     (["collect", "--params", "missing.yaml"], "params file not found"),
     (["collect", "--no-such-flag"], "No such option"),
+    (["collect", "--set", "policy.backbone=resnet"], "policy backbone must be one of"),
+    (["collect", "--set", "pretrain_encoder.model.channels=0"], "'pretrain_encoder.model.channels': must be >= 1"),
 ])
 def test_cli_errors_are_one_line_exit_2(args, needle):
     r = _dill(*args)
@@ -139,3 +142,37 @@ def test_disagreement_on_the_command_line_is_one_line_exit_2():
     assert r.returncode == 2, r.stderr
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and "'collect.confounded.tasks'" in lines[0] and "'evaluate.shortcut.tasks'" in lines[0]
+
+
+# --- the model sections are the models' own configs -----------------------------------------------
+
+@pytest.mark.parametrize("override, message", [
+    ("policy.action_bins=1", "bad value for 'policy.action_bins': must be 0 (L1 regression) or >= 2 (a categorical head)"),
+    ("policy.action_range=0", "bad value for 'policy.action_range': must be > 0"),
+    ("policy.backbone=resnet", "policy backbone must be one of ('small', 'qwen2_5_vl'), got 'resnet'"),
+    ("policy.chunk=0", "policy chunk must be >= 1, got 0"),
+    ("policy.keypoints=-1", "policy proprio_dim, keypoints and action_blocks must be >= 0"),
+    ("policy.qwen_dtype=int8", "policy qwen_dtype must be float32, bfloat16 or float16, got 'int8'"),
+    ("policy.lora_targets=q_proj", "bad value for 'policy.lora_targets': expected a list, got 'q_proj'"),
+    ("policy.use_lookahead=maybe", "bad value for 'policy.use_lookahead': expected true/false, got 'maybe'"),
+    ("pretrain_encoder.model.backbone=resnet",
+     "bad value for 'pretrain_encoder.model.backbone': must be one of ('conv', 'vjepa2')"),
+    ("pretrain_encoder.model.tubelet=0", "bad value for 'pretrain_encoder.model.tubelet': must be >= 1"),
+])
+@pytest.mark.parametrize("section", ["policy", "pretrain_encoder"])
+def test_bad_model_values_are_one_config_error(override, message, section):
+    """The model configs check themselves on construction: a bad value fails at load, one line."""
+    with pytest.raises(ConfigError) as e:
+        load_section(section, REPO / "params.yaml", [override])
+    assert str(e.value) == message
+
+
+def test_model_sections_are_built_as_the_models_configs():
+    from dill_cli.config import EncoderConfig, PolicyConfig
+
+    policy = load_section("policy", REPO / "configs/smoke.yaml", ["policy.lora_targets=[q_proj, v_proj]"])
+    assert type(policy) is PolicyConfig and policy.lora_targets == ("q_proj", "v_proj")
+    encoder = load_section("pretrain_encoder", REPO / "configs/smoke.yaml").model
+    assert type(encoder) is EncoderConfig and encoder.local_files_only  # the section's default, as before
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        policy.d_z = 8  # type: ignore[misc]

@@ -139,12 +139,33 @@ def test_resume_checks_the_run_identity(tmp_path):
     assert run.start == 2
 
 
+#: the keys of pretrain_encoder.model that it gained when it became the encoder's own config
+_ENCODER_KEYS_ADDED_LATER = ("vjepa_config", "lora_dropout", "lora_targets")
+
+
+def test_encoder_keys_added_later_are_recorded_only_when_set():
+    """pretrain_encoder.model is the encoder's config (dill_cli.config.EncoderConfig): the keys it gained
+    then are left out of the recorded config at their defaults, so that the runs recorded before resume."""
+    cfg = load_section("pretrain_encoder", SMOKE)
+    assert list(recorded_config(cfg)["model"]) == ["backbone", "d_z", "num_queries", "num_heads", "channels", "tubelet",
+                                                   "vjepa_model", "local_files_only", "lora_rank", "lora_alpha"]
+    assert set(_ENCODER_KEYS_ADDED_LATER) <= set(to_dict(cfg)["model"])
+    on = load_section("pretrain_encoder", SMOKE, ["pretrain_encoder.model.lora_dropout=0.1",
+                                                  "pretrain_encoder.model.lora_targets=[query, value]"])
+    assert on.model.lora_targets == ("query", "value")
+    model = recorded_config(on)["model"]
+    assert model["lora_dropout"] == 0.1 and model["lora_targets"] == ("query", "value") and "vjepa_config" not in model
+
+
 def test_loop_options_are_validated_and_recorded_only_when_on():
     for section in ("pretrain_encoder", "pretrain_policy", "finetune"):
         cfg = load_section(section, SMOKE)
         assert cfg.grad_clip == 0.0 and cfg.ema == 0.0
         # off: the recorded config is the one runs recorded before the options existed
-        assert recorded_config(cfg) == {k: v for k, v in to_dict(cfg).items() if k not in ("grad_clip", "ema")}
+        expected = {k: v for k, v in to_dict(cfg).items() if k not in ("grad_clip", "ema")}
+        if section == "pretrain_encoder":  # and the encoder keys that the section gained later, at their defaults
+            expected["model"] = {k: v for k, v in expected["model"].items() if k not in _ENCODER_KEYS_ADDED_LATER}
+        assert recorded_config(cfg) == expected
         on = load_section(section, SMOKE, [f"{section}.grad_clip=1.0", f"{section}.ema=0.99"])
         assert recorded_config(on)["grad_clip"] == 1.0 and recorded_config(on)["ema"] == 0.99
         for bad in ("grad_clip=-1", "ema=1.0", "ema=-0.1"):

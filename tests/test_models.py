@@ -8,7 +8,7 @@ import sys
 import pytest
 import torch
 
-from dill_cli.errors import DillError
+from dill_cli.errors import ConfigError, DillError
 from dill_cli.losses import info_nce
 from dill_cli.models import AttentionPooling, ConvVideoBackbone, EncoderConfig, TaskDomainEncoder, build_encoder
 
@@ -147,10 +147,31 @@ def test_info_nce_training_steps_reduce_loss() -> None:
 
 
 def test_encoder_config_validation() -> None:
-    with pytest.raises(ValueError):
+    with pytest.raises(ConfigError, match="pretrain_encoder.model.backbone"):
         EncoderConfig(backbone="resnet")
-    with pytest.raises(ValueError):
+    with pytest.raises(ConfigError, match="pretrain_encoder.model.d_z"):
         EncoderConfig(d_z=0)
+
+
+def test_encoder_config_is_the_params_section_and_checkpoints_load(tmp_path) -> None:
+    """One dataclass: pretrain_encoder.model is what build_encoder takes, and what encoder.pt records loads back."""
+    import dataclasses
+
+    from dill_cli import config
+    from dill_cli.checkpoints import save_checkpoint
+    from dill_cli.train.encoder import load_encoder
+
+    assert EncoderConfig is config.EncoderConfig
+    assert config.PretrainEncoderConfig().model == EncoderConfig()
+    torch.manual_seed(0)
+    cfg = _small_conv_cfg()
+    enc = build_encoder(cfg)
+    recorded = dataclasses.asdict(cfg)
+    recorded["lora_targets"] = list(recorded["lora_targets"])
+    save_checkpoint(tmp_path / "encoder.pt", {"kind": "task_domain_encoder", "model": enc.state_dict(),
+                                              "encoder_config": recorded})
+    loaded, _ = load_encoder(tmp_path / "encoder.pt")
+    assert all(torch.equal(v, enc.state_dict()[k]) for k, v in loaded.state_dict().items())
 
 
 # ----------------------------------------------------------------------------- V-JEPA 2

@@ -7,10 +7,10 @@ import pytest
 import torch
 from conftest import SMOKE
 
-from dill_cli.config import load_section, to_dict
+from dill_cli.config import load_section
 from dill_cli.errors import ConfigError
 from dill_cli.models.heads import ActionHead
-from dill_cli.models.policy import LossWeights, PolicyConfig, action_ce, build_policy, policy_loss
+from dill_cli.models.policy import LossWeights, action_ce, build_policy, policy_loss
 
 
 def test_categorical_head_shapes_decoding_and_loss():
@@ -74,8 +74,7 @@ def test_the_categorical_head_commits_where_regression_averages():
 
 
 def test_policy_with_a_categorical_head_trains_and_keeps_regression_checkpoints_unchanged():
-    model_cfg = load_section("policy", SMOKE, ["policy.action_bins=16"])
-    cfg = PolicyConfig(**to_dict(model_cfg))
+    cfg = load_section("policy", SMOKE, ["policy.action_bins=16"])
     torch.manual_seed(0)
     model = build_policy(cfg, vocab_size=20)
     images = torch.randint(0, 255, (2, 3, 32, 32), dtype=torch.uint8)
@@ -89,7 +88,7 @@ def test_policy_with_a_categorical_head_trains_and_keeps_regression_checkpoints_
     assert model.action_head.out[1].weight.grad.abs().sum() > 0
     assert "action_head.bin_values" in model.state_dict()
     # a regression policy's parameters and outputs are what they were: no new state, no logits
-    plain = build_policy(PolicyConfig(**to_dict(load_section("policy", SMOKE))), vocab_size=20)
+    plain = build_policy(load_section("policy", SMOKE), vocab_size=20)
     assert not any("bin_values" in k for k in plain.state_dict())
     assert plain(images, ids, mask, proprio)["action_logits"] is None
 

@@ -17,7 +17,8 @@ pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 INSTRUCTIONS = [f"{verb} the {c} cube" for verb in ("pick up", "point at") for c in ("red", "green", "blue")]
 # Small enough for a fast test, large enough to exercise every path (2-layer heads, 2 blocks).
-TINY = dict(d_model=32, channels=8, backbone_heads=2, d_z=16, num_queries=2, num_heads=2, action_hidden=32, chunk=4)
+TINY = dict(d_model=32, channels=8, backbone_heads=2, d_z=16, num_queries=2, num_heads=2, action_hidden=32, chunk=4,
+            proprio_dim=0)
 
 
 
@@ -123,6 +124,34 @@ def test_policy_config_validation() -> None:
         PolicyConfig(d_z=0)
     with pytest.raises(ConfigError, match="vocab_size"):
         build_policy(PolicyConfig())
+
+
+def test_policy_config_is_the_policy_section() -> None:
+    """One dataclass: the params section is what build_policy takes (no conversion)."""
+    from dill_cli import config
+
+    assert PolicyConfig is config.PolicyConfig and config.SECTIONS["policy"] is PolicyConfig
+
+
+def test_checkpoint_without_newer_keys_loads(tok: Tokenizer, tmp_path) -> None:
+    """policy.pt records the architecture as a dict: one written before a key existed loads with the
+    key's default, and a list where a tuple is recorded is read back as the tuple."""
+    import numpy as np
+
+    from dill_cli.data.action_stats import ActionStats
+    from dill_cli.inference import read_policy, save_policy
+
+    p = _policy(tok)
+    save_policy(tmp_path / "new.pt", p, tok, ActionStats.from_actions(np.random.default_rng(0).normal(size=(16, 7))),
+                variant="dill", stage="pretrain", split=None, resolution=32, replan_every=4)
+    ck = torch.load(tmp_path / "new.pt", weights_only=False)
+    for key in ("keypoints", "text_encoder", "action_bins", "action_range"):  # newer than the first checkpoints
+        del ck["policy_config"][key]
+    ck["policy_config"]["lora_targets"] = list(ck["policy_config"]["lora_targets"])
+    torch.save(ck, tmp_path / "old.pt")
+    model, _, _, meta = read_policy(tmp_path / "old.pt")
+    assert model.cfg == p.cfg and meta["variant"] == "dill"
+    assert all(torch.equal(v, p.state_dict()[k]) for k, v in model.state_dict().items())
 
 
 def test_loss_terms_present_as_configured(tok: Tokenizer) -> None:
@@ -237,7 +266,7 @@ def test_tiny_qwen_lora_policy() -> None:
     pytest.importorskip("peft")
     torch.manual_seed(0)
     cfg = PolicyConfig(backbone="qwen2_5_vl", qwen_config=TINY_QWEN, qwen_image_size=16, lora_rank=4, proprio_dim=3,
-                       **{k: v for k, v in TINY.items() if k not in ("d_model", "channels", "backbone_heads")})
+                       **{k: v for k, v in TINY.items() if k not in ("d_model", "channels", "backbone_heads", "proprio_dim")})
     p = build_policy(cfg)
     ids = torch.randint(0, 100, (3, 5))  # text ids made directly: no tokenizer download
     mask = torch.ones(3, 5, dtype=torch.bool)

@@ -10,61 +10,21 @@ its own multi-query attention pooling head. Backbone per branch:
   analogue is two independent small backbones.
 * ``vjepa2`` (paper scale): one frozen V-JEPA 2 encoder with a ``task`` and a ``domain``
   LoRA adapter (``dill_cli.models.vjepa``).
+
+The architecture is :class:`dill_cli.config.EncoderConfig` (re-exported here): the
+``pretrain_encoder.model`` section of ``params.yaml`` itself.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
-
 from torch import Tensor, nn
 
+from dill_cli.config import EncoderConfig  # the pretrain_encoder.model section, checked on construction
 from dill_cli.models.backbones import ConvVideoBackbone
 from dill_cli.models.pooling import AttentionPooling
 from dill_cli.names import ENCODER_BACKBONES as BACKBONES  # the list lives in the leaf module config.py validates with
 
 __all__ = ["EncoderConfig", "VideoEncoder", "TaskDomainEncoder", "build_encoder", "BACKBONES"]
-
-
-@dataclass(frozen=True)
-class EncoderConfig:
-    """Hyper-parameters of the Task-Domain Encoder.
-
-    Attributes:
-        backbone: "conv" (small CNN from scratch) or "vjepa2" (frozen V-JEPA 2 + LoRA).
-        d_z: D_z, the latent dimension of each branch (u = [z_task; z_dom] has 2 D_z).
-        num_queries: R, learned queries of each pooling head.
-        num_heads: attention heads of each pooling head.
-        channels: conv backbone width C (tokens have 2 C channels).
-        tubelet: conv backbone frames fused per tubelet.
-        vjepa_model: hub id or local directory of the V-JEPA 2 checkpoint.
-        vjepa_config: VJEPA2Config kwargs for a randomly initialised V-JEPA 2 (tests);
-            overrides ``vjepa_model``.
-        local_files_only: load V-JEPA 2 weights without network access.
-        lora_rank, lora_alpha, lora_dropout: LoRA hyper-parameters of both adapters.
-        lora_targets: encoder Linear layers adapted by LoRA.
-    """
-
-    backbone: str = "conv"
-    d_z: int = 128
-    num_queries: int = 4
-    num_heads: int = 4
-    channels: int = 32
-    tubelet: int = 2
-    vjepa_model: str = "facebook/vjepa2-vitl-fpc64-256"
-    vjepa_config: dict[str, Any] | None = None
-    local_files_only: bool = False
-    lora_rank: int = 16
-    lora_alpha: float = 32.0
-    lora_dropout: float = 0.0
-    lora_targets: tuple[str, ...] = field(default=("query", "key", "value", "proj"))
-
-    def __post_init__(self) -> None:
-        if self.backbone not in BACKBONES:
-            raise ValueError(f"encoder backbone must be one of {BACKBONES}, got {self.backbone!r}")
-        for name in ("d_z", "num_queries", "num_heads", "channels", "tubelet", "lora_rank"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"encoder {name} must be >= 1, got {getattr(self, name)}")
 
 
 class VideoEncoder(nn.Module):

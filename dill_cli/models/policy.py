@@ -16,124 +16,28 @@ action head then reads z_curr alone); ``use_current_head=False`` drops the Curre
 Representation Head (the action head reads z_look, or the masked mean of the tokens when
 both heads are off: a plain BC policy); a loss term is skipped when its weight is 0 or its
 target is not given.
+
+The architecture is :class:`dill_cli.config.PolicyConfig` (re-exported here): the ``policy``
+section of ``params.yaml`` itself.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field, fields
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass, fields
 
 import torch
 from torch import Tensor, nn
 
+from dill_cli.config import PolicyConfig, TrainPolicyConfig  # PolicyConfig: the policy section, checked on construction
 from dill_cli.errors import ConfigError
 from dill_cli.interface import ACTION_DIM
 from dill_cli.losses import info_nce, sigreg
 from dill_cli.models.heads import ActionHead, AttentiveLatentHead
 from dill_cli.models.vl_backbone import SmallVLBackbone
-
-if TYPE_CHECKING:
-    from dill_cli.config import TrainPolicyConfig
+from dill_cli.names import POLICY_BACKBONES  # the list lives in the leaf module config.py validates with
 
 __all__ = ["PolicyConfig", "DillPolicy", "build_policy", "LossWeights", "policy_loss", "POLICY_BACKBONES"]
-
-POLICY_BACKBONES = ("small", "qwen2_5_vl")
-
-
-@dataclass(frozen=True)
-class PolicyConfig:
-    """Hyper-parameters of the policy (CPU defaults; paper values in brackets).
-
-    Attributes:
-        backbone: "small" (CNN + token transformer, from scratch) or "qwen2_5_vl" (LoRA).
-        d_model: small backbone token dimension (64 by a measured step time).
-        channels: small backbone CNN width C.
-        backbone_layers, backbone_heads: small backbone transformer depth and heads.
-        max_text_len: the most instruction tokens (small backbone).
-        proprio_dim: P > 0 feeds proprioception as one more token; 0 ignores it.
-        keypoints: K > 0 adds K instruction-conditioned spatial-softmax keypoint tokens (small).
-        text_encoder: "" learns the instruction's word embeddings (small backbone); a wheel's
-            short name ("minilm") or a local model directory reads it through a frozen
-            pretrained sentence encoder instead, as LIBERO's baselines do.
-        d_z: D_z of both latent heads [4096]; must equal the encoder's D_z for InfoNCE.
-        num_queries: learned queries per latent head [8].
-        num_heads: attention heads per latent head layer [16].
-        head_layers: attentive pooler layers per latent head [2].
-        action_hidden: action head hidden width [2048].
-        action_blocks: action head residual blocks [2].
-        action_bins: 0 = the paper's L1-regression head; B >= 2 = a multimodal categorical head
-            over B values of each normalised action dimension, trained with cross-entropy and
-            decoded by its mode (Xing et al.'s substituting policies all have multimodal heads).
-        action_range: the categorical head's values span [-action_range, action_range]
-            (normalised units: action std for meanstd statistics).
-        chunk: K_a, actions per chunk [50].
-        use_lookahead: build the Lookahead Predictor (z_look).
-        use_current_head: build the Current Representation Head (z_curr).
-        qwen_model: hub id or local directory of the Qwen2.5-VL checkpoint.
-        qwen_config: Qwen2_5_VLConfig kwargs for a random model (tests); overrides qwen_model.
-        qwen_image_size: square image size fed to Qwen2.5-VL.
-        qwen_dtype: "float32" or "bfloat16" parameters of the VLM.
-        local_files_only: load Qwen weights without network access.
-        lora_rank, lora_alpha, lora_dropout, lora_targets: LoRA of the language model.
-    """
-
-    backbone: str = "small"
-    d_model: int = 64  # 128 doubles the step (0.37 vs 0.2 CPU-s at B=64): the transformer dominates
-    channels: int = 32
-    backbone_layers: int = 2
-    backbone_heads: int = 4
-    max_text_len: int = 32
-    proprio_dim: int = 0
-    keypoints: int = 0
-    text_encoder: str = ""
-    d_z: int = 128
-    num_queries: int = 4
-    num_heads: int = 4
-    head_layers: int = 2
-    action_hidden: int = 256
-    action_blocks: int = 2
-    action_bins: int = 0
-    action_range: float = 3.0
-    chunk: int = 8
-    use_lookahead: bool = True
-    use_current_head: bool = True
-    qwen_model: str = "Qwen/Qwen2.5-VL-3B-Instruct"
-    qwen_config: dict[str, Any] | None = None
-    qwen_image_size: int = 224
-    qwen_dtype: str = "float32"
-    local_files_only: bool = False
-    lora_rank: int = 16
-    lora_alpha: float = 32.0
-    lora_dropout: float = 0.0
-    lora_targets: tuple[str, ...] = field(default=("q_proj", "k_proj", "v_proj", "o_proj"))
-
-    def __post_init__(self) -> None:
-        if self.backbone not in POLICY_BACKBONES:
-            raise ConfigError(f"policy backbone must be one of {POLICY_BACKBONES}, got {self.backbone!r}")
-        for name in ("d_model", "channels", "backbone_layers", "backbone_heads", "max_text_len", "d_z",
-                     "num_queries", "num_heads", "head_layers", "action_hidden", "chunk", "lora_rank"):
-            if getattr(self, name) < 1:
-                raise ConfigError(f"policy {name} must be >= 1, got {getattr(self, name)}")
-        if self.action_bins < 0 or self.action_bins == 1 or self.action_range <= 0:
-            raise ConfigError(f"policy action_bins must be 0 (L1 regression) or >= 2 and action_range > 0, got "
-                              f"{self.action_bins}, {self.action_range}")
-        if self.proprio_dim < 0 or self.action_blocks < 0 or self.keypoints < 0:
-            raise ConfigError("policy proprio_dim, keypoints and action_blocks must be >= 0")
-        if self.text_encoder and self.backbone != "small":
-            raise ConfigError("policy text_encoder is a small-backbone option: set policy.text_encoder='' for "
-                              f"{self.backbone}")
-        if self.keypoints and self.backbone != "small":
-            raise ConfigError("policy keypoints are a small-backbone option: set policy.keypoints=0 for "
-                              f"{self.backbone}")
-        if self.qwen_dtype not in ("float32", "bfloat16", "float16"):
-            raise ConfigError(f"policy qwen_dtype must be float32, bfloat16 or float16, got {self.qwen_dtype!r}")
-
-    @property
-    def cond_dim(self) -> int:
-        """Input dimension of the action head for this head layout."""
-        n = int(self.use_lookahead) + int(self.use_current_head)
-        return n * self.d_z if n else -1  # -1: pooled backbone tokens, known once built
 
 
 def _masked_mean(tokens: Tensor, mask: Tensor) -> Tensor:

@@ -34,10 +34,10 @@ import numpy as np
 import torch
 
 from dill_cli.checkpoints import load_checkpoint, save_checkpoint
-from dill_cli.config import PretrainEncoderConfig, to_dict
+from dill_cli.config import EncoderConfig, PretrainEncoderConfig
 from dill_cli.errors import ConfigError, DataError
 from dill_cli.losses import info_nce, sigreg
-from dill_cli.models.encoders import EncoderConfig, TaskDomainEncoder, build_encoder
+from dill_cli.models.encoders import TaskDomainEncoder, build_encoder
 from dill_cli.checkpoints import load_checkpoint, save_checkpoint
 from dill_cli.train.distributed import Dist, distributed
 from dill_cli.train.loop import Step, recorded_config, train
@@ -46,8 +46,12 @@ from dill_cli.train.plots import plot_history
 ENCODER_FILE, LAST_FILE = "encoder.pt", "last.pt"
 
 
-def encoder_config(cfg: PretrainEncoderConfig) -> EncoderConfig:
-    return EncoderConfig(**to_dict(cfg.model))
+def _checkpoint_encoder_config(d: dict) -> EncoderConfig:
+    """The architecture an ``encoder.pt`` recorded (keys it lacks take their defaults)."""
+    d = dict(d)
+    if d.get("lora_targets") is not None:
+        d["lora_targets"] = tuple(d["lora_targets"])
+    return EncoderConfig(**d)
 
 
 def load_encoder(path: str | Path) -> tuple[TaskDomainEncoder, dict]:
@@ -55,7 +59,7 @@ def load_encoder(path: str | Path) -> tuple[TaskDomainEncoder, dict]:
     ck = load_checkpoint(path)
     if ck.get("kind") != "task_domain_encoder":
         raise DataError(f"{path}: not a Task-Domain Encoder checkpoint")
-    model = build_encoder(EncoderConfig(**ck["encoder_config"]))
+    model = build_encoder(_checkpoint_encoder_config(ck["encoder_config"]))
     model.load_state_dict(ck["model"])
     model.eval()
     return model, ck
@@ -218,7 +222,7 @@ def _train(cfg: PretrainEncoderConfig, resume: bool, on_step: Callable[[int, dic
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     ds = _open_data(cfg)
-    model = build_encoder(encoder_config(cfg)).to(dist.device)
+    model = build_encoder(cfg.model).to(dist.device)
 
     def losses(emb: dict[str, torch.Tensor], batch: dict, gen: torch.Generator) -> dict[str, torch.Tensor]:
         # on the global batch (gathered; see Dist.gather for the gradients)
@@ -242,7 +246,7 @@ def _train(cfg: PretrainEncoderConfig, resume: bool, on_step: Callable[[int, dic
     }
     if dist.is_main:
         save_checkpoint(out / ENCODER_FILE, {"kind": "task_domain_encoder", "model": model.state_dict(),
-                                             "encoder_config": dataclasses.asdict(encoder_config(cfg)),
+                                             "encoder_config": dataclasses.asdict(cfg.model),
                                              "config": identity["config"], "metrics": metrics, "objective": objective,
                                              # the clip geometry the encoder was trained on: policy targets match it
                                              "chunk_len": ds.T, "frame_stride": ds.stride})

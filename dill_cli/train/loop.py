@@ -24,7 +24,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from dill_cli.config import to_dict
+from dill_cli.config import recorded_dict
 from dill_cli.errors import DataError
 from dill_cli.checkpoints import load_checkpoint, save_checkpoint
 from dill_cli.train.distributed import Dist, to_device
@@ -115,9 +115,10 @@ def step_generator(seed: int, step: int) -> torch.Generator:
 
 def recorded_config(cfg: Any) -> dict:
     """``cfg`` as checkpoints record it (and resume compares it). Gradient clipping and EMA
-    appear only when on, so that a run with them off records what it did before they
-    existed, and its older checkpoints still resume."""
-    return {k: v for k, v in to_dict(cfg).items() if not (k in _OFF_BY_ZERO and v == 0)}
+    appear only when on, and keys that a section gained later (``dill_cli.config.ADDED_LATER``)
+    only when set, so that a run that leaves them off records what it did before they existed,
+    and its older checkpoints still resume."""
+    return {k: v for k, v in recorded_dict(cfg).items() if not (k in _OFF_BY_ZERO and v == 0)}
 
 
 class _Ema:

@@ -37,12 +37,12 @@ import numpy as np
 import torch
 
 from dill_cli.checkpoints import load_checkpoint, save_checkpoint
-from dill_cli.config import PolicyModelConfig, TrainPolicyConfig, to_dict
+from dill_cli.config import PolicyConfig, TrainPolicyConfig
 from dill_cli.data.action_stats import ActionStats
 from dill_cli.train.policy_data import Augment, PolicySamples, load_or_compute_targets, make_batch, \
     sample_batch_indices
 from dill_cli.errors import ConfigError, DataError
-from dill_cli.models.policy import DillPolicy, LossWeights, PolicyConfig, build_policy, policy_loss
+from dill_cli.models.policy import DillPolicy, LossWeights, build_policy, policy_loss
 from dill_cli.inference import read_policy, save_policy
 from dill_cli.models.tokenizer import Tokenizer
 from dill_cli.train.distributed import Dist, distributed
@@ -198,11 +198,7 @@ def prepare_data(cfg: TrainPolicyConfig, variant: Variant, split: str | None, d_
                       time.perf_counter() - t0, all(hits))
 
 
-def _policy_config(model_cfg: PolicyModelConfig) -> PolicyConfig:
-    return PolicyConfig(**to_dict(model_cfg))
-
-
-def _new_tokenizer(model_cfg: PolicyModelConfig, instructions: list[str]):
+def _new_tokenizer(model_cfg: PolicyConfig, instructions: list[str]):
     """The small backbone's word vocabulary of the instructions, or the Qwen2.5-VL tokenizer
     (from ``policy.qwen_model``, offline when ``policy.local_files_only``)."""
     if model_cfg.backbone == "small":
@@ -213,14 +209,14 @@ def _new_tokenizer(model_cfg: PolicyModelConfig, instructions: list[str]):
                             local_files_only=model_cfg.local_files_only)
 
 
-def _initial_model(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant: Variant, split: str | None,
+def _initial_model(cfg: TrainPolicyConfig, model_cfg: PolicyConfig, variant: Variant, split: str | None,
                    instructions: list[str]) -> tuple[DillPolicy, Tokenizer, dict]:
     """The model to train: fresh for pretraining (or ``init: scratch``), else the variant's
     pretrained policy with its vocabulary grown by the split's instructions."""
     torch.manual_seed(cfg.seed)
     if split is None or cfg.init == "scratch":
         tok = _new_tokenizer(model_cfg, instructions)
-        return build_policy(_policy_config(model_cfg), tok.vocab_size, getattr(tok, "table", None)), tok, {"init": "scratch"}
+        return build_policy(model_cfg, tok.vocab_size, getattr(tok, "table", None)), tok, {"init": "scratch"}
     src = run_dir(cfg, variant.name, None) / POLICY_FILE
     if not src.exists():
         raise DataError(f"{src}: no pretrained policy for variant {variant.name} "
@@ -247,7 +243,7 @@ class _Forward(torch.nn.Module):
         return self.model(b["images"], b["ids"], b["mask"], b["proprio"][:, :p_dim] if p_dim else None)
 
 
-def _run(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant_name: str, split: str | None,
+def _run(cfg: TrainPolicyConfig, model_cfg: PolicyConfig, variant_name: str, split: str | None,
          resume: bool, on_step: Callable[[int, dict], None] | None, progress: Progress | None,
          device: str = "auto") -> dict:
     variant = get_variant(variant_name)
@@ -257,7 +253,7 @@ def _run(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant_name: str
         return _train(cfg, model_cfg, variant, split, resume, on_step, progress, dist)
 
 
-def _train(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant: Variant, split: str | None,
+def _train(cfg: TrainPolicyConfig, model_cfg: PolicyConfig, variant: Variant, split: str | None,
            resume: bool, on_step: Callable[[int, dict], None] | None, progress: Progress | None, dist: Dist) -> dict:
     from dill_cli.atomic import write_text_atomic
 
@@ -323,7 +319,7 @@ def _train(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant: Varian
     return metrics
 
 
-def run_pretrain_policy(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant: str, resume: bool = False,
+def run_pretrain_policy(cfg: TrainPolicyConfig, model_cfg: PolicyConfig, variant: str, resume: bool = False,
                         on_step: Callable[[int, dict], None] | None = None, progress: Progress | None = None,
                         device: str = "auto") -> dict:
     """Pretrain ``variant`` on the source collection; returns the metrics (also in
@@ -332,7 +328,7 @@ def run_pretrain_policy(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, va
     return _run(cfg, model_cfg, variant, None, resume, on_step, progress, device)
 
 
-def run_finetune(cfg: TrainPolicyConfig, model_cfg: PolicyModelConfig, variant: str, split: str,
+def run_finetune(cfg: TrainPolicyConfig, model_cfg: PolicyConfig, variant: str, split: str,
                  resume: bool = False, on_step: Callable[[int, dict], None] | None = None,
                  progress: Progress | None = None, device: str = "auto") -> dict:
     """Tune ``variant`` on downstream ``split`` (``confounded`` or ``original``); see
