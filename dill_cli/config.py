@@ -990,8 +990,9 @@ def load_section(section: str, params: str | Path = "params.yaml", overrides: li
 
     Overrides name keys from the top of the file (``collect.resolution=32``); an override
     of another section is checked against that section too, so typos never pass silently.
-    Every section in the file is built, and values that two of them must share
-    (:data:`AGREEING_KEYS`) are checked against each other.
+    Every section in the file is built (the model sections, :class:`EncoderConfig` and
+    :class:`PolicyConfig`, check their values as they are), and values that two of them
+    must share (:data:`AGREEING_KEYS`) are checked against each other.
     """
     if section not in SECTIONS:
         raise ConfigError(f"unknown section '{section}'")
