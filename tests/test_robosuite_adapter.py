@@ -137,3 +137,62 @@ def test_scene_build_is_reproducible_across_instances():
             src.close()
     np.testing.assert_array_equal(recs[0].states, recs[1].states)
     np.testing.assert_array_equal(recs[0].cameras["a"].rgb, recs[1].cameras["a"].rgb)
+
+
+# --- the fast control step (dill_cli.sim.robosuite_control) ------------------------------------------
+
+def _physics(env) -> bytes:
+    """Every simulator quantity a step leaves behind that the next step or a reading depends on, as bytes
+    (bytes: -0.0 and 0.0 differ, as they would for a bit-identical computation)."""
+    d = env.data
+    return b"".join(np.ascontiguousarray(a).tobytes() for a in (
+        env.get_state(), d.ctrl, d.act, d.qacc_warmstart, d.qacc, d.qfrc_actuator, d.xpos, d.xquat, d.site_xpos))
+
+
+@pytest.mark.sim
+@pytest.mark.parametrize("suite_name, task, seed", [("colour", 0, 1000), ("spatial", 4, 1001)])
+def test_fast_control_is_robosuites_step_bit_for_bit(suite_name, task, seed):
+    """A whole expert pick (gripper closing on a cube, contacts, a lift) with noise on its actions, stepped
+    through robosuite's own env.step and through the fast control step: identical after every step."""
+    from dill_cli.interface import Observation, RecedingHorizon
+    from dill_cli.sim.suites import get_suite
+
+    s = get_suite(suite_name)
+    env = s.make_env(task, cameras={})
+    try:
+        assert env.use_fast_control(True), "the suites' robosuite configuration is the one the fast path covers"
+        rng = np.random.default_rng(0)
+        runs = {}
+        for fast in (False, True):
+            env.use_fast_control(fast)
+            env.reset(seed)
+            ctl = RecedingHorizon(s.make_expert(), 1)
+            ctl.reset()
+            actions, trace = (runs[False][0] if fast else []), []
+            for t in range(45):
+                if not fast:
+                    a = ctl.act(Observation({}, env.proprio(), env.privileged()), env.instruction).astype(np.float64)
+                    actions.append(a + rng.normal(0.0, 0.01, 7) * (t % 3 == 0))
+                env.step(actions[t])
+                trace.append(_physics(env))
+            runs[fast] = (actions, trace, env.outcome())
+        assert runs[False][2].stage in ("completed", "lifted")  # the episode really grasped and lifted
+        for t, (a, b) in enumerate(zip(runs[False][1], runs[True][1])):
+            assert a == b, f"step {t}"
+        assert runs[False][2] == runs[True][2]
+    finally:
+        env.close()
+
+
+def test_render_without_segmentation_is_the_same_rgb(env):
+    env.reset(5)
+    env.step(np.array([0.02, 0.01, -0.02, 0.0, 0.0, 0.1, 1.0]))
+    full = env.render()
+    rgb_only = env.render(segmentation=False)
+    again = env.render()
+    for cam in full:
+        np.testing.assert_array_equal(rgb_only[cam].rgb, full[cam].rgb)
+        assert rgb_only[cam].seg.shape == full[cam].seg.shape and not rgb_only[cam].seg.any()
+        np.testing.assert_array_equal(again[cam].seg, full[cam].seg)  # skipping a pass leaves no trace
+    obs = env.observe(())
+    assert obs.frames == {} and obs.proprio.shape == (15,) and "ee_pos" in obs.privileged

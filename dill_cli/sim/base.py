@@ -6,7 +6,8 @@ needs from a simulator goes through :class:`SimAdapter`:
 * ``reset(seed)`` / ``step(action)`` with the common action convention
   (end-effector delta pose + gripper, see :data:`ACTION_DIM`);
 * ``render()`` of the configured cameras as RGB + *semantic* segmentation
-  (label ids from :data:`SEMANTIC_LABELS`, objects from :data:`FIRST_OBJECT_LABEL` on);
+  (label ids from :data:`SEMANTIC_LABELS`, objects from :data:`FIRST_OBJECT_LABEL` on;
+  ``segmentation=False``: RGB only, ``seg`` all zeros);
 * ``get_state()`` / ``set_state()`` for replay and re-rendering from another camera;
 * ``set_camera(name, pose)`` to place a camera on a sphere around the workspace.
 """
@@ -151,16 +152,20 @@ class SimAdapter(abc.ABC):
 
     # --- observation -----------------------------------------------------------
     @abc.abstractmethod
-    def render(self, cameras: Sequence[str] | None = None) -> dict[str, Frame]:
-        """RGB + semantic segmentation of the named cameras (all configured ones by default)."""
+    def render(self, cameras: Sequence[str] | None = None, segmentation: bool = True) -> dict[str, Frame]:
+        """RGB + semantic segmentation of the named cameras (all configured ones by default).
+        ``segmentation=False``: the caller reads RGB only; ``seg`` is all zeros and the adapter
+        skips what only the segmentation needs (the RGB is the same)."""
 
     @abc.abstractmethod
     def privileged(self) -> dict[str, np.ndarray]:
         """Ground truth for experts and success/executed-task detectors (object poses, ...)."""
 
-    def observe(self, cameras: Sequence[str] | None = None) -> Observation:
-        """Everything a policy or an expert may look at, at the current state."""
-        return Observation(frames=self.render(cameras), proprio=self.proprio(), privileged=self.privileged())
+    def observe(self, cameras: Sequence[str] | None = None, segmentation: bool = True) -> Observation:
+        """Everything a policy or an expert may look at, at the current state. ``cameras=()``:
+        proprioception and privileged state only, nothing rendered; ``segmentation``: as in :meth:`render`."""
+        frames = self.render(cameras, segmentation) if cameras is None or len(cameras) else {}
+        return Observation(frames=frames, proprio=self.proprio(), privileged=self.privileged())
 
     @abc.abstractmethod
     def proprio(self) -> np.ndarray:

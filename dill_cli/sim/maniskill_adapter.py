@@ -194,8 +194,8 @@ class ManiSkillAdapter(SimAdapter):
         return bool(self._u.evaluate()["success"])
 
     # --- observation -------------------------------------------------------------
-    def render(self, cameras: Sequence[str] | None = None) -> dict[str, Frame]:
-        """RGB (H, W, 3) uint8 + semantic ids (H, W) uint8 of the named cameras."""
+    def render(self, cameras: Sequence[str] | None = None, segmentation: bool = True) -> dict[str, Frame]:
+        """RGB (H, W, 3) uint8 + semantic ids (H, W) uint8 of the named cameras (all zeros: ``segmentation=False``)."""
         names = list(self.cameras) if cameras is None else list(cameras)
         unknown = [n for n in names if n not in self._cams]
         if unknown:
@@ -207,8 +207,11 @@ class ManiSkillAdapter(SimAdapter):
         for n in names:
             cam = self._cams[n]
             rgb = np.ascontiguousarray(cam.get_picture("Color")[..., :3])
-            ids = cam.get_picture("PositionSegmentation")[..., 3].astype(np.int64)
-            seg = self._lut[np.clip(ids, 0, len(self._lut) - 1)]
+            if segmentation:
+                ids = cam.get_picture("PositionSegmentation")[..., 3].astype(np.int64)
+                seg = self._lut[np.clip(ids, 0, len(self._lut) - 1)]
+            else:
+                seg = np.zeros(rgb.shape[:2], np.uint8)
             frames[n] = Frame(rgb=rgb, seg=seg)
         return frames
 

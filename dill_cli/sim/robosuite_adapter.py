@@ -14,6 +14,11 @@ What this module does differently from a plain ``robosuite.make`` and why:
   64x64 frame) are hidden from the renderer and its collision meshes are drawn instead,
   recoloured in the Panda's white/dark-grey scheme; visual geoms have no contacts, so
   the physics is unchanged. ``robot_render="visual"`` restores the original look.
+* **Control without robosuite's per-substep plumbing.** :meth:`RobosuiteAdapter.step` runs
+  robosuite's OSC + gripper control step through :mod:`dill_cli.sim.robosuite_control`: the same
+  expressions and compiled kernels, the same physics bit for bit, without the name lookups,
+  repeated limit computations, observable updates and observation dict of ``env.step``
+  (~22 of its ~25 ms of CPU per 10 Hz step); ``use_fast_control(False)`` goes back to ``env.step``.
 * **Camera slots.** MuJoCo cannot add a camera to a compiled model, so every
   environment gets :data:`NUM_CAMERA_SLOTS` spare world cameras in its XML;
   :meth:`RobosuiteAdapter.set_camera` binds a name to a slot and moves it.
@@ -205,8 +210,9 @@ class FastRenderer:
         self._ids = np.empty((self.size, self.size, 3), np.uint8)
         _LIVE_RENDERERS.add(self)
 
-    def render(self, camera_id: int) -> tuple[np.ndarray, np.ndarray]:
-        """Upright (H, W, 3) uint8 RGB and (H, W) uint8 label image from model camera ``camera_id``."""
+    def render(self, camera_id: int, segmentation: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """Upright (H, W, 3) uint8 RGB and (H, W) uint8 label image from model camera ``camera_id``
+        (``segmentation=False``: no second pass, the label image is all zeros)."""
         mj = self._mj
         self._gl.make_current()
         mj.mj_camlight(self.model, self.data)  # camera poses may have been moved since the last forward
@@ -214,6 +220,8 @@ class FastRenderer:
         mj.mjv_updateScene(self.model, self.data, self._opt, self._pert, self._cam, mj.mjtCatBit.mjCAT_ALL, self._scene)
         mj.mjr_render(self._rect, self._scene, self._ctx)
         mj.mjr_readPixels(self._rgb, None, self._rect, self._ctx)
+        if not segmentation:
+            return np.ascontiguousarray(self._rgb[::-1]), np.zeros((self.size, self.size), np.uint8)
         # Second pass, same scene: flat colours that encode (scene geom index + 1).
         flags = mj.mjtRndFlag
         self._scene.flags[flags.mjRND_SEGMENT] = 1
@@ -282,6 +290,8 @@ class RobosuiteAdapter(SimAdapter):
         self._setup_render_geometry(robot_render)
         self._slots: dict[str, int] = {}
         self._renderer: FastRenderer | None = None
+        self._fast_control = None
+        self.use_fast_control(True)
         # The model's own lights and textures, for exact restoration after a perturbation.
         head = m.vis.headlight
         self._light_defaults = {k: getattr(m, f"light_{k}").copy() for k in ("diffuse", "specular", "ambient", "dir")}
@@ -442,18 +452,30 @@ class RobosuiteAdapter(SimAdapter):
             raise ValueError("action contains NaN or inf")
         cmd = np.concatenate([np.clip(a[:3], -MAX_DPOS, MAX_DPOS), np.clip(a[3:6], -MAX_DROT, MAX_DROT),
                               np.clip(a[6:], -1.0, 1.0)])
-        self.env.step(cmd)
+        if self._fast_control is not None:
+            self._fast_control.step(cmd)
+        else:
+            self.env.step(cmd)
         # robosuite's lite physics ends a step with mj_step2, which integrates qpos after the
         # kinematics were computed: without this forward pass, images and object poses would
         # lag one substep behind the state (and a replay via set_state would differ).
         self._mj.mj_forward(self.model, self.data)
         return StepResult(success=self.success())
 
+    def use_fast_control(self, on: bool = True) -> bool:
+        """Step through :class:`~dill_cli.sim.robosuite_control.FastControl` (on: the default, where the
+        environment's controllers are the configuration it reproduces) or through robosuite's own
+        ``env.step`` (off); the same physics bit for bit, ~3x less CPU per step. Returns whether it is on."""
+        from dill_cli.sim.robosuite_control import fast_control_for
+
+        self._fast_control = fast_control_for(self.env) if on else None
+        return self._fast_control is not None
+
     def success(self) -> bool:
         return bool(self._success_fn(self)) if self._success_fn is not None else False
 
     # --- observation -------------------------------------------------------------------
-    def render(self, cameras: Sequence[str] | None = None) -> dict[str, Frame]:
+    def render(self, cameras: Sequence[str] | None = None, segmentation: bool = True) -> dict[str, Frame]:
         names = list(self.cameras) if cameras is None else list(cameras)
         if not names:
             return {}
@@ -465,7 +487,7 @@ class RobosuiteAdapter(SimAdapter):
         for name in names:
             if name not in self._slots:
                 raise KeyError(f"unknown camera '{name}' (configured: {', '.join(self.cameras)})")
-            rgb, seg = self._renderer.render(self._slot_cam_id(self._slots[name]))
+            rgb, seg = self._renderer.render(self._slot_cam_id(self._slots[name]), segmentation)
             out[name] = Frame(rgb=rgb, seg=seg)
         return out
 
