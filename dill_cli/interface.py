@@ -70,7 +70,15 @@ class ChunkPolicy(Protocol):
 
 
 class RecedingHorizon:
-    """Execute a :class:`ChunkPolicy` step by step, re-planning every ``replan_every`` steps."""
+    """Execute a :class:`ChunkPolicy` step by step, re-planning every ``replan_every`` steps.
+
+    Between re-plans :meth:`act` replays the current chunk and does not look at its
+    observation, so a caller may skip building one: :meth:`needs_observation` says whether the
+    next :meth:`act` re-plans (otherwise ``act(None, instruction)`` is fine), and
+    :attr:`reads_frames` whether the policy reads camera frames at all (a policy that declares
+    ``reads_frames = False``, as the scripted experts do, reads only ``proprio`` and
+    ``privileged``; every other policy is assumed to read frames).
+    """
 
     def __init__(self, policy: ChunkPolicy, replan_every: int = 1):
         if replan_every < 1:
@@ -86,8 +94,21 @@ class RecedingHorizon:
         self._chunk, self._i = None, 0
         self.chunk_seconds = []
 
-    def act(self, observation: Observation, instruction: str) -> np.ndarray:
-        if self._chunk is None or self._i >= min(self.replan_every, len(self._chunk)):
+    @property
+    def reads_frames(self) -> bool:
+        """Whether the policy reads ``observation.frames`` (its ``reads_frames``, default True)."""
+        return bool(getattr(self.policy, "reads_frames", True))
+
+    def needs_observation(self) -> bool:
+        """Whether the next :meth:`act` asks the policy for a new chunk, and so reads its observation."""
+        return self._chunk is None or self._i >= min(self.replan_every, len(self._chunk))
+
+    def act(self, observation: Observation | None, instruction: str) -> np.ndarray:
+        """The next action: from a new chunk of ``observation`` when :meth:`needs_observation`, else the
+        current chunk's next one (``observation`` unread; None is fine)."""
+        if self.needs_observation():
+            if observation is None:
+                raise TypeError("RecedingHorizon.act needs an observation when it re-plans (needs_observation())")
             t0 = time.perf_counter()
             chunk = np.asarray(self.policy.predict_chunk(observation, instruction), dtype=np.float32)
             self.chunk_seconds.append(time.perf_counter() - t0)

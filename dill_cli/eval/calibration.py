@@ -39,6 +39,8 @@ def paired_task(task: int, suite: str = "colour") -> int:
 class ViewFollower:
     """A :class:`~dill_cli.interface.ChunkPolicy` that executes the task of the observed view's group."""
 
+    reads_frames = False  # privileged state and the view azimuth only: nothing to render for it
+
     def __init__(self, left_range: list[float], right_range: list[float], suite: str = "colour",
                  pairing: dict[int, int] | None = None):
         self.left_range, self.right_range = list(left_range), list(right_range)
@@ -69,6 +71,8 @@ class ViewFollower:
 
 class Hesitator:
     """A :class:`~dill_cli.interface.ChunkPolicy` that freezes: gripper open, tip held at :data:`HOVER_HEIGHT`."""
+
+    reads_frames = False  # privileged state only
 
     def reset(self) -> None:
         pass

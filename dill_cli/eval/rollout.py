@@ -7,6 +7,17 @@ task's predicate (a slow pick passes through a point on its way down); what it d
 decided from the whole episode by the suite's detector (:class:`~dill_cli.sim.outcome.EpisodeOutcome`).
 The evaluation runs :func:`run_episode_recorded`, which records a ``ws://`` or ``py:`` policy's
 failure as the episode's ``error`` (:mod:`~dill_cli.eval.external`).
+
+**Only the work someone reads.** The camera is rendered at a step only when the controller
+re-plans there (:meth:`~dill_cli.interface.RecedingHorizon.needs_observation`; a trained policy
+replays its chunk for ``replan_every`` steps) and reads frames at all (the scripted policies
+read privileged state only), or when the episode is recorded (videos need every frame); it is
+rendered without the segmentation pass, which no policy reads. The noise perturbation of a
+frame depends only on its step index, so a skipped frame changes nothing. The physics runs
+through the adapter's fast control step (:mod:`dill_cli.sim.robosuite_control`, bit-identical
+to robosuite's ``env.step``). ``run_episode(job, reference=True)`` is the evaluator as it was —
+every step rendered with segmentation and handed to the controller, robosuite's own
+``env.step`` — the same results, for tests and ``benchmarks/bench_eval.py``.
 """
 
 from __future__ import annotations
@@ -79,18 +90,21 @@ def _texture(seed: int, region: str, texture_id: int, size: int) -> np.ndarray:
     return make_texture(seed, region, texture_id, size)
 
 
-def _observe(env, perturbation: Perturbation, step: int, azimuth: np.ndarray) -> Observation:
-    """The policy's observation: the (noisy) camera frame, and the view azimuth for the view-follower."""
-    obs = env.observe()
-    if perturbation.noise is not None:
+def _observe(env, perturbation: Perturbation, step: int, azimuth: np.ndarray, render: bool = True,
+             segmentation: bool = True) -> Observation:
+    """The policy's observation: the (noisy) camera frame (none: not ``render``), and the view azimuth
+    for the view-follower."""
+    obs = env.observe(None if render else (), segmentation)
+    if render and perturbation.noise is not None:
         frame = obs.frames[CAMERA]
         obs.frames[CAMERA] = Frame(rgb=apply_noise(frame.rgb, perturbation.noise, step), seg=frame.seg)
     obs.privileged["camera_azimuth"] = azimuth
     return obs
 
 
-def run_episode(job: EpisodeJob) -> EpisodeResult:
-    """Run one planned episode with the job's policy and report what it executed."""
+def run_episode(job: EpisodeJob, reference: bool = False) -> EpisodeResult:
+    """Run one planned episode with the job's policy and report what it executed. ``reference``:
+    render and observe every step, step through robosuite's own ``env.step`` (module docstring)."""
     t0 = time.perf_counter()
     plan, pert = job.plan, job.plan.perturbation
     env = _scene(plan.suite, plan.camera, job.policy.resolution)
@@ -99,11 +113,28 @@ def run_episode(job: EpisodeJob) -> EpisodeResult:
     env.set_region_textures({r: _texture(pert.texture_seed, r, i, pert.texture_size) for r, i in pert.textures})
     controller = controller_for(job.policy)
     controller.reset()
+    if not reference:
+        return _run(job, env, controller, t0)
+    fast = getattr(env, "use_fast_control", None)  # robosuite's own env.step for the reference
+    if fast is not None:
+        fast(False)
+    try:
+        return _run(job, env, controller, t0, reference=True)
+    finally:
+        if fast is not None:
+            fast(True)
+
+
+def _run(job: EpisodeJob, env, controller, t0: float, reference: bool = False) -> EpisodeResult:
+    plan, pert = job.plan, job.plan.perturbation
     env.reset(plan.seed)
     azimuth = np.array([plan.camera.azimuth])
+    render = reference or job.record or controller.reads_frames
     frames, steps = [], 0
     for step in range(job.max_steps):
-        obs = _observe(env, pert, step, azimuth)
+        obs = None
+        if reference or job.record or controller.needs_observation():
+            obs = _observe(env, pert, step, azimuth, render, segmentation=reference)
         if job.record:
             frames.append(obs.frames[CAMERA].rgb)
         try:
@@ -114,7 +145,7 @@ def run_episode(job: EpisodeJob) -> EpisodeResult:
         if env.success():
             break
     if job.record:
-        frames.append(_observe(env, pert, steps, azimuth).frames[CAMERA].rgb)
+        frames.append(_observe(env, pert, steps, azimuth, segmentation=reference).frames[CAMERA].rgb)
     outcome = env.outcome()
     return EpisodeResult(plan, outcome.executed, steps, time.perf_counter() - t0,
                          np.stack(frames) if job.record else None, tuple(controller.chunk_seconds), outcome)

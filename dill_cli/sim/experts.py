@@ -83,6 +83,9 @@ def _down(theta: float) -> np.ndarray:
 class SuiteExpert:
     """Pick / point / stack expert for any cube colour (see module docstring)."""
 
+    #: it reads privileged state only: an evaluator need not render for it
+    reads_frames = False
+
     def __init__(self, chunk_size: int = 1, gain: float = 1.5):
         self.chunk_size = int(chunk_size)
         self.gain = float(gain)
