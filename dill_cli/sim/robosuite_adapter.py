@@ -17,8 +17,9 @@ What this module does differently from a plain ``robosuite.make`` and why:
 * **Control without robosuite's per-substep plumbing.** :meth:`RobosuiteAdapter.step` runs
   robosuite's OSC + gripper control step through :mod:`dill_cli.sim.robosuite_control`: the same
   expressions and compiled kernels, the same physics bit for bit, without the name lookups,
-  repeated limit computations, observable updates and observation dict of ``env.step``
-  (~22 of its ~25 ms of CPU per 10 Hz step); ``use_fast_control(False)`` goes back to ``env.step``.
+  repeated limit computations, observable updates and observation dict of ``env.step``: ~11
+  instead of ~21 ms per 10 Hz step on the 2-core CPU; ``use_fast_control(False)`` goes back to
+  ``env.step``.
 * **Camera slots.** MuJoCo cannot add a camera to a compiled model, so every
   environment gets :data:`NUM_CAMERA_SLOTS` spare world cameras in its XML;
   :meth:`RobosuiteAdapter.set_camera` binds a name to a slot and moves it.
@@ -465,7 +466,7 @@ class RobosuiteAdapter(SimAdapter):
     def use_fast_control(self, on: bool = True) -> bool:
         """Step through :class:`~dill_cli.sim.robosuite_control.FastControl` (on: the default, where the
         environment's controllers are the configuration it reproduces) or through robosuite's own
-        ``env.step`` (off); the same physics bit for bit, ~3x less CPU per step. Returns whether it is on."""
+        ``env.step`` (off); the same physics bit for bit, about half the CPU per step. Returns whether it is on."""
         from dill_cli.sim.robosuite_control import fast_control_for
 
         self._fast_control = fast_control_for(self.env) if on else None

@@ -4,8 +4,10 @@ A 10 Hz control step of a robosuite environment is 50 physics substeps, and at e
 robosuite's controller stack (robot -> composite controller -> OSC arm and gripper
 controllers) looks sites up by name, recomputes the constant action limits three times,
 queries each site Jacobian twice, indexes with Python lists, updates every observable, and
-at the end builds the observation dict. Measured on the 2-core CPU that plumbing is most
-of the ~25 ms a step costs; MuJoCo's own substeps are ~2.3 ms of it.
+at the end builds the observation dict. Measured on the 2-core CPU (mid-episode, with
+contacts) ``env.step`` costs ~21 ms, of which MuJoCo's 50 substeps are ~3.7 ms; this step
+costs ~11 ms (MuJoCo ~3.7, the 49 fused controller substeps ~4.3, the goal-setting first
+substep through robosuite's own code ~0.8).
 
 :class:`FastControl` takes the same step with the same numbers. The first substep, where the
 action becomes the controllers' goal (``set_goal``, once per control step), runs robosuite's
@@ -18,6 +20,8 @@ calls, robosuite's own compiled kernels (``opspace_matrices``, ``nullspace_torqu
 products on operands of the same layouts, and the same element-wise operations in the same
 order; what differs is only how values are copied (slices instead of index lists, arrays
 filled in place, constants such as the gains' slices and the gripper's scaling taken once).
+Layouts matter: robosuite's ``mass_matrix[idx, :][:, idx]`` comes out Fortran-ordered, and
+with a C-ordered copy the compiled kernels round differently (1e-12 after a step, growing).
 Nothing is approximated: ``tests/test_robosuite_adapter.py`` checks that qpos, qvel, ctrl, act,
 the solver's warm start and the body poses stay bit-identical to ``env.step`` over whole
 episodes of both suites. Left out is only what no simulation result reads: the per-substep
@@ -130,7 +134,7 @@ class FastControl:
         self._qvel, self._qM = d.qvel, d.qM
         arm_v = _range(osc.qvel_index)
         self._arm_v = arm_v
-        self._arm_qvel_array = np.asarray(osc.qvel_index, dtype=np.intp)
+        self._mass = np.zeros((self.model.nv, self.model.nv))
         self._arm_qpos, self._arm_qvel = d.qpos[_range(osc.qpos_index)], d.qvel[arm_v]
         self._arm_bias = d.qfrc_bias[arm_v]
         self._grip_qpos, self._grip_qvel = d.qpos[_range(grip.qpos_index)], d.qvel[_range(grip.qvel_index)]
@@ -188,12 +192,11 @@ class FastControl:
             osc.J_full[:3], osc.J_full[3:] = osc.J_pos, osc.J_ori
             osc.joint_pos = self._arm_qpos.copy()
             osc.joint_vel = self._arm_qvel.copy()
-            mass_matrix = np.ndarray(shape=(m.nv, m.nv), dtype=np.float64, order="C")
-            mj.mj_fullM(m, mass_matrix, self._qM)
-            # robosuite's very expression: its result is Fortran-ordered, and the compiled kernels
-            # below take another code path (other rounding) for a C-ordered matrix
-            ix = self._arm_qvel_array
-            osc.mass_matrix = mass_matrix[ix, :][:, ix]
+            mass_matrix = self._mass
+            mj.mj_fullM(m, mass_matrix, self._qM)  # writes every entry
+            # robosuite's mass_matrix[idx, :][:, idx] comes out Fortran-ordered, and the compiled
+            # kernels below take another code path (other rounding) for a C-ordered matrix
+            osc.mass_matrix = mass_matrix[arm_v, arm_v].copy(order="F")
             osc.new_update = False
         ori_error = self._ori_error(osc.goal_ori, osc.ref_ori_mat)
         position_error = osc.goal_pos - osc.ref_pos
