@@ -67,7 +67,9 @@ def fresh_policy(params: Path, suite: str, out: Path) -> Path:
     resolution = int(load_section("collect", params).resolution)
     replan = int(load_section("finetune", params).replan_every)
     tok = Tokenizer.build([t.instruction for t in get_suite(suite).tasks], max_len=model_cfg.max_text_len)
-    model = build_policy(PolicyConfig(**to_dict(model_cfg)), tok.vocab_size)
+    # the policy section is the model's own config class on newer branches; build one where it is not
+    arch = model_cfg if isinstance(model_cfg, PolicyConfig) else PolicyConfig(**to_dict(model_cfg))
+    model = build_policy(arch, tok.vocab_size)
     stats = ActionStats.from_actions(np.random.default_rng(0).normal(size=(64, 7)) * 0.03)
     save_policy(out, model, tok, stats, variant="bench", stage="finetune", split="confounded", resolution=resolution,
                 replan_every=replan)
