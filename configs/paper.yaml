@@ -134,6 +134,7 @@ policy:
   max_text_len: 64        # Qwen tokens per instruction
   proprio_dim: 8
   keypoints: 0            # small backbone only (Qwen2.5-VL grounds objects itself)
+  text_encoder: ""        # small backbone only (Qwen2.5-VL reads the instruction itself)
   d_z: 4096               # = pretrain_encoder.model.d_z
   num_queries: 8
   num_heads: 16

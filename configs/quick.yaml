@@ -86,7 +86,7 @@ probe:
     noises: [clean, gaussian_blur]
     probe_cs: [0.01, 0.1, 1, 10, 100]
 policy: {backbone: small, d_model: 32, channels: 16, backbone_layers: 1, backbone_heads: 2, max_text_len: 32, proprio_dim: 8,
-  keypoints: 4, d_z: 32, num_queries: 2, num_heads: 2, head_layers: 2, action_hidden: 64, action_blocks: 1, action_bins: 0,
+  keypoints: 4, text_encoder: "", d_z: 32, num_queries: 2, num_heads: 2, head_layers: 2, action_hidden: 64, action_blocks: 1, action_bins: 0,
   action_range: 3.0, chunk: 8}
 pretrain_policy: {seed: 0, data_dir: data, encoder: data/encoder/encoder.pt, entangled_encoder: data/encoder_entangled/encoder.pt,
   out_dir: data/policy, reports_dir: reports/policy, steps: 20, batch: 16, lr: 0.0003, weight_decay: 0.01, warmup_steps: 2,
