@@ -17,7 +17,7 @@ from torch import Tensor
 
 from dill_cli.errors import DataError
 
-__all__ = ["Tokenizer", "PAD_ID", "UNK_ID"]
+__all__ = ["Tokenizer", "PAD_ID", "UNK_ID", "decode_ids"]
 
 PAD_ID = 0
 UNK_ID = 1
@@ -28,6 +28,11 @@ _WORD = re.compile(r"[a-z]+")
 def _words(text: str) -> list[str]:
     """Lower-case, split on anything that is not a letter (digits and punctuation drop)."""
     return _WORD.findall(text.lower())
+
+
+def decode_ids(table: list[str], ids: Tensor) -> list[str]:
+    """ids (B, L) -> each row's words from ``table`` (id -> word) joined by spaces, padding dropped."""
+    return [" ".join(table[i] for i in row.tolist() if i != PAD_ID) for row in ids]
 
 
 class Tokenizer:
@@ -91,8 +96,7 @@ class Tokenizer:
 
     def decode(self, ids: Tensor) -> list[str]:
         """ids (B, L) -> the words joined by spaces (padding dropped, unknowns as <unk>)."""
-        table = self.table
-        return [" ".join(table[i] for i in row.tolist() if i != PAD_ID) for row in ids]
+        return decode_ids(self.table, ids)
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON/torch.save-able record of the tokenizer."""

@@ -23,7 +23,7 @@ from torch import Tensor, nn
 
 from dill_cli.models.backbones import ConvVideoBackbone, normalize_clips
 from dill_cli.models.pooling import SpatialSoftmax
-from dill_cli.models.tokenizer import PAD_ID
+from dill_cli.models.tokenizer import decode_ids
 
 __all__ = ["SmallVLBackbone"]
 
@@ -137,8 +137,7 @@ class SmallVLBackbone(nn.Module):
             embedded = self.word(ids)
             words = embedded + self.text_pos[:length] + self.type_emb[1]
         else:
-            texts = [" ".join(self.vocabulary[i] for i in row.tolist() if i != PAD_ID) for row in ids]
-            embedded = self.sentence_proj(self.sentence(texts).to(patches))[:, None]
+            embedded = self.sentence_proj(self.sentence(decode_ids(self.vocabulary, ids)).to(patches))[:, None]
             words = embedded + self.type_emb[1]
             mask = torch.ones(b, 1, dtype=torch.bool, device=ids.device)
         parts, valid = [patches, words], [torch.ones(b, patches.shape[1], dtype=torch.bool, device=ids.device), mask.bool()]
