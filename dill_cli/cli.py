@@ -201,7 +201,7 @@ def pretrain_encoder(
         if key in m["final"]:
             table.add_row(name, f"{m['first'].get(key, float('nan')):.4f}", f"{m['final'][key]:.4f}")
     table.caption = (f"{m['seconds_per_step']:.2f} s/step, {m['clips_per_s']:.0f} clips/s, "
-                     f"data preparation {m['data_share']:.0%} of a step")
+                     f"waiting for data {m['data_share']:.0%} of a step")
     Console().print(table)
 
 
@@ -259,7 +259,7 @@ def _train_policy(section: str, variant: str, split: str | None, resume: bool, p
     sa = f", {m['augmented_versions']} versions per sample (SA)" if m["augmented_versions"] > 1 else ""
     targets = "from cache" if m["targets_from_cache"] else f"computed in {m['target_seconds']:.0f} s"
     table.caption = (f"{v.label}: {m['samples']} samples from {m['episodes']} episodes{sa}; "
-                     f"{m['seconds_per_step']:.2f} s/step (data {m['data_share']:.0%}); encoder targets {targets}")
+                     f"{m['seconds_per_step']:.2f} s/step (waiting for data {m['data_share']:.0%}); encoder targets {targets}")
     Console().print(table)
 
 

@@ -171,3 +171,24 @@ def test_loop_options_are_validated_and_recorded_only_when_on():
         for bad in ("grad_clip=-1", "ema=1.0", "ema=-0.1"):
             with pytest.raises(ConfigError, match=f"{section}.{bad.split('=')[0]}"):
                 load_section(section, SMOKE, [f"{section}.{bad}"])
+
+
+def test_a_failing_batch_stops_the_run_with_its_own_error(tmp_path):
+    """Batches are built one step ahead in a thread: an error there still reaches the caller
+    as itself, at the step that needs the batch, after the checkpoints before it."""
+    calls = []
+
+    def batch(i: int) -> dict:
+        calls.append(i)
+        if i == 3:
+            raise DataError("frame 3 is unreadable")
+        return _batch(i)
+
+    torch.manual_seed(0)
+    model = nn.Linear(3, 1)
+    done = []
+    with pytest.raises(DataError, match="frame 3 is unreadable"):
+        train(_Cfg(), Dist(), model, Step(batch, _Net(model), _losses), tmp_path / "last.pt",
+              {"config": recorded_config(_Cfg())}, False, lambda i, row: done.append(i))
+    assert done == [0, 1, 2] and calls == [0, 1, 2, 3]
+    assert torch.load(tmp_path / "last.pt", weights_only=False)["step"] == 2

@@ -3,7 +3,8 @@
 :func:`train` owns what every trainer shares: AdamW with a warm-up + cosine schedule, resume
 from ``last.pt`` (refused when the checkpoint was written by another run), a checkpoint every
 ``checkpoint_every`` steps, the data-parallel plumbing (:mod:`dill_cli.train.distributed`),
-optional gradient clipping and weight EMA, the loss history, ``on_step`` and the timing. A
+optional gradient clipping and weight EMA, the loss history, ``on_step`` and the timing; it
+builds each step's batch one step ahead, in a thread, while the previous step computes. A
 trainer hands it a :class:`Step`: how to build step ``i``'s batch and which losses to take
 from the model's outputs; it builds the model before and writes its own files after.
 
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 import math
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Protocol
@@ -74,7 +76,7 @@ class Trained:
     start: int  # the step the run resumed from (0: a fresh run)
     history: list[dict]  # one row per step: the loss terms (averaged over ranks) and the learning rate
     train_seconds: float  # wall time of this process's steps (data, forward, backward, update)
-    data_seconds: float  # the part spent building batches
+    data_seconds: float  # the part spent waiting for batches (built one step ahead, in a thread)
 
     @property
     def done(self) -> int:
@@ -155,7 +157,8 @@ def train(cfg: LoopConfig, dist: Dist, model: nn.Module, step: Step, last: Path,
     ``last`` and calls ``on_step(i, row)``. With ``cfg.ema`` the model ends holding the
     averaged weights (``last`` keeps the raw ones, to resume from)."""
     params = [p for p in model.parameters() if p.requires_grad]
-    opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
+    # fused: one kernel over all parameters instead of a Python loop of small ops (the same update)
+    opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay, fused=True)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: warmup_cosine(s, cfg.steps, cfg.warmup_steps))
     ema = _Ema(params, cfg.ema) if cfg.ema else None
     start, history = 0, []
@@ -171,18 +174,7 @@ def train(cfg: LoopConfig, dist: Dist, model: nn.Module, step: Step, last: Path,
         start, history = int(ck["step"]), ck["history"]
     net = dist.wrap(step.net, find_unused_parameters=step.find_unused_parameters)
 
-    def checkpoint(i: int) -> None:
-        if dist.is_main:
-            save_checkpoint(last, {"model": model.state_dict(), "opt": opt.state_dict(), "sched": sched.state_dict(),
-                                   "step": i, "history": history, **({"ema": ema.avg} if ema else {}), **identity})
-        dist.barrier()
-
-    t_data = t_step = 0.0
-    model.train()
-    for i in range(start, cfg.steps):
-        t0 = time.perf_counter()
-        batch = to_device(step.batch(i), dist.device)
-        t1 = time.perf_counter()
+    def _step(i: int, batch: dict) -> None:
         with dist.autocast():
             out = net(batch)
         # the losses in float32, outside autocast (bf16 on CUDA)
@@ -199,12 +191,34 @@ def train(cfg: LoopConfig, dist: Dist, model: nn.Module, step: Step, last: Path,
         row = dist.mean(losses)
         row["lr"] = float(sched.get_last_lr()[0])
         history.append(row)
-        t2 = time.perf_counter()
-        t_data, t_step = t_data + (t1 - t0), t_step + (t2 - t0)
-        if on_step and dist.is_main:
-            on_step(i, row)
-        if (i + 1) % cfg.checkpoint_every == 0 or i + 1 == cfg.steps:
-            checkpoint(i + 1)
+
+    def checkpoint(i: int) -> None:
+        if dist.is_main:
+            save_checkpoint(last, {"model": model.state_dict(), "opt": opt.state_dict(), "sched": sched.state_dict(),
+                                   "step": i, "history": history, **({"ema": ema.avg} if ema else {}), **identity})
+        dist.barrier()
+
+    t_data = t_step = 0.0
+    model.train()
+    # Step i+1's batch is built in a thread while step i computes: a batch is a pure function
+    # of the step index, so the order of work changes nothing, and torch's kernels release the GIL.
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="batch")
+    ahead = pool.submit(step.batch, start) if start < cfg.steps else None
+    try:
+        for i in range(start, cfg.steps):
+            t0 = time.perf_counter()
+            batch = to_device(ahead.result(), dist.device)
+            ahead = pool.submit(step.batch, i + 1) if i + 1 < cfg.steps else None
+            t1 = time.perf_counter()
+            _step(i, batch)
+            t2 = time.perf_counter()
+            t_data, t_step = t_data + (t1 - t0), t_step + (t2 - t0)
+            if on_step and dist.is_main:
+                on_step(i, history[-1])
+            if (i + 1) % cfg.checkpoint_every == 0 or i + 1 == cfg.steps:
+                checkpoint(i + 1)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
     if ema:
         ema.copy_to_params()
     return Trained(start, history, t_step, t_data)
