@@ -93,10 +93,9 @@ def _profile(data: str, variant: str, sets: list[str], params: str, reps: int = 
     from torch.utils.flop_counter import FlopCounterMode
 
     from dill_cli.config import load_section
-    from dill_cli.models.policy import LossWeights, policy_loss
-    from dill_cli.train import policy as P
+    from dill_cli.train.distributed import Dist
     from dill_cli.train.loop import step_generator
-    from dill_cli.train.policy_data import make_batch, sample_batch_indices
+    from dill_cli.train.policy import setup
     from dill_cli.train.variants import get_variant
 
     work = tempfile.mkdtemp(prefix="bench_train_prof_")
@@ -104,23 +103,12 @@ def _profile(data: str, variant: str, sets: list[str], params: str, reps: int = 
                                             "finetune.init=scratch", *sets])
     mc = load_section("policy", params, sets)
     torch.set_num_threads(cfg.threads)
-    v = get_variant(variant)
-    d = P.prepare_data(cfg, v, "confounded", mc.d_z, mc.chunk)
-    model, tok, _ = P._initial_model(cfg, mc, v, "confounded", sorted(set(d.samples.instructions.values())))
-    net = P._Forward(model)
-    ground = cfg.ground_target if cfg.l_ground and model.cfg.keypoints else None
-    weights = LossWeights.of(cfg)
+    run = setup(cfg, mc, get_variant(variant), "confounded", Dist())  # what the trainer steps through
+    model, step = run.model, run.step
     opt = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad], lr=cfg.lr, fused=True)
 
-    def batch(i: int) -> dict:
-        idx = sample_batch_indices(d.samples, cfg.batch, i, cfg.seed)
-        return make_batch(d.samples, idx, d.bank, tok, d.stats, d.targets, d.augment, i, cfg.shift, cfg.seed,
-                          ground, model.cfg.keypoints)
-
     def loss(out: dict, b: dict, i: int) -> torch.Tensor:
-        return policy_loss(out, b["actions"], b.get("look"), b.get("dom"), weights, action_valid=b["action_valid"],
-                           target_ground=b.get("ground"), ground_valid=b.get("ground_valid"),
-                           generator=step_generator(cfg.seed, i))["loss"]
+        return step.losses(out, b, step_generator(cfg.seed, i))["loss"]
 
     parts = {"backbone.cnn": model.backbone.cnn, "backbone.encoder (transformer)": model.backbone.encoder,
              "lookahead head": model.lookahead, "current head": model.current, "action head": model.action_head}
@@ -139,9 +127,9 @@ def _profile(data: str, variant: str, sets: list[str], params: str, reps: int = 
         if i == 2:
             t, fwd_ms = {k: 0.0 for k in t}, {k: 0.0 for k in parts}
         t0 = time.perf_counter()
-        b = batch(i)
+        b = step.batch(i)
         t1 = time.perf_counter()
-        out = net(b)
+        out = step.net(b)
         t2 = time.perf_counter()
         total = loss(out, b, i)
         t3 = time.perf_counter()
@@ -153,10 +141,11 @@ def _profile(data: str, variant: str, sets: list[str], params: str, reps: int = 
         for k, dt in zip(t, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4)):
             t[k] += 1000 * dt
     t = {k: v / reps for k, v in t.items()}
+    by_module = {k: v / reps for k, v in fwd_ms.items()}  # before the passes below fire the hooks again
     counter = FlopCounterMode(display=False)
-    b = batch(0)
+    b = step.batch(0)
     with counter:
-        loss(net(b), b, 0).backward()
+        loss(step.net(b), b, 0).backward()
     gflop = counter.get_total_flops() / 1e9
 
     def rate(fn, flop: float, n: int = 10) -> float:
@@ -175,7 +164,7 @@ def _profile(data: str, variant: str, sets: list[str], params: str, reps: int = 
     for m in convs:
         m.register_forward_hook(lambda m, a, o: shapes.__setitem__(m, (a[0].shape, o.shape)))
     with torch.no_grad():
-        net(b)
+        step.net(b)
     big = max(shapes, key=lambda m: shapes[m][1].numel() * m.in_channels * m.kernel_size[0] * m.kernel_size[1])
     x = torch.randn(shapes[big][0])
     conv_flop = 2 * shapes[big][1].numel() * big.in_channels * big.kernel_size[0] * big.kernel_size[1] / big.groups
@@ -187,8 +176,8 @@ def _profile(data: str, variant: str, sets: list[str], params: str, reps: int = 
         print(f"  {k:<10} {v:7.1f}")
     print(f"  {'total':<10} {sum(t.values()):7.1f}")
     print("  forward by module:")
-    for k, v in fwd_ms.items():
-        print(f"    {k:<34} {v / reps:6.1f}")
+    for k, v in by_module.items():
+        print(f"    {k:<34} {v:6.1f}")
     print(f"  FLOPs per step (forward + backward): {gflop:.2f} GFLOP -> achieved {gflop / compute * 1e3:.1f} GFLOP/s "
           f"over forward + loss + backward")
     print(f"  this machine, {cfg.threads} thread(s): matmul 512^3 {mm_rate:.1f} GFLOP/s; the largest conv "

@@ -50,7 +50,7 @@ from dill_cli.train.loop import Step, recorded_config, train
 from dill_cli.train.plots import plot_history
 from dill_cli.train.variants import SPLITS, Variant, get_variant
 
-__all__ = ["SPLITS", "run_pretrain_policy", "run_finetune", "run_dir", "PolicyData", "prepare_data"]
+__all__ = ["SPLITS", "run_pretrain_policy", "run_finetune", "run_dir", "PolicyData", "prepare_data", "Setup", "setup"]
 
 POLICY_FILE, LAST_FILE = "policy.pt", "last.pt"
 Progress = Callable[[str, int, int], None]  # (what, done, total)
@@ -253,14 +253,22 @@ def _run(cfg: TrainPolicyConfig, model_cfg: PolicyConfig, variant_name: str, spl
         return _train(cfg, model_cfg, variant, split, resume, on_step, progress, dist)
 
 
-def _train(cfg: TrainPolicyConfig, model_cfg: PolicyConfig, variant: Variant, split: str | None,
-           resume: bool, on_step: Callable[[int, dict], None] | None, progress: Progress | None, dist: Dist) -> dict:
-    from dill_cli.atomic import write_text_atomic
+@dataclass
+class Setup:
+    """What a policy training run steps through: its data, model, tokenizer, where the model
+    came from (``init``) and the loop's :class:`~dill_cli.train.loop.Step` (batch, forward, L_policy)."""
 
-    stage = "pretrain" if split is None else "finetune"
-    dist.check_divisible(cfg.batch, f"{'pretrain_policy' if split is None else 'finetune'}.batch")
-    torch.set_num_threads(cfg.threads)
-    out = run_dir(cfg, variant.name, split)
+    data: PolicyData
+    model: DillPolicy
+    tokenizer: object
+    init: dict
+    step: Step
+
+
+def setup(cfg: TrainPolicyConfig, model_cfg: PolicyConfig, variant: Variant, split: str | None, dist: Dist,
+          progress: Progress | None = None) -> Setup:
+    """The run's data (targets cached by rank 0 first), its initial model on ``dist.device``
+    and the step the loop runs: what :func:`run_finetune` trains, for benchmarks to time too."""
     with dist.main_first():  # rank 0 computes and caches the targets; the others then load them
         data = prepare_data(cfg, variant, split, model_cfg.d_z, model_cfg.chunk, progress if dist.is_main else None,
                             dist.device)
@@ -286,9 +294,22 @@ def _train(cfg: TrainPolicyConfig, model_cfg: PolicyConfig, variant: Variant, sp
         return make_batch(data.samples, idx, data.bank, tok, data.stats, data.targets, data.augment, i, cfg.shift,
                           cfg.seed, ground, model.cfg.keypoints)
 
+    return Setup(data, model, tok, init, Step(batch, _Forward(model), losses))
+
+
+def _train(cfg: TrainPolicyConfig, model_cfg: PolicyConfig, variant: Variant, split: str | None,
+           resume: bool, on_step: Callable[[int, dict], None] | None, progress: Progress | None, dist: Dist) -> dict:
+    from dill_cli.atomic import write_text_atomic
+
+    stage = "pretrain" if split is None else "finetune"
+    dist.check_divisible(cfg.batch, f"{'pretrain_policy' if split is None else 'finetune'}.batch")
+    torch.set_num_threads(cfg.threads)
+    out = run_dir(cfg, variant.name, split)
+    run_setup = setup(cfg, model_cfg, variant, split, dist, progress)
+    data, model, tok, init = run_setup.data, run_setup.model, run_setup.tokenizer, run_setup.init
     identity = {"config": recorded_config(cfg), "model_config": dataclasses.asdict(model.cfg), "variant": variant.name,
                 "split": split}
-    run = train(cfg, dist, model, Step(batch, _Forward(model), losses), out / LAST_FILE, identity, resume, on_step)
+    run = train(cfg, dist, model, run_setup.step, out / LAST_FILE, identity, resume, on_step)
 
     metrics = {
         "variant": variant.name, "stage": stage, "split": split, "steps": cfg.steps, "resumed_from": run.start,
