@@ -1,8 +1,10 @@
-# dill default profile: the whole study on a 2-core CPU in <= 60 min (issue 7's bar). Every stage reads only
-# its section. At this budget the learned policies are NOT competent (300 tuning steps: 0-5 % success, see
-# docs/study_log.md); the longer recipe that reaches 32-48 % in-dist (~2.5 h) is in the README:
-#   dvc exp run -S finetune.steps=2000 -S pretrain_policy.steps=300 -S collect.confounded.episodes_per_task=40 ...
-# Override any key on the command line: dill collect --set collect.resolution=32
+# dill default profile: the study of the shortcut protocol configuration (docs/study_log.md, rung 9b: spatial suite,
+# tasks 0 and 4, fixed views 10 / 70, 50 demos per task, categorical head, no proprioception, frozen sentence
+# encoder, moving-average weights), `base` and `dill` over three training seeds, and the robustness pair, sized to
+# fit ~2 h on a 2-core CPU (3000 tuning steps instead of the configuration's 6000: docs/study_log.md, "The default
+# profile"). The ablation rows and the colour-view protocol are presets (README, "Results"):
+#   dvc exp run -S 'study.variants=[base,base_sa,entangled_la,dill_wo_ch,dill_wo_la,dill]' ...
+# Every stage reads only its section. Override any key on the command line: dill collect --set collect.resolution=32
 collect:
   seed: 0
   resolution: 64          # square images, pixels
@@ -23,10 +25,10 @@ collect:
     azimuths: [0, 30, 60, 90]   # one camera per azimuth, every episode rendered by all
     elevation: null             # null: the scene's default
   confounded:             # shortcut split: Task-L only at left views, Task-R only at right views
-    episodes_per_task: 20   # the long recipe uses 40; 10 gave policies that replay their demos only (docs/study_log.md)
-    left_range: [10, 25]
-    right_range: [55, 70]
-    tasks: null           # suite task ids collected (null: all ten); [0, 4]: Xing's one task per group (= evaluate.shortcut.tasks)
+    episodes_per_task: 50   # Xing's 50 demos per task (20-40 gave less competent policies: docs/study_log.md)
+    left_range: [10, 10]    # fixed views: the protocol configuration (ranges [10, 25] / [55, 70]: not competent)
+    right_range: [70, 70]
+    tasks: [0, 4]         # suite task ids collected (null: all ten); [0, 4]: Xing's one task per group (= evaluate.shortcut.tasks)
   original:               # robustness split: all tasks at one nominal view
     episodes_per_task: 20
     azimuth: 40
@@ -122,16 +124,16 @@ policy:                   # architecture shared by every variant (paper scale: c
   backbone_layers: 2
   backbone_heads: 4
   max_text_len: 32
-  proprio_dim: 8          # end-effector position + quaternion + gripper opening (0: images and words only)
-  keypoints: 16           # instruction-conditioned spatial-softmax keypoint tokens (stride-2 map); 0: none
-  text_encoder: ""        # "": learned word embeddings; minilm: frozen all-MiniLM-L6-v2 sentence embedding (its wheel)
+  proprio_dim: 0          # 8: end-effector position + quaternion + gripper opening; 0: images and words only (protocol configuration)
+  keypoints: 0            # instruction-conditioned spatial-softmax keypoint tokens (stride-2 map; the colour suite used 16); 0: none
+  text_encoder: minilm    # "": learned word embeddings; minilm: frozen all-MiniLM-L6-v2 sentence embedding (its wheel)
   d_z: 128                # = pretrain_encoder.model.d_z
   num_queries: 4
   num_heads: 4
   head_layers: 2
   action_hidden: 256
   action_blocks: 2
-  action_bins: 0          # 0: L1-regression head (paper); B >= 2: multimodal categorical head, B values per action dim
+  action_bins: 64         # 0: L1-regression head (paper; freezes at swapped views); B >= 2: multimodal categorical head, B values per action dim
   action_range: 3.0       # its values span [-3, 3] normalised units (action std)
   chunk: 8                # K_a, actions per predicted chunk
 pretrain_policy:          # L_policy on the multi-view source collection
@@ -157,7 +159,7 @@ pretrain_policy:          # L_policy on the multi-view source collection
   sa_transforms: null     # null: every transform type
   replan_every: 4
   shift: 4                # random-shift augmentation of o_t, pixels
-  l_ground: 2.0           # grounding auxiliary weight (not in the paper: our backbone has no pretrained grounding)
+  l_ground: 0.0           # grounding auxiliary weight (needs policy.keypoints; the colour suite used 2.0)
   ground_target: instructed  # keypoint 0 -> the instructed object's centroid | objects (keypoint j -> object j; 2% in-dist)
   checkpoint_every: 50
   threads: 2
@@ -171,7 +173,7 @@ finetune:                 # the same objective on a downstream split, from the v
   out_dir: data/policy
   reports_dir: reports/policy
   init: pretrain
-  steps: 300             # the 60-min budget; 2000 (40 demos/task) reached 32-48 % in-dist, 600 reached 0 % (study log)
+  steps: 3000            # the protocol configuration has 6000; 3000 fits the 2-hour budget (study log)
   batch: 64
   lr: 0.0003              # 1e-3 stalls: the policy could not even overfit 200 samples (L_act ~3 after 400 steps)
   weight_decay: 0.01
@@ -184,19 +186,19 @@ finetune:                 # the same objective on a downstream split, from the v
   sigreg_sigma: 1.0
   replan_every: 4
   shift: 4                # random-shift augmentation of o_t, pixels
-  l_ground: 2.0           # grounding auxiliary weight (not in the paper: our backbone has no pretrained grounding)
+  l_ground: 0.0           # grounding auxiliary weight (needs policy.keypoints; the colour suite used 2.0)
   ground_target: instructed  # keypoint 0 -> the instructed object's centroid | objects (keypoint j -> object j; 2% in-dist)
   checkpoint_every: 50
   threads: 2
   grad_clip: 0.0          # max global gradient norm before each update (0: no clipping)
-  ema: 0.0                # decay of a moving average of the weights, which policy.pt then holds (0: off)
+  ema: 0.999              # decay of a moving average of the weights, which policy.pt then holds (0: off)
 study:                    # what dvc repro trains and evaluates
-  variants: [base, base_sa, entangled_la, dill_wo_ch, dill_wo_la, dill]  # shortcut diagnostic + ablation (confounded split)
+  variants: [base, dill]  # shortcut diagnostic (confounded split); the ablation preset adds base_sa, entangled_la, dill_wo_ch, dill_wo_la
   robustness_variants: [base_sa, dill]        # visual robustness (original split; paper Table 1's rows)
   probe_variants: [base, dill]                # final-latent diagnostics (confounded split)
-  colour_view_variants: [base, dill, dill_current]   # colour-view protocol (paper Table tab:real_world_main's rows)
-  # pretrain-policy's list: every variant above (dill_current is tuned only on the colour-view split)
-  pretrain_variants: [base, base_sa, entangled_la, dill_wo_ch, dill_wo_la, dill, dill_current]
+  colour_view_variants: []   # colour-view protocol (paper Table tab:real_world_main's rows): the preset [base, dill, dill_current]
+  # pretrain-policy's list: every variant above (the colour-view preset adds dill_current, tuned only on that split)
+  pretrain_variants: [base, base_sa, dill]
   # the headline comparison over training seeds: each seed variant is pretrained, tuned on the confounded split
   # and evaluated on the shortcut protocol once per seed (pretrain_policy.seed = finetune.seed = the seed;
   # stages *-seeds, files under data/policy_seeds/s<seed>/ and reports/eval_seeds/<variant>_s<seed>/);
@@ -215,12 +217,12 @@ evaluate:                 # closed-loop rollouts in the benchmark suite (dill ev
   max_steps: {pick: 60, point: 40, place: 80}   # control steps (10 Hz) by verb; the experts need ~25 / ~12 / ~45
   shortcut:               # paper Sec. 4.1 / App. B.1; ranges = collect.confounded's
     episodes_per_condition: 50        # x3 conditions (in_dist, center_ood, counter_ood)
-    left_range: [10, 25]
-    right_range: [55, 70]
+    left_range: [10, 10]  # = collect.confounded's fixed views
+    right_range: [70, 70]
     center_azimuth: 40
     counter_left: 10      # Task-R evaluated here
     counter_right: 70     # Task-L evaluated here
-    tasks: null           # commanded task ids, cycled (null: all ten); = collect.confounded.tasks
+    tasks: [0, 4]         # commanded task ids, cycled (null: all ten); = collect.confounded.tasks
     conditions: [in_dist, center_ood, counter_ood]   # the conditions run (a subset skips the others)
   robustness:             # paper Sec. 4.2 / App. B.3, LIBERO-Plus style; Noise reuses the SA transforms (not zero-shot)
     episodes_per_condition: 10        # x(1 + 4 categories x 3 severities) = 130 episodes

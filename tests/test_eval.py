@@ -450,12 +450,13 @@ def test_colour_view_config_keys_are_validated(tmp_path):
         load_section("collect", SMOKE, ["collect.colour_view.right_range=[20,30]"])
     with pytest.raises(ConfigError, match="episodes_per_task"):
         load_section("collect", SMOKE, ["collect.colour_view.episodes_per_task=0"])
-    study = load_section("study", "params.yaml")
+    # the colour-view preset (README): its variants must be pretrained too
+    preset = ["study.colour_view_variants=[base,dill,dill_current]"]
+    study = load_section("study", "params.yaml", preset + ["study.pretrain_variants=[base,base_sa,dill,dill_current]"])
     assert study.colour_view_variants == ["base", "dill", "dill_current"]
     assert set(study.tuned_variants()) <= set(study.pretrained_variants()) and "dill_current" in study.pretrain_variants
     with pytest.raises(ConfigError, match="missing: dill_current"):
-        load_section("study", "params.yaml", ["study.pretrain_variants=[base,base_sa,entangled_la,dill_wo_ch,"
-                                              "dill_wo_la,dill]"])
+        load_section("study", "params.yaml", preset)
     with pytest.raises(ConfigError, match="unknown variant"):
         load_section("study", SMOKE, ["study.colour_view_variants=[nope]"])
 
