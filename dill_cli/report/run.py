@@ -85,6 +85,11 @@ def _figures(cfg: ReportConfig, study: StudyConfig, inputs: Inputs,
     return written
 
 
+def _names(variants: list[str]) -> str:
+    """``variants`` as one code span, or "none" (an empty study list runs no stage)."""
+    return f"`{', '.join(variants)}`" if variants else "none"
+
+
 def render(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, figs: list[tuple[str, Path]],
            entries: dict[str, tables.ShortcutEntry], data: dict[str, Any] | None = None) -> str:
     """The markdown of ``results.md``; ``data`` gets every table's numbers (the body of results.json)."""
@@ -103,9 +108,9 @@ def render(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, figs: list[tup
         "this run. Our rates are `rate [95% Wilson interval]` in percent. \"—\": no number (the notes say which "
         "stage to run).",
         "",
-        f"Study: shortcut variants `{', '.join(study.variants)}`; robustness variants "
-        f"`{', '.join(study.robustness_variants)}`; colour-view variants "
-        f"`{', '.join(colour_view)}`; final-latent probes of `{', '.join(finals)}` tuned on the {split} split. "
+        f"Study: shortcut variants {_names(study.variants)}; robustness variants "
+        f"{_names(study.robustness_variants)}; colour-view variants "
+        f"{_names(colour_view)}; final-latent probes of {_names(finals)} tuned on the {split} split. "
         + (f"Training seeds `{', '.join(map(str, study.seeds))}` for `{', '.join(seeded)}` on the shortcut protocol "
            "(their shortcut rows are means over the seeds); every other row is one training run."
            if seeded else "Every row is one training run."),
