@@ -1,0 +1,122 @@
+"""Write the README's results block from the default run's committed report, so it is never hand-edited.
+
+    python scripts/readme_results.py            # rewrite the block of README.md
+    python scripts/readme_results.py --check    # exit 1 when README.md's block differs (tests/test_readme_results.py)
+
+Reads ``docs/results.json`` (``dill report``'s machine-readable copy, keys in docs/results-json.md) and
+``docs/repro_time.txt`` (``/usr/bin/time -v make repro`` of the same run), and replaces the lines between
+``<!-- results:begin -->`` and ``<!-- results:end -->`` of README.md.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
+CONDITIONS = (("in_dist", "in-dist"), ("center_ood", "center OOD"), ("counter_ood", "counter OOD"))
+CATEGORIES = ("original", "camera", "light", "bg", "noise")
+
+
+def pct(r: dict | None) -> str:
+    """A rate object as ``58 % [44, 71]`` (its interval: Wilson, or t over seeds), or a dash."""
+    if not isinstance(r, dict) or r.get("rate") is None:
+        return "—"
+    out = f"{100 * r['rate']:.0f} %"
+    if r.get("low") is not None and r.get("high") is not None:
+        out += f" [{100 * r['low']:.0f}, {100 * r['high']:.0f}]"
+    return out
+
+
+def frac(r: dict | None) -> str:
+    """A shortcut degree (a fraction, as the paper prints it) with its interval, or a dash."""
+    if not isinstance(r, dict) or r.get("rate") is None:
+        return "—"
+    out = f"{r['rate']:.2f}"
+    if r.get("low") is not None and r.get("high") is not None:
+        out += f" [{r['low']:.2f}, {r['high']:.2f}]"
+    return out
+
+
+def repro_time(path: Path) -> tuple[str, str]:
+    """(elapsed, peak memory) of a ``/usr/bin/time -v`` report."""
+    text = path.read_text()
+    elapsed = re.search(r"Elapsed \(wall clock\) time.*?: (\S+)", text)
+    rss = re.search(r"Maximum resident set size \(kbytes\): (\d+)", text)
+    h_m_s = elapsed.group(1).split(":") if elapsed else []
+    secs = sum(float(x) * 60 ** i for i, x in enumerate(reversed(h_m_s)))
+    return (f"{secs / 60:.0f} min" if h_m_s else "—", f"{int(rss.group(1)) / 1024 ** 2:.2f} GB" if rss else "—")
+
+
+def shortcut_rows(doc: dict) -> list[str]:
+    rows = ["| variant | seeds | " + " | ".join(c for _, c in CONDITIONS) + " | strict shortcut | graded |",
+            "| --- | --- | " + " | ".join("---" for _ in CONDITIONS) + " | --- | --- |"]
+    for v in doc["study"]["variants"]:
+        e = doc["shortcut"][v]
+        if e["seeds"] is None:
+            runs = [("1 (one run)", e["row"])]
+        else:  # the mean over the seeds found (t-interval), then each seed (Wilson)
+            runs = [(f"mean of {len(e['seeds_found'])}, t-interval", e["row"])]
+            runs += [(f"seed {s}", n) for s, n in e["per_seed"].items()]
+        for i, (seeds, n) in enumerate(runs):
+            rows.append(f"| {e['label'] if i == 0 else ''} | {seeds} | "
+                        + " | ".join(pct(n.get(c)) for c, _ in CONDITIONS)
+                        + f" | {frac(n.get('shortcut_degree'))} | {frac(n.get('shortcut_graded'))} |")
+    return rows
+
+
+def robustness_rows(doc: dict) -> list[str]:
+    rows = ["| variant | " + " | ".join(CATEGORIES) + " | perturbed |", "| --- |" + " --- |" * (len(CATEGORIES) + 1)]
+    for v in doc["study"]["robustness_variants"]:
+        row = doc["robustness"][v]["row"] or {}
+        rows.append(f"| {doc['robustness'][v]['label']} | " + " | ".join(pct(row.get(c)) for c in CATEGORIES)
+                    + f" | {pct(row.get('average'))} |")
+    return rows
+
+
+def block(doc: dict, time_file: Path) -> str:
+    elapsed, peak = repro_time(time_file)
+    total = doc.get("wall_time", {}).get("total_seconds")
+    lines = [BEGIN,
+             "*Written by `python scripts/readme_results.py` from [docs/results.json](docs/results.json) and "
+             "[docs/repro_time.txt](docs/repro_time.txt); do not edit by hand.*", "",
+             f"`/usr/bin/time -v make repro` on a fresh clone, 2-core CPU: **{elapsed}** wall (setup included), "
+             f"peak resident memory **{peak}**"
+             + (f"; the stages' own records sum to {total / 60:.0f} min." if total else "."), "",
+             "Shortcut protocol (spatial suite; 50 episodes per condition; strict: share of counter-OOD "
+             "episodes that went for the view's task; graded: Xing et al.'s 1 / 0.5 / 0):", "",
+             *shortcut_rows(doc), "",
+             "Visual robustness (original split; success per category, every severity pooled):", "",
+             *robustness_rows(doc), END]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--check", action="store_true", help="exit 1 when README.md's block is not what it would write")
+    ap.add_argument("--readme", type=Path, default=REPO / "README.md")
+    ap.add_argument("--results", type=Path, default=REPO / "docs" / "results.json")
+    ap.add_argument("--time", type=Path, default=REPO / "docs" / "repro_time.txt")
+    args = ap.parse_args(argv)
+    text = args.readme.read_text()
+    if text.count(BEGIN) != 1 or text.count(END) != 1:
+        print(f"error: {args.readme} needs one {BEGIN} and one {END} line", file=sys.stderr)
+        return 2
+    new_block = block(json.loads(args.results.read_text()), args.time)
+    head, rest = text.split(BEGIN)
+    new = head + new_block + rest.split(END, 1)[1]
+    if args.check:
+        if new != text:
+            print(f"{args.readme}: the results block differs from {args.results}; "
+                  "run python scripts/readme_results.py", file=sys.stderr)
+            return 1
+        return 0
+    args.readme.write_text(new)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
