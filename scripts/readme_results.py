@@ -2,6 +2,11 @@
 
     python scripts/readme_results.py            # rewrite the block of README.md
     python scripts/readme_results.py --check    # exit 1 when README.md's block differs (tests/test_readme_results.py)
+    python scripts/readme_results.py --publish RUN_DIR   # first copy a default run's report into docs/
+
+``--publish`` copies ``RUN_DIR/reports/results.{md,json}`` to ``docs/``, the figures and histograms they show
+to ``docs/img/results/`` (the markdown's links rewritten to point there) and ``RUN_DIR/reports/time.txt``
+(``/usr/bin/time -v`` of ``make repro``) to ``docs/repro_time.txt``.
 
 Reads ``docs/results.json`` (``dill report``'s machine-readable copy, keys in docs/results-json.md) and
 ``docs/repro_time.txt`` (``/usr/bin/time -v make repro`` of the same run), and replaces the lines between
@@ -12,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import re
+import shutil
 import sys
 from pathlib import Path
 
@@ -48,7 +54,7 @@ def repro_time(path: Path) -> tuple[str, str]:
     rss = re.search(r"Maximum resident set size \(kbytes\): (\d+)", text)
     h_m_s = elapsed.group(1).split(":") if elapsed else []
     secs = sum(float(x) * 60 ** i for i, x in enumerate(reversed(h_m_s)))
-    return (f"{secs / 60:.0f} min" if h_m_s else "—", f"{int(rss.group(1)) / 1024 ** 2:.2f} GB" if rss else "—")
+    return (f"{secs / 60:.0f} min" if h_m_s else "—", f"{int(rss.group(1)) / 1024 ** 2:.2f} GiB" if rss else "—")
 
 
 def shortcut_rows(doc: dict) -> list[str]:
@@ -94,13 +100,30 @@ def block(doc: dict, time_file: Path) -> str:
     return "\n".join(lines)
 
 
+def publish(run: Path, docs: Path) -> None:
+    """Copy the run's report, its pictures and its time file into ``docs`` (see the module docstring)."""
+    reports = run / "reports"
+    img = docs / "img" / "results"
+    img.mkdir(parents=True, exist_ok=True)
+    md = (reports / "results.md").read_text()
+    for link in sorted(set(re.findall(r"\]\(((?:figures|probe)/[^)]+\.png)\)", md))):
+        shutil.copyfile(reports / link, img / Path(link).name)
+        md = md.replace(f"]({link})", f"](img/results/{Path(link).name})")
+    (docs / "results.md").write_text(md)
+    shutil.copyfile(reports / "results.json", docs / "results.json")
+    shutil.copyfile(reports / "time.txt", docs / "repro_time.txt")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--check", action="store_true", help="exit 1 when README.md's block is not what it would write")
     ap.add_argument("--readme", type=Path, default=REPO / "README.md")
     ap.add_argument("--results", type=Path, default=REPO / "docs" / "results.json")
     ap.add_argument("--time", type=Path, default=REPO / "docs" / "repro_time.txt")
+    ap.add_argument("--publish", type=Path, metavar="RUN_DIR", help="first copy RUN_DIR's report into docs/")
     args = ap.parse_args(argv)
+    if args.publish:
+        publish(args.publish, args.results.parent)
     text = args.readme.read_text()
     if text.count(BEGIN) != 1 or text.count(END) != 1:
         print(f"error: {args.readme} needs one {BEGIN} and one {END} line", file=sys.stderr)

@@ -37,4 +37,4 @@ def test_repro_time_reads_elapsed_and_peak(tmp_path):
     f = tmp_path / "time.txt"
     f.write_text("\tElapsed (wall clock) time (h:mm:ss or m:ss): 1:32:06\n"
                  "\tMaximum resident set size (kbytes): 1782580\n")
-    assert readme_results.repro_time(f) == ("92 min", "1.70 GB")
+    assert readme_results.repro_time(f) == ("92 min", "1.70 GiB")
