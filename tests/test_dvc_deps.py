@@ -169,8 +169,17 @@ def command_entry_modules(command: str, args: list[str], root: Path = REPO) -> s
     return found
 
 
+#: the README's presets (ablation rows, colour-view protocol): their stages are checked too, although the
+#: default profile leaves them out of the DAG
+PRESET_STUDY = {"variants": ["base", "base_sa", "entangled_la", "dill_wo_ch", "dill_wo_la", "dill"],
+                "colour_view_variants": ["base", "dill", "dill_current"]}
+
+
 def _params(root: Path) -> dict:
-    return yaml.safe_load((root / "params.yaml").read_text())
+    params = yaml.safe_load((root / "params.yaml").read_text())
+    for key, preset in PRESET_STUDY.items():  # the union keeps the default's own variants
+        params["study"][key] = list(dict.fromkeys([*params["study"][key], *preset]))
+    return params
 
 
 def _lookup(variables: dict, dotted: str):
