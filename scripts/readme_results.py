@@ -27,24 +27,24 @@ CONDITIONS = (("in_dist", "in-dist"), ("center_ood", "center OOD"), ("counter_oo
 CATEGORIES = ("original", "camera", "light", "bg", "noise")
 
 
-def pct(r: dict | None) -> str:
-    """A rate object as ``58 % [44, 71]`` (its interval: Wilson, or t over seeds), or a dash."""
+def fmt_rate(r: dict | None, percent: bool) -> str:
+    """A rate object as ``58 % [44, 71]`` (percent) or ``0.58 [0.44, 0.71]`` (a fraction, as the paper prints
+    shortcut degrees), its interval Wilson or t over seeds; a dash when there is no rate."""
     if not isinstance(r, dict) or r.get("rate") is None:
         return "—"
-    out = f"{100 * r['rate']:.0f} %"
+    show = (lambda x: f"{100 * x:.0f}") if percent else (lambda x: f"{x:.2f}")
+    out = show(r["rate"]) + (" %" if percent else "")
     if r.get("low") is not None and r.get("high") is not None:
-        out += f" [{100 * r['low']:.0f}, {100 * r['high']:.0f}]"
+        out += f" [{show(r['low'])}, {show(r['high'])}]"
     return out
+
+
+def pct(r: dict | None) -> str:
+    return fmt_rate(r, percent=True)
 
 
 def frac(r: dict | None) -> str:
-    """A shortcut degree (a fraction, as the paper prints it) with its interval, or a dash."""
-    if not isinstance(r, dict) or r.get("rate") is None:
-        return "—"
-    out = f"{r['rate']:.2f}"
-    if r.get("low") is not None and r.get("high") is not None:
-        out += f" [{r['low']:.2f}, {r['high']:.2f}]"
-    return out
+    return fmt_rate(r, percent=False)
 
 
 def repro_time(path: Path) -> tuple[str, str]:
