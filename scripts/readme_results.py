@@ -6,7 +6,7 @@
 
 ``--publish`` copies ``RUN_DIR/reports/results.{md,json}`` to ``docs/``, the figures and histograms they show
 to ``docs/img/results/`` (the markdown's links rewritten to point there) and ``RUN_DIR/reports/time.txt``
-(``/usr/bin/time -v`` of ``make repro``) to ``docs/repro_time.txt``.
+to ``docs/repro_time.txt``: run the study as ``/usr/bin/time -v -o reports/time.txt make repro``.
 
 Reads ``docs/results.json`` (``dill report``'s machine-readable copy, keys in docs/results-json.md) and
 ``docs/repro_time.txt`` (``/usr/bin/time -v make repro`` of the same run), and replaces the lines between
@@ -21,30 +21,21 @@ import shutil
 import sys
 from pathlib import Path
 
+from dill_cli.report.tables import DASH, fmt_float, fmt_rate, md_table
+
 REPO = Path(__file__).resolve().parents[1]
 BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
 CONDITIONS = (("in_dist", "in-dist"), ("center_ood", "center OOD"), ("counter_ood", "counter OOD"))
 CATEGORIES = ("original", "camera", "light", "bg", "noise")
 
 
-def fmt_rate(r: dict | None, percent: bool) -> str:
-    """A rate object as ``58 % [44, 71]`` (percent) or ``0.58 [0.44, 0.71]`` (a fraction, as the paper prints
-    shortcut degrees), its interval Wilson or t over seeds; a dash when there is no rate."""
-    if not isinstance(r, dict) or r.get("rate") is None:
-        return "—"
-    show = (lambda x: f"{100 * x:.0f}") if percent else (lambda x: f"{x:.2f}")
-    out = show(r["rate"]) + (" %" if percent else "")
-    if r.get("low") is not None and r.get("high") is not None:
-        out += f" [{show(r['low'])}, {show(r['high'])}]"
-    return out
-
-
-def pct(r: dict | None) -> str:
-    return fmt_rate(r, percent=True)
-
-
 def frac(r: dict | None) -> str:
-    return fmt_rate(r, percent=False)
+    """A shortcut degree as the paper prints it, a fraction: ``0.58 [0.44, 0.71]``, or a dash."""
+    if not isinstance(r, dict) or r.get("rate") is None:
+        return DASH
+    out = fmt_float(r["rate"])
+    return out + (f" [{fmt_float(r['low'])}, {fmt_float(r['high'])}]" if r.get("low") is not None
+                  and r.get("high") is not None else "")
 
 
 def repro_time(path: Path) -> tuple[str, str]:
@@ -57,9 +48,8 @@ def repro_time(path: Path) -> tuple[str, str]:
     return (f"{secs / 60:.0f} min" if h_m_s else "—", f"{int(rss.group(1)) / 1024 ** 2:.2f} GiB" if rss else "—")
 
 
-def shortcut_rows(doc: dict) -> list[str]:
-    rows = ["| variant | seeds | " + " | ".join(c for _, c in CONDITIONS) + " | strict shortcut | graded |",
-            "| --- | --- | " + " | ".join("---" for _ in CONDITIONS) + " | --- | --- |"]
+def shortcut_table(doc: dict) -> str:
+    rows = []
     for v in doc["study"]["variants"]:
         e = doc["shortcut"][v]
         if e["seeds"] is None:
@@ -67,20 +57,16 @@ def shortcut_rows(doc: dict) -> list[str]:
         else:  # the mean over the seeds found (t-interval), then each seed (Wilson)
             runs = [(f"mean of {len(e['seeds_found'])}, t-interval", e["row"])]
             runs += [(f"seed {s}", n) for s, n in e["per_seed"].items()]
-        for i, (seeds, n) in enumerate(runs):
-            rows.append(f"| {e['label'] if i == 0 else ''} | {seeds} | "
-                        + " | ".join(pct(n.get(c)) for c, _ in CONDITIONS)
-                        + f" | {frac(n.get('shortcut_degree'))} | {frac(n.get('shortcut_graded'))} |")
-    return rows
+        rows += [[e["label"] if i == 0 else "", seeds, *(fmt_rate(n.get(c)) for c, _ in CONDITIONS),
+                  frac(n.get("shortcut_degree")), frac(n.get("shortcut_graded"))] for i, (seeds, n) in enumerate(runs)]
+    return md_table(["variant", "seeds", *(c for _, c in CONDITIONS), "strict shortcut", "graded"], rows, "ll")
 
 
-def robustness_rows(doc: dict) -> list[str]:
-    rows = ["| variant | " + " | ".join(CATEGORIES) + " | perturbed |", "| --- |" + " --- |" * (len(CATEGORIES) + 1)]
-    for v in doc["study"]["robustness_variants"]:
-        row = doc["robustness"][v]["row"] or {}
-        rows.append(f"| {doc['robustness'][v]['label']} | " + " | ".join(pct(row.get(c)) for c in CATEGORIES)
-                    + f" | {pct(row.get('average'))} |")
-    return rows
+def robustness_table(doc: dict) -> str:
+    rows = [[doc["robustness"][v]["label"], *(fmt_rate((doc["robustness"][v]["row"] or {}).get(c))
+                                              for c in (*CATEGORIES, "average"))]
+            for v in doc["study"]["robustness_variants"]]
+    return md_table(["variant", *CATEGORIES, "perturbed"], rows)
 
 
 def block(doc: dict, time_file: Path) -> str:
@@ -94,9 +80,9 @@ def block(doc: dict, time_file: Path) -> str:
              + (f"; the stages' own records sum to {total / 60:.0f} min." if total else "."), "",
              "Shortcut protocol (spatial suite; 50 episodes per condition; strict: share of counter-OOD "
              "episodes that went for the view's task; graded: Xing et al.'s 1 / 0.5 / 0):", "",
-             *shortcut_rows(doc), "",
+             shortcut_table(doc), "",
              "Visual robustness (original split; success per category, every severity pooled):", "",
-             *robustness_rows(doc), END]
+             robustness_table(doc), END]
     return "\n".join(lines)
 
 
@@ -123,6 +109,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--publish", type=Path, metavar="RUN_DIR", help="first copy RUN_DIR's report into docs/")
     args = ap.parse_args(argv)
     if args.publish:
+        missing = [f for f in ("results.md", "results.json", "time.txt") if not (args.publish / "reports" / f).is_file()]
+        if missing:
+            print(f"error: {args.publish}/reports lacks {', '.join(missing)} (see --help)", file=sys.stderr)
+            return 2
         publish(args.publish, args.results.parent)
     text = args.readme.read_text()
     if text.count(BEGIN) != 1 or text.count(END) != 1:
