@@ -550,6 +550,8 @@ stages:
   # data/policy_seeds/s<seed>/, reports/policy_seeds/s<seed>/ and reports/eval_seeds/<variant>_s<seed>/.
   # finetune finds its start under its own out_dir (<out_dir>/<variant>/pretrain), so each seed pretrains
   # too, with the same seed: the seed covers the policy's whole training (the encoders stay one run).
+  # The one-run stages are the comparison's seed finetune.seed (the report reads the seed they record), so
+  # study.seeds lists only the seeds besides it.
   pretrain-policy-seeds:
     matrix:
       variant: ${study.seed_variants}

@@ -1,8 +1,8 @@
 # dill default profile: the study of the shortcut protocol configuration (docs/study_log.md, rung 9b: spatial suite,
 # tasks 0 and 4, fixed views 10 / 70, 50 demos per task, categorical head, no proprioception, frozen sentence
-# encoder, moving-average weights), `base` and `dill` over three training seeds, and the robustness pair, sized to
-# fit ~2 h on a 2-core CPU (3000 tuning steps instead of the configuration's 6000: docs/study_log.md, "The default
-# profile"). The ablation rows and the colour-view protocol are presets (README, "Results"):
+# encoder, moving-average weights, 6000 steps from scratch), `base` and `dill` over three training seeds, and the
+# robustness pair (3000 steps from its pretraining), sized to fit 2 h on a 2-core CPU (docs/study_log.md, "The
+# default profile"). The ablation rows and the colour-view protocol are presets (README, "Results"):
 #   dvc exp run -S 'study.variants=[base,base_sa,entangled_la,dill_wo_ch,dill_wo_la,dill]' ...
 # Every stage reads only its section. Override any key on the command line: dill collect --set collect.resolution=32
 collect:
@@ -172,8 +172,11 @@ finetune:                 # the same objective on a downstream split, from the v
   entangled_encoder: data/encoder_entangled/encoder.pt
   out_dir: data/policy
   reports_dir: reports/policy
-  init: pretrain
-  steps: 3000            # the protocol configuration has 6000; 3000 fits the 2-hour budget (study log)
+  init: scratch           # the protocol configuration: tuned from scratch (the 100-step pretrained init froze: study log, test C)
+  steps: 6000             # the protocol configuration's
+  per_split:              # keys that one split sets otherwise
+    original: {init: pretrain, steps: 3000}      # the robustness pair differs by its pretraining; 3000 fit the budget
+    colour_view: {init: pretrain, steps: 3000}   # the colour-view preset, as it was run
   batch: 64
   lr: 0.0003              # 1e-3 stalls: the policy could not even overfit 200 samples (L_act ~3 after 400 steps)
   weight_decay: 0.01
@@ -203,7 +206,8 @@ study:                    # what dvc repro trains and evaluates
   # and evaluated on the shortcut protocol once per seed (pretrain_policy.seed = finetune.seed = the seed;
   # stages *-seeds, files under data/policy_seeds/s<seed>/ and reports/eval_seeds/<variant>_s<seed>/);
   # every other row of the report is one run. Each seed adds one pretrain + finetune + evaluate per variant.
-  seeds: [0, 1, 2]
+  # The one run (finetune.seed 0) is the first seed of the comparison, so these two make three.
+  seeds: [1, 2]
   seed_variants: [base, dill]                 # a subset of variants
 evaluate:                 # closed-loop rollouts in the benchmark suite (dill evaluate)
   seed: 0                 # initial states and perturbations derive from it, never from the policy

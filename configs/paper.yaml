@@ -213,7 +213,7 @@ study:
   probe_variants: [base, dill]
   colour_view_variants: [base, dill, dill_current]
   pretrain_variants: [base, base_sa, entangled_la, dill_wo_ch, dill_wo_la, dill, dill_current]
-  seeds: [0, 1, 2]
+  seeds: [1, 2]
   seed_variants: [base, dill]
 evaluate:
   seed: 0

@@ -103,7 +103,7 @@ study:
   probe_variants: [dill]
   colour_view_variants: [dill, dill_current]
   pretrain_variants: [base, base_sa, dill, dill_current]
-  seeds: [0, 1]
+  seeds: [1]
   seed_variants: [base, dill]
 evaluate:
   seed: 0

@@ -701,10 +701,29 @@ class PretrainPolicyConfig(TrainPolicyConfig, _SourceAugmentation):
 
 @dataclass
 class FinetuneConfig(TrainPolicyConfig):
-    """``finetune``: the shared fields (no source augmentation: a downstream split is never augmented)."""
+    """``finetune``: the shared fields (no source augmentation: a downstream split is never augmented),
+    and ``per_split``: keys of this section that one split sets otherwise, ``{split: {key: value}}``
+    (the robustness pair tunes from its pretraining, the shortcut study from scratch)."""
+
+    per_split: dict[str, dict] = field(default_factory=dict, metadata=ADDED_LATER)
 
     def validate(self) -> None:
         self._validate("finetune")
+        for split, over in self.per_split.items():
+            _require(split in names.SPLITS, f"finetune.per_split.{split}",
+                     f"is not a split (known: {', '.join(names.SPLITS)})")
+            _require(isinstance(over, dict) and "per_split" not in over, f"finetune.per_split.{split}",
+                     "must be a mapping of finetune keys (other than per_split) to values")
+            self.for_split(split)
+
+    def for_split(self, split: str) -> "FinetuneConfig":
+        """The config that tunes on ``split``: this section with ``per_split[split]`` applied (checked
+        as the section is), and no ``per_split`` left."""
+        over = self.per_split.get(split) or {}
+        data = {**{k: v for k, v in to_dict(self).items() if k != "per_split"}, **over}
+        cfg = _build(FinetuneConfig, data, f"finetune.per_split.{split}")
+        cfg.validate()
+        return cfg
 
 
 @dataclass
@@ -724,8 +743,9 @@ class StudyConfig:
     pretrain_variants: list[str] | None = None
     #: training seeds of the headline comparison: each variant of ``seed_variants`` is pretrained, tuned on the
     #: confounded split and evaluated on the shortcut protocol once per seed (pretrain_policy.seed and
-    #: finetune.seed; DVC stages *-seeds), beside the one-seed runs every variant gets
-    seeds: list[int] = field(default_factory=lambda: [0, 1, 2])
+    #: finetune.seed; DVC stages *-seeds), besides the one run every variant gets, which the report counts as
+    #: the seed it records (finetune.seed, 0 by default): seeds [1, 2] make three seeds of the comparison
+    seeds: list[int] = field(default_factory=lambda: [1, 2])
     #: the variants run once per seed of ``seeds`` (a subset of ``variants``)
     seed_variants: list[str] = field(default_factory=lambda: ["base", "dill"])
 

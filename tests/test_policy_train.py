@@ -53,7 +53,7 @@ def test_every_variant_trains_its_own_loss_terms(trained):
         assert all(np.isfinite(x) for x in m_fin["final"].values())
         # SA only in pretraining, only for the variants that have it
         assert m_pre["augmented_versions"] == (1 + pre.sa_conditions if VARIANTS[v].source_augmentation else 1)
-        assert m_fin["augmented_versions"] == 1
+        assert m_fin["augmented_versions"] == 1 and m_fin["seed"] == fin.seed == m_pre["seed"]
         assert m_fin["peak_rss_mb"] > 100  # the tuning process's max RSS (the cost table's peak memory)
         assert json.loads((out / "reports" / v / "confounded.json").read_text())["variant"] == v
         assert (out / "reports" / v / "pretrain_loss.png").exists()
@@ -152,9 +152,13 @@ def test_cli_end_to_end_and_errors(smoke_encoders, tmp_path):
     r = run_dill("pretrain-policy", "--variant", "dill", "--params", str(SMOKE), *sets, cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
     assert "L_policy" in r.stdout and "L_look" in r.stdout
-    r = run_dill("finetune", "--variant", "dill", "--split", "original", "--params", str(SMOKE), *sets, cwd=tmp_path)
+    # finetune.per_split: keys that one split sets otherwise (here the steps and seed of the original split)
+    r = run_dill("finetune", "--variant", "dill", "--split", "original", "--params", str(SMOKE), *sets,
+                 "--set", "finetune.per_split={original: {steps: 3, seed: 7}, confounded: {steps: 1}}", cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
     assert (tmp_path / "policy" / "dill" / "original" / "policy.pt").exists()
+    m = json.loads((tmp_path / "reports" / "dill" / "original.json").read_text())
+    assert (m["steps"], m["seed"]) == (3, 7)
     before = (tmp_path / "policy" / "dill" / "original" / "policy.pt").read_bytes()
     for args, code, words in (
         (("pretrain-policy", "--variant", "nope"), 2, "unknown variant"),
@@ -163,6 +167,9 @@ def test_cli_end_to_end_and_errors(smoke_encoders, tmp_path):
         (("pretrain-policy", "--variant", "dill", "--set", "pretrain_policy.encoder=/nonexistent.pt"), 1,
          "pretrain-encoder"),
         (("pretrain-policy", "--variant", "dill", "--set", "pretrain_policy.batch=1"), 2, "batch"),
+        (("finetune", "--variant", "dill", "--set", "finetune.per_split={original: {stepz: 1}}"), 2,
+         "finetune.per_split.original.stepz"),
+        (("finetune", "--variant", "dill", "--set", "finetune.per_split={source: {steps: 1}}"), 2, "not a split"),
         (("finetune", "--variant", "dill", "--split", "original", "--set", "finetune.lr=0.5", "--resume"), 1,
          "other parameters"),
     ):

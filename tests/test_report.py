@@ -24,6 +24,7 @@ from dill_cli.eval.protocols import COLOUR_VIEW_PAIRING, GROUPS, plan_colour_vie
 from dill_cli.eval.rollout import EpisodeResult
 from dill_cli.eval.stats import rate
 from dill_cli.report import paper
+from dill_cli.report.inputs import Inputs
 from dill_cli.report.run import run_report
 
 EPISODES = 10  # per shortcut condition
@@ -39,8 +40,8 @@ ROBUST = {"base_sa": (8, 4, 6, 5, 1), "dill": (8, 7, 7, 7, 5)}
 COLOUR_VIEW = {"base": ((9, 3), 5), "dill": ((9, 8), 0), "dill_current": ((8, 8), 1)}
 # per variant: train_seconds of the confounded tuning (target_seconds 5 each)
 TUNE = {"base": 40.0, "dill": 52.0}
-# per seeded variant, one entry per training seed (study.seeds 0, 1, 2), as SHORTCUT; seed 0 is the one-run
-# stage's configuration, so it repeats SHORTCUT's numbers
+# per seeded variant, one entry per training seed 0, 1, 2, as SHORTCUT: seed 0 is the one run (its recorded
+# finetune.seed), so it repeats SHORTCUT's numbers; 1 and 2 are study.seeds
 SEEDED = {"base": [((7, 2, 0), 7), ((5, 1, 0), 9), ((9, 3, 0), 5)],
           "dill": [((7, 6, 6), 1), ((6, 4, 4), 2), ((8, 8, 5), 0)]}
 
@@ -126,10 +127,10 @@ def _final_probe(run: str, variant: str, task_mean: float, domain_mean: float, s
     return report
 
 
-def _policy_file(variant: str, name: str, train: float, target: float) -> dict:
+def _policy_file(variant: str, name: str, train: float, target: float, seed: int = 0) -> dict:
     """The keys ``dill_cli.train.policy._train`` writes."""
     return {"variant": variant, "stage": "pretrain" if name == "pretrain" else "finetune",
-            "split": None if name == "pretrain" else name, "steps": 20, "resumed_from": 0, "samples": 100,
+            "split": None if name == "pretrain" else name, "seed": seed, "steps": 20, "resumed_from": 0, "samples": 100,
             "episodes": 10, "augmented_versions": 1, "terms": ["act"], "first": {"act": 1.0, "loss": 1.0},
             "final": {"act": 0.5, "loss": 0.5}, "seconds_per_step": train / 20, "data_share": 0.1,
             "train_seconds": train, "target_seconds": target, "targets_from_cache": False,
@@ -148,13 +149,13 @@ def build_tree(root: Path, study: StudyConfig) -> Path:
         _write(root / "eval" / v / "shortcut.json", _eval_file(cfg, "shortcut", v, shortcut_metrics(res), len(res)))
         _write(root / "policy" / v / "confounded.json", _policy_file(v, "confounded", TUNE.get(v, 30.0), 5.0))
     for v in (v for v in study.variants if v in study.seed_variants):  # the *-seeds stages' files
-        for i, seed in enumerate(study.seeds):
-            successes, shortcuts = SEEDED.get(v, [((5, 5, 5), 0)])[i % 3]
+        for seed in study.seeds:
+            successes, shortcuts = SEEDED.get(v, [((5, 5, 5), 0)] * 3)[seed % 3]
             res = shortcut_results(cfg, successes, shortcuts)
             _write(root / "eval_seeds" / f"{v}_s{seed}" / "shortcut.json",
                    _eval_file(cfg, "shortcut", f"{v}_s{seed}", shortcut_metrics(res), len(res)))
             for name, secs in (("pretrain", 60.0 + seed), ("confounded", 30.0 + seed)):
-                _write(root / "policy_seeds" / f"s{seed}" / v / f"{name}.json", _policy_file(v, name, secs, 5.0))
+                _write(root / "policy_seeds" / f"s{seed}" / v / f"{name}.json", _policy_file(v, name, secs, 5.0, seed))
     for v in study.robustness_variants:
         res = robustness_results(cfg, ROBUST.get(v, (5, 5, 5, 5, 5)))
         _write(root / "eval" / v / "robustness.json",
@@ -532,7 +533,7 @@ def test_report_section_validation(tmp_path):
     with pytest.raises(ConfigError, match="final_probe_split"):
         load_section("report", SMOKE, ["report.final_probe_split=source"])
     study = load_section("study", "params.yaml")
-    assert study.seeds == [0, 1, 2] and study.seed_variants == ["base", "dill"]
+    assert study.seeds == [1, 2] and study.seed_variants == ["base", "dill"]
     with pytest.raises(ConfigError, match="must be among study.variants"):
         load_section("study", SMOKE, ["study.seed_variants=[base_sa]"])
     with pytest.raises(ConfigError, match="study.seeds"):
@@ -630,6 +631,24 @@ def test_seeded_variants_show_each_seed_their_mean_and_a_t_interval(full):
     assert abs(ood["rate"] - 0.5) < 1e-12 and abs(ood["low"] - (0.5 - half)) < 1e-12 and abs(ood["sd"] - 0.1) < 1e-12
     assert [dill["per_seed"][str(s)]["counter_ood"]["k"] for s in (0, 1, 2)] == [6, 4, 5]
     assert r["results"]["shortcut"]["base_sa"]["seeds"] is None and r["results"]["study"]["seed_interval"] == "t"
+
+
+def test_the_one_run_counts_as_the_seed_it_records(tmp_path):
+    """study.seeds [1, 2] and the one run's recorded seed 0 make three seeds; a one run that records no
+    seed (metrics from before it was recorded) leaves the seeds of study.seeds alone."""
+    from dill_cli.report.tables import shortcut_entries
+
+    reports = build_tree(tmp_path / "reports", STUDY)
+    inputs = Inputs(reports)
+    e = shortcut_entries(inputs, ["dill"], [1, 2], ["dill"])["dill"]
+    assert e.seeds == e.found == [0, 1, 2]
+    assert e.per_seed[0]["counter_ood"]["k"] == SHORTCUT["dill"][0][2]  # from eval/dill/shortcut.json
+    # a *-seeds stage of the one run's seed is read instead of the one run
+    e = shortcut_entries(inputs, ["dill"], [0, 1, 2], ["dill"])["dill"]
+    assert e.seeds == [0, 1, 2] and not (reports / "eval_seeds" / "dill_s0").exists() and e.found == [1, 2]
+    path = reports / "policy" / "dill" / "confounded.json"
+    path.write_text(json.dumps({k: v for k, v in json.loads(path.read_text()).items() if k != "seed"}))
+    assert shortcut_entries(Inputs(reports), ["dill"], [1, 2], ["dill"])["dill"].seeds == [1, 2]
 
 
 def test_t_quantiles_match_scipy():

@@ -111,7 +111,7 @@ def render(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, figs: list[tup
         f"Study: shortcut variants {_names(study.variants)}; robustness variants "
         f"{_names(study.robustness_variants)}; colour-view variants "
         f"{_names(colour_view)}; final-latent probes of {_names(finals)} tuned on the {split} split. "
-        + (f"Training seeds `{', '.join(map(str, study.seeds))}` for `{', '.join(seeded)}` on the shortcut protocol "
+        + (f"Training seeds `{', '.join(map(str, training_seeds(entries, study)))}` for `{', '.join(seeded)}` on the shortcut protocol "
            "(their shortcut rows are means over the seeds); every other row is one training run."
            if seeded else "Every row is one training run."),
         "",
@@ -163,7 +163,8 @@ def _finite(x: Any) -> Any:
     return x
 
 
-def results_document(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, data: dict[str, Any]) -> dict:
+def results_document(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, data: dict[str, Any],
+                     entries: dict | None = None) -> dict:
     """results.json: the tables' numbers (``data``, filled by :func:`render`) with what they describe."""
     return _finite({
         "schema_version": SCHEMA_VERSION,
@@ -174,12 +175,18 @@ def results_document(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, data
         "study": {"variants": list(study.variants), "robustness_variants": list(study.robustness_variants),
                   "colour_view_variants": list(getattr(study, "colour_view_variants", [])),
                   "final_probe_variants": final_probe_variants(cfg, study), "final_probe_split": cfg.final_probe_split,
-                  "seeds": list(study.seeds), "seed_variants": [v for v in study.variants if v in study.seed_variants],
+                  "seeds": training_seeds(entries, study), "seed_variants": [v for v in study.variants if v in study.seed_variants],
                   "seed_interval": tables.SEED_INTERVAL},
         **data,
         "missing_inputs": inputs.warnings,
         "inputs_read": [str(p) for p in inputs.used],
     })
+
+
+def training_seeds(entries: dict | None, study: StudyConfig) -> list[int]:
+    """The seeds of the seeded variants' rows: each one run's recorded seed and ``study.seeds``."""
+    found = {s for e in (entries or {}).values() if e.seeds is not None for s in e.seeds}
+    return sorted(found | set(study.seeds))
 
 
 def run_report(cfg: ReportConfig, study: StudyConfig | None = None) -> dict:
@@ -196,7 +203,7 @@ def run_report(cfg: ReportConfig, study: StudyConfig | None = None) -> dict:
         figs = _figures(cfg, study, inputs, entries)
         data: dict[str, Any] = {}
         text = render(cfg, study, inputs, figs, entries, data)
-        doc = results_document(cfg, study, inputs, data)
+        doc = results_document(cfg, study, inputs, data, entries)
         # the JSON first: a report whose markdown exists always has its JSON beside it
         write_text_atomic(out_json, json.dumps(doc, indent=2, ensure_ascii=False, allow_nan=False) + "\n")
         write_text_atomic(cfg.out, text)

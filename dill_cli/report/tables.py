@@ -112,8 +112,9 @@ SHORTCUT_KEYS: tuple[str, ...] = ("in_dist", "center_ood", "counter_ood", "avera
                                   "shortcut_graded", "counter_nothing")
 #: what the "Seeds" column and the JSON say of a mean over seeds, and the notes under the tables
 SEED_INTERVAL = "t"
-SEED_NOTE = ("Seeds: the training runs behind a row. A row over several seeds (`study.seed_variants`, each pretrained, "
-             "tuned on the confounded split and evaluated once per seed of `study.seeds`: "
+SEED_NOTE = ("Seeds: the training runs behind a row. A row over several seeds (`study.seed_variants`: the one run, "
+             "`eval/<variant>/shortcut.json`, whose seed `policy/<variant>/confounded.json` records, and one run per "
+             "seed of `study.seeds`, each pretrained, tuned on the confounded split and evaluated: "
              "`eval_seeds/<variant>_s<seed>/shortcut.json`) shows the mean of the per-seed rates with a 95% Student-t "
              "interval over those rates (S - 1 degrees of freedom for S seeds, clipped to [0, 100]): it measures how "
              "much the training seed moves the number, and it is zero-wide when every seed gives the same rate; the "
@@ -162,7 +163,7 @@ class ShortcutEntry:
     variant: str
     #: the variant's row: its one run's numbers, or (seeded) the mean over the seeds found
     numbers: dict
-    #: the seeds asked for (``study.seeds``); None: one run
+    #: the training seeds: the one run's recorded seed and ``study.seeds``; None: one run
     seeds: list[int] | None = None
     #: seed -> :func:`shortcut_numbers` of that seed's run (every seed asked for; all None when missing)
     per_seed: dict[int, dict] = field(default_factory=dict)
@@ -195,11 +196,15 @@ def shortcut_entry(inputs: Inputs, variant: str, seeds: Sequence[int] | None) ->
         if seeds is None:
             entry = ShortcutEntry(variant, shortcut_numbers(inputs.evaluation(variant, "shortcut")))
         else:
-            runs = {s: inputs.seeded_evaluation(variant, s) for s in seeds}
+            # the one run is a seed too (its recorded finetune.seed), unless a *-seeds stage ran that seed
+            one_seed = number(dig(inputs.policy(variant, "confounded"), "seed"))
+            every = sorted(set(seeds) | ({int(one_seed)} if one_seed is not None else set()))
+            runs = {s: inputs.seeded_evaluation(variant, s) if s in seeds else inputs.evaluation(variant, "shortcut")
+                    for s in every}
             per_seed = {s: shortcut_numbers(m) for s, m in runs.items()}
             found = [s for s, m in runs.items() if m is not None]
             numbers = {k: seed_mean([per_seed[s] for s in found], k) for k in SHORTCUT_KEYS}
-            entry = ShortcutEntry(variant, numbers, list(seeds), per_seed, found)
+            entry = ShortcutEntry(variant, numbers, every, per_seed, found)
     entry.notes = list(notes)
     return entry
 
@@ -756,7 +761,8 @@ def stage_tables(inputs: Inputs, study_variants: Sequence[str], robustness_varia
                 srow.append([f"{label(v)} (seed {s})"] + [fmt_seconds(t) for t in times])
     body = shared + "\n\nPer variant (one run each):\n\n" + per_variant
     if srow:
-        body += ("\n\nPer training seed (`study.seeds` x `study.seed_variants`, the `*-seeds` stages):\n\n"
+        body += ("\n\nPer training seed besides the one run (`study.seeds` x `study.seed_variants`, the `*-seeds` "
+                 "stages):\n\n"
                  + md_table(["Run"] + seed_columns, srow))
     all_notes = []
     missing = set(notes) | set(vnotes) | set(snotes)

@@ -37,7 +37,7 @@ import numpy as np
 import torch
 
 from dill_cli.checkpoints import load_checkpoint, save_checkpoint
-from dill_cli.config import PolicyConfig, TrainPolicyConfig
+from dill_cli.config import FinetuneConfig, PolicyConfig, TrainPolicyConfig
 from dill_cli.data.action_stats import ActionStats
 from dill_cli.train.policy_data import Augment, PolicySamples, load_or_compute_targets, make_batch, \
     sample_batch_indices
@@ -312,7 +312,8 @@ def _train(cfg: TrainPolicyConfig, model_cfg: PolicyConfig, variant: Variant, sp
     run = train(cfg, dist, model, run_setup.step, out / LAST_FILE, identity, resume, on_step)
 
     metrics = {
-        "variant": variant.name, "stage": stage, "split": split, "steps": cfg.steps, "resumed_from": run.start,
+        "variant": variant.name, "stage": stage, "split": split, "seed": cfg.seed, "steps": cfg.steps,
+        "resumed_from": run.start,
         "samples": len(data.samples), "episodes": len(data.samples.episodes),
         "augmented_versions": 1 + (data.augment.conditions if data.augment else 0),
         "terms": sorted(k for k in run.final if k != "loss"),
@@ -353,6 +354,8 @@ def run_finetune(cfg: TrainPolicyConfig, model_cfg: PolicyConfig, variant: str, 
                  resume: bool = False, on_step: Callable[[int, dict], None] | None = None,
                  progress: Progress | None = None, device: str = "auto") -> dict:
     """Tune ``variant`` on downstream ``split`` (``confounded`` or ``original``); see
-    :func:`run_pretrain_policy` for ``device`` and DDP."""
+    :func:`run_pretrain_policy` for ``device`` and DDP. ``finetune.per_split[split]`` applies first."""
+    if isinstance(cfg, FinetuneConfig):
+        cfg = cfg.for_split(split)
     return _run(cfg, model_cfg, variant, split, resume, on_step, progress, device)
 
