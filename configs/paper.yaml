@@ -189,6 +189,9 @@ finetune:
   reports_dir: reports/paper/policy
   init: pretrain
   steps: 20000
+  per_split:              # every split alike at paper scale (params.yaml tunes the confounded split otherwise)
+    original: {init: pretrain, steps: 20000}
+    colour_view: {init: pretrain, steps: 20000}
   batch: 64
   lr: 0.0001
   weight_decay: 0.01
