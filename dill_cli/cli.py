@@ -230,7 +230,9 @@ def _train_policy(section: str, variant: str, split: str | None, resume: bool, p
             progress.update(tasks[what], advance=done - getattr(on_progress, what, 0))
             setattr(on_progress, what, done)
 
-        bar = progress.add_task(f"{variant} {name}", total=cfg.steps)
+        # the split's own step count (finetune.per_split), as the run will use it
+        steps = cfg.for_split(split).steps if split is not None and hasattr(cfg, "for_split") else cfg.steps
+        bar = progress.add_task(f"{variant} {name}", total=steps)
         shown = [0]
 
         def on_step(step: int, row: dict) -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 
 import numpy as np
 import pytest
@@ -159,6 +160,7 @@ def test_cli_end_to_end_and_errors(smoke_encoders, tmp_path):
     assert (tmp_path / "policy" / "dill" / "original" / "policy.pt").exists()
     m = json.loads((tmp_path / "reports" / "dill" / "original.json").read_text())
     assert (m["steps"], m["seed"]) == (3, 7)
+    assert re.search(r"dill original\b.*: \d+/3 \(", r.stdout + r.stderr), r.stderr[-2000:]  # the bar: the split's steps
     before = (tmp_path / "policy" / "dill" / "original" / "policy.pt").read_bytes()
     for args, code, words in (
         (("pretrain-policy", "--variant", "nope"), 2, "unknown variant"),
