@@ -744,3 +744,22 @@ def test_stamp_heads_the_markdown_and_is_kept_in_the_json(tmp_path):
 def test_stamp_must_be_one_line():
     with pytest.raises(ConfigError, match="report.stamp"):
         ReportConfig(stamp="two\nlines").validate()
+
+
+def test_verb_outcome_section_left_out_when_every_evaluation_is_of_the_spatial_suite(tmp_path):
+    from dill_cli.report.inputs import Inputs
+    from dill_cli.report.tables import verb_outcome_table
+
+    per_task = {"blue_front": {"episodes": 2, "executed": {"blue_front": 1, "none": 1}}}
+    for v, suite in (("base", "spatial"), ("dill", "spatial")):
+        (tmp_path / "eval" / v).mkdir(parents=True)
+        (tmp_path / "eval" / v / "shortcut.json").write_text(json.dumps(
+            {"suite": suite, "conditions": {"in_dist": {"per_task": per_task}}}))
+    data: dict = {}
+    assert verb_outcome_table(Inputs(tmp_path), ["base", "dill"], data) == ""
+    assert data["verb_outcomes"] == {}
+    # one colour-suite evaluation brings the section back, with its row only
+    (tmp_path / "eval" / "base" / "shortcut.json").write_text(json.dumps(
+        {"suite": "colour", "conditions": {"in_dist": {"per_task": {"pick_red": {"executed": {"pick_red": 2}}}}}}))
+    md = verb_outcome_table(Inputs(tmp_path), ["base", "dill"], data)
+    assert "## Outcomes by commanded verb" in md and "| Base VLA | pick |" in md and "| DILL |" not in md

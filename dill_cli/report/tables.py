@@ -334,11 +334,13 @@ def verb_outcome_table(inputs: Inputs, study_variants: Sequence[str], data: dict
     """The outcomes-by-verb table; ``data["verb_outcomes"]`` gets its episode counts (results.json)."""
     rows = []
     recorded: dict[str, dict] = {}
+    other_suite = 0
     with inputs.track() as notes:
         for v in ordered_variants(study_variants):
             m = inputs.evaluation(v, "shortcut")
             if isinstance(m, dict) and m.get("suite", "colour") != "colour":
-                continue  # verbs are the colour suite's; the spatial suite has one goal
+                other_suite += 1  # verbs are the colour suite's; the spatial suite has one goal
+                continue
             by_verb = recorded[v] = verb_outcomes(m)
             for verb in sorted(by_verb):
                 conds = by_verb[verb]
@@ -351,6 +353,8 @@ def verb_outcome_table(inputs: Inputs, study_variants: Sequence[str], data: dict
                 rows.append(row)
     if data is not None:
         data["verb_outcomes"] = recorded
+    if not rows and other_suite:
+        return ""  # every evaluation is of a one-goal suite: a verb table would be a header without rows
     notes = list(notes)
     notes.append("ours only (the paper has no such breakdown); from the per-task counts of "
                  "`eval/<variant>/shortcut.json`, one run per variant (the seeded variants' one-seed run too). "
