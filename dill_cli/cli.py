@@ -217,6 +217,8 @@ def _train_policy(section: str, variant: str, split: str | None, resume: bool, p
 
     v = get_variant(variant)  # user errors first: they need no torch import
     cfg = load_section(section, params, overrides)
+    if split is not None:  # finetune.per_split applied once: the bar, the run and the summary see the same steps and paths
+        cfg = cfg.for_split(split)
     model_cfg = load_section("policy", params, overrides)
     from dill_cli.train.policy import run_dir, run_finetune, run_pretrain_policy
     name = "pretrain" if split is None else split
@@ -230,9 +232,7 @@ def _train_policy(section: str, variant: str, split: str | None, resume: bool, p
             progress.update(tasks[what], advance=done - getattr(on_progress, what, 0))
             setattr(on_progress, what, done)
 
-        # the split's own step count (finetune.per_split), as the run will use it
-        steps = cfg.for_split(split).steps if split is not None and hasattr(cfg, "for_split") else cfg.steps
-        bar = progress.add_task(f"{variant} {name}", total=steps)
+        bar = progress.add_task(f"{variant} {name}", total=cfg.steps)
         shown = [0]
 
         def on_step(step: int, row: dict) -> None:
