@@ -1,7 +1,7 @@
 """Policy training samples/s: this tree against a base commit (default: main before the change), in one run.
 
     python benchmarks/bench_train.py [--data data] [--variant dill] [--steps 150] [--repeats 2]
-                                     [--nproc 2] [--base REF] [--set key=value ...] [--no-profile]
+                                     [--nproc 1] [--base REF] [--set key=value ...] [--no-profile]
 
 Two parts, one run:
 
@@ -18,9 +18,12 @@ each run in a fresh process, interleaved (old, new, new, old, ...; the machine's
 
 * *old*: the code of ``--base`` (``git archive``), one process with ``finetune.threads`` threads:
   how main trained before this change;
-* *new*: this tree, under ``torchrun --nproc-per-node=--nproc`` with one thread per process
-  when ``--nproc`` > 1 (data-parallel, gloo; the global batch and the losses are the same),
-  else one process like *old*.
+* *new*: this tree, one process like *old* (what ``dill finetune`` runs); with ``--nproc`` > 1
+  under ``torchrun --nproc-per-node=--nproc`` with one thread per process (data-parallel, gloo;
+  the global batch and the losses are the same).
+
+Both sides read the same ``--params`` file (an old tree's own ``params.yaml`` may describe
+another model).
 
 Both start with the same cached encoder targets (copied in; their computation is not timed).
 It prints samples/s of both (global batch x steps / the loop's wall time, medians over
@@ -42,12 +45,13 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-BASE_REF = "bae248a"  # main before the training-throughput change
+BASE_REF = "c850c5b"  # main before the batch thread ran on one torch thread (the previous change: bae248a)
 
 
 def _finetune_cmd(tree: Path, nproc: int, out: Path, variant: str, data: str, steps: int, sets: list[str],
-                  threads: int) -> tuple[list[str], dict]:
-    args = ["finetune", "--variant", variant, "--split", "confounded",
+                  threads: int, params: str) -> tuple[list[str], dict]:
+    # both sides read the same params file: an old tree's own params.yaml may describe another model
+    args = ["finetune", "--variant", variant, "--split", "confounded", "--params", params,
             "--set", f"finetune.data_dir={data}", "--set", f"finetune.out_dir={out}/policy",
             "--set", f"finetune.reports_dir={out}/reports", "--set", f"finetune.steps={steps}",
             "--set", "finetune.init=scratch", "--set", f"finetune.threads={threads}",
@@ -62,12 +66,12 @@ def _finetune_cmd(tree: Path, nproc: int, out: Path, variant: str, data: str, st
 
 
 def _run(tree: Path, nproc: int, variant: str, data: str, steps: int, sets: list[str], threads: int,
-         cache: Path | None, work: Path) -> dict:
+         cache: Path | None, work: Path, params: str) -> dict:
     """One finetuning run in fresh processes: its loop time and loss history."""
     out = Path(tempfile.mkdtemp(dir=work))
     if cache is not None:
         shutil.copytree(cache, out / "policy" / "cache")
-    cmd, env = _finetune_cmd(tree, nproc, out, variant, data, steps, sets, threads)
+    cmd, env = _finetune_cmd(tree, nproc, out, variant, data, steps, sets, threads, params)
     # cwd = the tree: `python -m` puts the working directory first on sys.path
     done = subprocess.run(cmd, env=env, cwd=tree, capture_output=True, text=True)
     if done.returncode:
@@ -194,7 +198,7 @@ def main() -> None:
     ap.add_argument("--variant", default="dill")
     ap.add_argument("--steps", type=int, default=150)
     ap.add_argument("--repeats", type=int, default=2, help="runs of each side, interleaved (medians)")
-    ap.add_argument("--nproc", type=int, default=2, help="processes of the new side (1: one process)")
+    ap.add_argument("--nproc", type=int, default=1, help="processes of the new side (1: one process)")
     ap.add_argument("--base", default=BASE_REF, help="the old side's commit")
     ap.add_argument("--set", action="append", default=[], dest="sets", metavar="KEY=VALUE")
     ap.add_argument("--no-profile", action="store_true")
@@ -218,14 +222,16 @@ def main() -> None:
     print(f"\nold: {a.base} in one process, {cfg.threads} thread(s); new: this tree, "
           + (f"{a.nproc} processes x 1 thread (torchrun, gloo)" if a.nproc > 1 else f"one process, {cfg.threads} thread(s)"))
     # the first (untimed) run computes the encoder targets; every timed run gets a copy
-    first = _run(REPO, 1, a.variant, data, 1, sets, cfg.threads, None, work)
+    params = str(Path(a.params).resolve())
+    first = _run(REPO, 1, a.variant, data, 1, sets, cfg.threads, None, work, params)
     cache = first["dir"] / "policy" / "cache"
     runs: dict[str, list[dict]] = {"old": [], "new": []}
     order = ["old", "new", "new", "old"] * ((a.repeats + 1) // 2)
     for side in order[: 2 * a.repeats]:
         tree, nproc, threads = (old_tree, 1, cfg.threads) if side == "old" else \
             (REPO, a.nproc, 1 if a.nproc > 1 else cfg.threads)
-        r = _run(tree, nproc, a.variant, data, a.steps, sets, threads, cache if cache.exists() else None, work)
+        r = _run(tree, nproc, a.variant, data, a.steps, sets, threads, cache if cache.exists() else None, work,
+                 params)
         runs[side].append(r)
         print(f"  {side}: {cfg.batch * a.steps / r['train_s']:7.1f} samples/s  (loop {r['train_s']:.1f} s, "
               f"batch building {r['data_share']:.0%} of it)", flush=True)
