@@ -194,29 +194,3 @@ def test_a_failing_batch_stops_the_run_with_its_own_error(tmp_path):
               {"config": recorded_config(_Cfg())}, False, lambda i, row: done.append(i))
     assert done == [0, 1, 2] and calls == [0, 1, 2, 3]
     assert torch.load(tmp_path / "last.pt", weights_only=False)["step"] == 2
-
-
-def test_batches_are_built_on_one_thread_and_the_step_keeps_the_process_threads(tmp_path: Path) -> None:
-    """The batch thread's kernels run single-threaded (a second OpenMP team oversubscribed the
-    cores the step's kernels wait on); the training step itself keeps the process's count."""
-    seen: dict[str, list[int]] = {"batch": [], "step": []}
-
-    def batch(i: int) -> dict:
-        seen["batch"].append(torch.get_num_threads())
-        return _batch(i)
-
-    class Net(_Net):
-        def forward(self, b: dict) -> dict:
-            seen["step"].append(torch.get_num_threads())
-            return super().forward(b)
-
-    before = torch.get_num_threads()
-    torch.set_num_threads(2)
-    try:
-        model = nn.Linear(3, 1)
-        train(_Cfg(), Dist(), model, Step(batch, Net(model), _losses), tmp_path / "last.pt",
-              {"config": recorded_config(_Cfg())}, False)
-    finally:
-        torch.set_num_threads(before)
-    assert seen["batch"] and set(seen["batch"]) == {1}
-    assert set(seen["step"]) == {2}

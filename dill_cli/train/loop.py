@@ -202,11 +202,7 @@ def train(cfg: LoopConfig, dist: Dist, model: nn.Module, step: Step, last: Path,
     model.train()
     # Step i+1's batch is built in a thread while step i computes: a batch is a pure function
     # of the step index, so the order of work changes nothing, and torch's kernels release the GIL.
-    # The thread's own kernels run on one thread: with the process's count (its own OpenMP team)
-    # they oversubscribed the cores that the step's kernels spin-wait on (95 -> 76 ms a step of
-    # the default `dill` tuning on 2 cores, the same losses to the bit).
-    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="batch", initializer=torch.set_num_threads,
-                              initargs=(1,))
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="batch")
     ahead = pool.submit(step.batch, start) if start < cfg.steps else None
     try:
         for i in range(start, cfg.steps):
