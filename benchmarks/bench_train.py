@@ -210,7 +210,10 @@ def main() -> None:
     from dill_cli.config import load_section
 
     cfg = load_section("finetune", a.params, [f"finetune.data_dir={data}", *a.sets])
-    sets = [*a.sets, f"finetune.encoder={Path(cfg.encoder).resolve()}"]
+    encoder = Path(cfg.encoder)
+    if not encoder.exists() and (Path(data) / "encoder" / "encoder.pt").exists():  # the data's own, as `dvc repro` leaves it
+        encoder = Path(data) / "encoder" / "encoder.pt"
+    sets = [*a.sets, f"finetune.encoder={encoder.resolve()}"]
     if not a.no_profile:
         _profile(data, a.variant, sets, a.params)
 
