@@ -136,6 +136,7 @@ policy:                   # architecture shared by every variant (paper scale: c
   action_bins: 64         # 0: L1-regression head (paper; freezes at swapped views); B >= 2: multimodal categorical head, B values per action dim
   action_range: 3.0       # its values span [-3, 3] normalised units (action std)
   chunk: 8                # K_a, actions per predicted chunk
+  image_stride: 8         # pixels a side per image token (12: a 96 px image in the 8 x 8 tokens of a 64 px one)
 pretrain_policy:          # L_policy on the multi-view source collection
   seed: 0
   data_dir: data

@@ -544,6 +544,8 @@ class PolicyConfig:
         action_range: the categorical head's values span [-action_range, action_range]
             (normalised units: action std for meanstd statistics).
         chunk: K_a, actions per chunk [50].
+        image_stride: pixels a side of one image patch token of the small backbone (8: H/8 x W/8
+            tokens; 12 gives a 96 px image the 8 x 8 tokens of a 64 px one); a multiple of 4, >= 8.
         use_lookahead: build the Lookahead Predictor (z_look).
         use_current_head: build the Current Representation Head (z_curr).
         qwen_model: hub id or local directory of the Qwen2.5-VL checkpoint (weights and tokenizer).
@@ -573,6 +575,7 @@ class PolicyConfig:
     action_bins: int = 0
     action_range: float = 3.0
     chunk: int = 8
+    image_stride: int = field(default=8, metadata=ADDED_LATER)
     use_lookahead: bool = True
     use_current_head: bool = True
     qwen_model: str = "Qwen/Qwen2.5-VL-3B-Instruct"
@@ -599,6 +602,8 @@ class PolicyConfig:
                      "num_queries", "num_heads", "head_layers", "action_hidden", "chunk", "lora_rank"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"policy {name} must be >= 1, got {getattr(self, name)}")
+        _require(self.image_stride >= 8 and self.image_stride % 4 == 0, "policy.image_stride",
+                 "must be a multiple of 4 and >= 8")
         if self.proprio_dim < 0 or self.action_blocks < 0 or self.keypoints < 0:
             raise ConfigError("policy proprio_dim, keypoints and action_blocks must be >= 0")
         if self.text_encoder and self.backbone != "small":

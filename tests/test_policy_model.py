@@ -100,6 +100,23 @@ def test_small_backbone_tokens(tok: Tokenizer) -> None:
         bb(images, ids, mask)
 
 
+def test_small_backbone_image_stride(tok: Tokenizer) -> None:
+    """image_stride 12 puts a 96 px image in the 8 x 8 patch grid of a 64 px one at stride 8, and
+    refuses images that are not its multiples; the default grid keeps its parameters."""
+    torch.manual_seed(0)
+    bb = SmallVLBackbone(tok.vocab_size, d_model=32, channels=8, num_heads=2, image_stride=12)
+    images, ids, mask = _batch(tok, b=2, size=96)
+    tokens, valid = bb(images, ids, mask)
+    assert tokens.shape == (2, 64 + ids.shape[1], 32) and valid[:, :64].all()
+    with pytest.raises(ValueError, match="multiple of 12"):
+        bb(*_batch(tok, b=2, size=64))
+    default = SmallVLBackbone(tok.vocab_size, d_model=32, channels=8, num_heads=2)
+    assert default.cnn.down[0].kernel_size == (3, 3) and default.cnn.down[0].stride == (2, 2)
+    assert bb.cnn.down[0].kernel_size == (3, 3) and bb.cnn.down[0].stride == (3, 3)
+    with pytest.raises(ConfigError, match="image_stride"):
+        PolicyConfig(image_stride=10)
+
+
 # ---------------------------------------------------------------- policy
 
 
@@ -145,7 +162,7 @@ def test_checkpoint_without_newer_keys_loads(tok: Tokenizer, tmp_path) -> None:
     save_policy(tmp_path / "new.pt", p, tok, ActionStats.from_actions(np.random.default_rng(0).normal(size=(16, 7))),
                 variant="dill", stage="pretrain", split=None, resolution=32, replan_every=4)
     ck = torch.load(tmp_path / "new.pt", weights_only=False)
-    for key in ("keypoints", "text_encoder", "action_bins", "action_range"):  # newer than the first checkpoints
+    for key in ("keypoints", "text_encoder", "action_bins", "action_range", "image_stride"):  # newer than the first checkpoints
         del ck["policy_config"][key]
     ck["policy_config"]["lora_targets"] = list(ck["policy_config"]["lora_targets"])
     torch.save(ck, tmp_path / "old.pt")

@@ -174,6 +174,8 @@ def test_cli_end_to_end_and_errors(smoke_encoders, tmp_path):
         (("finetune", "--variant", "dill", "--set", "finetune.per_split={source: {steps: 1}}"), 2, "not a split"),
         (("finetune", "--variant", "dill", "--split", "original", "--set", "finetune.lr=0.5", "--resume"), 1,
          "other parameters"),
+        (("finetune", "--variant", "dill", "--split", "original", "--set", "finetune.init=scratch",
+          "--set", "policy.image_stride=12"), 2, "does not divide the dataset's 32 px images"),
     ):
         r = run_dill(args[0], "--params", str(SMOKE), *sets, *args[1:], cwd=tmp_path)
         assert r.returncode == code, (args, r.stderr[-2000:])

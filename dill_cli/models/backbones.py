@@ -80,17 +80,21 @@ class ConvVideoBackbone(nn.Module):
         channels: C, width of the first stage; the tokens have ``2 C`` channels.
         tubelet: frames fused per tubelet at the first layer (T is padded to a multiple
             by repeating the last frame).
+        down: stride of the second stage, so that a token covers ``4 down`` pixels a side
+            (2: H/8 x W/8 tokens; 3: H/12 x W/12, a 96 px image in the 8 x 8 grid of a 64 px one).
 
     Attributes:
         out_dim: the token dimension (2 C).
     """
 
-    def __init__(self, channels: int = 32, tubelet: int = 2) -> None:
+    def __init__(self, channels: int = 32, tubelet: int = 2, down: int = 2) -> None:
         super().__init__()
-        if channels < 1 or tubelet < 1:
-            raise ValueError(f"ConvVideoBackbone needs channels >= 1 and tubelet >= 1, got {channels}, {tubelet}")
+        if channels < 1 or tubelet < 1 or down < 2:
+            raise ValueError(f"ConvVideoBackbone needs channels >= 1, tubelet >= 1 and down >= 2, got {channels}, "
+                             f"{tubelet}, {down}")
         self.channels = channels
         self.tubelet = tubelet
+        self.stride = 4 * down  # pixels per token
         self.out_dim = 2 * channels
         self.register_buffer("mean", torch.tensor(IMAGENET_MEAN), persistent=False)
         self.register_buffer("std", torch.tensor(IMAGENET_STD), persistent=False)
@@ -98,9 +102,11 @@ class ConvVideoBackbone(nn.Module):
         self.stem = nn.Sequential(
             nn.Conv2d(3 * tubelet, c, kernel_size=4, stride=4), _group_norm(c), nn.GELU()
         )
-        self.down = nn.Sequential(
-            nn.Conv2d(c, c2, kernel_size=3, stride=2, padding=1), _group_norm(c2), nn.GELU()
-        )
+        # down 2: the overlapping k3/s2; a coarser grid (down >= 3, for larger images at the same
+        # token count) cuts non-overlapping down x down cells
+        conv = (nn.Conv2d(c, c2, kernel_size=3, stride=2, padding=1) if down == 2
+                else nn.Conv2d(c, c2, kernel_size=down, stride=down))
+        self.down = nn.Sequential(conv, _group_norm(c2), nn.GELU())
         # Temporal mixing across tubelets at every location: a (3, 1) conv over
         # (time, space) is a k=3 1-D conv in time, on the fast Conv2d path.
         self.temporal = nn.Sequential(
@@ -110,7 +116,7 @@ class ConvVideoBackbone(nn.Module):
 
     def forward(self, clips: Tensor) -> Tensor:
         """clips (B, T, 3, H, W), uint8 or float in [0, 1] -> tokens (B, N, out_dim)
-        with N = ceil(T / tubelet) * ceil(H / 8) * ceil(W / 8)."""
+        with N = ceil(T / tubelet) * (H / stride) * (W / stride) (``stride`` = 4 ``down``; H and W its multiples)."""
         x = normalize_clips(clips, self.mean, self.std)
         b, t = x.shape[:2]
         pad = (-t) % self.tubelet

@@ -107,6 +107,7 @@ def build_policy(cfg: PolicyConfig, vocab_size: int | None = None, vocabulary: l
             vocab_size, d_model=cfg.d_model, channels=cfg.channels, num_layers=cfg.backbone_layers,
             num_heads=cfg.backbone_heads, max_text_len=cfg.max_text_len, proprio_dim=cfg.proprio_dim,
             keypoints=cfg.keypoints, text_encoder=cfg.text_encoder, vocabulary=vocabulary,
+            image_stride=cfg.image_stride,
         )
     else:
         from dill_cli.models.qwen_vl import QwenVLBackbone  # keeps the extra optional

@@ -45,6 +45,8 @@ class SmallVLBackbone(nn.Module):
             sentence encoder whose embedding of the instruction is one text token.
         vocabulary: the word of each id (specials first), to turn ids back into the
             instruction for the frozen encoder (``Tokenizer.table``).
+        image_stride: pixels per patch token a side (8: H/8 x W/8 tokens; 12 keeps a 96 px image
+            at the token count of a 64 px one); images must be its multiples.
     """
 
     def __init__(
@@ -61,6 +63,7 @@ class SmallVLBackbone(nn.Module):
         keypoints: int = 0,
         text_encoder: str = "",
         vocabulary: list[str] | None = None,
+        image_stride: int = 8,
     ) -> None:
         super().__init__()
         if vocab_size < 2:
@@ -68,7 +71,9 @@ class SmallVLBackbone(nn.Module):
         self.out_dim = d_model
         self.max_text_len = max_text_len
         self.proprio_dim = proprio_dim
-        self.cnn = ConvVideoBackbone(channels=channels, tubelet=1)
+        if image_stride < 8 or image_stride % 4:
+            raise ValueError(f"SmallVLBackbone needs image_stride a multiple of 4 and >= 8, got {image_stride}")
+        self.cnn = ConvVideoBackbone(channels=channels, tubelet=1, down=image_stride // 4)
         self.patch_proj = nn.Linear(self.cnn.out_dim, d_model)
         self.word = nn.Embedding(vocab_size, d_model, padding_idx=0)
         self.sentence = None
@@ -126,9 +131,12 @@ class SmallVLBackbone(nn.Module):
 
     def forward(self, images: Tensor, ids: Tensor, mask: Tensor, proprio: Tensor | None = None) -> tuple[Tensor, Tensor]:
         """images (B, 3, H, W) uint8 (or float in [0, 1]), ids/mask (B, L), proprio (B, P)
-        -> tokens (B, N, d_model), valid (B, N) bool with N = H/8 * W/8 + L (+ 1)."""
+        -> tokens (B, N, d_model), valid (B, N) bool with N = (H/s) (W/s) + L (+ 1), s = image_stride."""
         if images.ndim != 4 or images.shape[1] != 3:
             raise ValueError(f"SmallVLBackbone expects images (B, 3, H, W), got {tuple(images.shape)}")
+        if images.shape[2] % self.cnn.stride or images.shape[3] % self.cnn.stride:
+            raise ValueError(f"SmallVLBackbone with image_stride {self.cnn.stride} needs images of a multiple of "
+                             f"{self.cnn.stride} pixels, got {tuple(images.shape[2:])}")
         b, length = ids.shape
         if length > self.max_text_len:
             raise ValueError(f"instruction of {length} tokens exceeds max_text_len={self.max_text_len}")

@@ -277,6 +277,9 @@ def setup(cfg: TrainPolicyConfig, model_cfg: PolicyConfig, variant: Variant, spl
     ground = cfg.ground_target if cfg.l_ground and model.cfg.keypoints else None
     if p_dim > data.samples.proprio_dim:
         raise ConfigError(f"policy.proprio_dim={p_dim} but the dataset's proprioception has {data.samples.proprio_dim} dims")
+    if model.cfg.backbone == "small" and data.resolution % model.cfg.image_stride:
+        raise ConfigError(f"policy.image_stride={model.cfg.image_stride} does not divide the dataset's "
+                          f"{data.resolution} px images")
     if model.cfg.chunk != data.samples.action_horizon:
         raise DataError(f"the pretrained policy predicts chunks of {model.cfg.chunk}, policy.chunk is "
                         f"{data.samples.action_horizon}")
