@@ -144,6 +144,7 @@ policy:
   action_bins: 0          # the paper's L1-regression head
   action_range: 3.0
   chunk: 50               # K_a
+  image_stride: 8         # small backbone only (the paper backbone is Qwen2.5-VL)
   qwen_model: Qwen/Qwen2.5-VL-3B-Instruct   # weights and tokenizer
   qwen_config: null
   qwen_image_size: 224    # a multiple of patch 14 x merge 2
