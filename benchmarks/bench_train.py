@@ -45,7 +45,7 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-BASE_REF = "c850c5b"  # main before the batch thread ran on one torch thread (the previous change: bae248a)
+BASE_REF = "c850c5b"  # main when last measured (1.00x: the change tried then was reverted); the first change's base was bae248a
 
 
 def _finetune_cmd(tree: Path, nproc: int, out: Path, variant: str, data: str, steps: int, sets: list[str],
