@@ -29,9 +29,10 @@ collect:
     left_range: [10, 10]    # fixed views: the protocol configuration (ranges [10, 25] / [55, 70]: not competent)
     right_range: [70, 70]
     tasks: [0, 4]         # suite task ids collected (null: all ten); [0, 4]: Xing's one task per group (= evaluate.shortcut.tasks)
-  original:               # robustness split: all tasks at one nominal view
+  original:               # robustness split: the suite's tasks at one nominal view
     episodes_per_task: 20
     azimuth: 40
+    tasks: null           # suite task ids collected (null: all ten); = evaluate.robustness.tasks
   colour_view:            # paper's real-world protocol (Sec. 4.4): always the colour suite, whatever suite says
     episodes_per_task: 20   # x4 tasks: pick_red, point_red (left views only), pick_blue, point_blue (right only)
     left_range: [10, 25]    # red targets' views
@@ -232,6 +233,7 @@ evaluate:                 # closed-loop rollouts in the benchmark suite (dill ev
   robustness:             # paper Sec. 4.2 / App. B.3, LIBERO-Plus style; Noise reuses the SA transforms (not zero-shot)
     episodes_per_condition: 10        # x(1 + 4 categories x 3 severities) = 130 episodes
     nominal_azimuth: 40   # collect.original.azimuth
+    tasks: null           # commanded task ids, cycled (null: all ten); = collect.original.tasks
     severities: [0.33, 0.67, 1.0]
     camera: {azimuth: 75, elevation: 10, distance_scale: 2.0, roll: 10}
     light: {intensity: 1.0, colour: 0.5, tilt: 60}

@@ -42,6 +42,7 @@ collect:
   original:
     episodes_per_task: 50
     azimuth: 40
+    tasks: null           # every task (LIBERO-Plus perturbs all of a suite's tasks)
   colour_view:            # the paper's real-world protocol: 50 demonstrations per task (App. D)
     episodes_per_task: 50
     left_range: [10, 25]
@@ -241,6 +242,7 @@ evaluate:
   robustness:
     episodes_per_condition: 50
     nominal_azimuth: 40
+    tasks: null
     severities: [0.33, 0.67, 1.0]
     camera: {azimuth: 75, elevation: 10, distance_scale: 2.0, roll: 10}
     light: {intensity: 1.0, colour: 0.5, tilt: 60}

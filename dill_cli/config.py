@@ -61,10 +61,12 @@ class ConfoundedSplitConfig:
 
 @dataclass
 class OriginalSplitConfig:
-    """The original downstream split: all tasks at one nominal view."""
+    """The original downstream split: the suite's tasks at one nominal view."""
 
     episodes_per_task: int = 4
     azimuth: float = 40.0
+    #: suite task ids to collect (None: all ten); = evaluate.robustness.tasks
+    tasks: list[int] | None = None
 
 
 @dataclass
@@ -118,6 +120,7 @@ class CollectConfig:
         _require(cv.episodes_per_task >= 1, "collect.colour_view.episodes_per_task", "must be >= 1")
         _check_view_ranges(cv.left_range, cv.right_range, "collect.colour_view")
         _check_task_subset(self.confounded.tasks, "collect.confounded.tasks")
+        _check_task_subset(self.original.tasks, "collect.original.tasks")
 
 
 @dataclass
@@ -440,6 +443,8 @@ class RobustnessEvalConfig:
     light: LightShiftConfig = field(default_factory=LightShiftConfig)
     bg: BackgroundShiftConfig = field(default_factory=BackgroundShiftConfig)
     noise: NoiseShiftConfig = field(default_factory=NoiseShiftConfig)
+    #: commanded task ids, cycled (None: all ten); = collect.original.tasks
+    tasks: list[int] | None = None
 
 
 @dataclass
@@ -481,6 +486,7 @@ class EvaluateConfig:
             _require(len(r) == 2 and r[0] <= r[1], f"evaluate.shortcut.{key}", "must be [low, high] with low <= high")
         _require(sc.left_range[1] < sc.right_range[0], "evaluate.shortcut", "left_range must lie left of right_range")
         _check_task_subset(sc.tasks, "evaluate.shortcut.tasks")
+        _check_task_subset(rb.tasks, "evaluate.robustness.tasks")
         _require(len(sc.conditions) >= 1 and len(set(sc.conditions)) == len(sc.conditions)
                  and set(sc.conditions) <= set(names.SHORTCUT_CONDITIONS), "evaluate.shortcut.conditions",
                  f"must list distinct conditions among {', '.join(names.SHORTCUT_CONDITIONS)}")
@@ -831,14 +837,15 @@ def _task_set(tasks: list[int] | None) -> list[int]:
 
 #: values that two sections both hold and that must be equal: what one stage produces with and
 #: another reads back (the encoder's D_z as the policy's target size; the confounded split's view
-#: groups and task subset as the shortcut protocol's; the original split's view as the robustness
-#: protocol's nominal view). Each entry: (key, key, how a value is compared; None: as it is).
+#: groups and task subset as the shortcut protocol's; the original split's view and task subset as the
+#: robustness protocol's). Each entry: (key, key, how a value is compared; None: as it is).
 AGREEING_KEYS: tuple[tuple[str, str, Any], ...] = (
     ("policy.d_z", "pretrain_encoder.model.d_z", None),
     ("collect.confounded.left_range", "evaluate.shortcut.left_range", None),
     ("collect.confounded.right_range", "evaluate.shortcut.right_range", None),
     ("collect.original.azimuth", "evaluate.robustness.nominal_azimuth", None),
     ("collect.confounded.tasks", "evaluate.shortcut.tasks", _task_set),
+    ("collect.original.tasks", "evaluate.robustness.tasks", _task_set),
 )
 
 

@@ -35,6 +35,16 @@ def test_confounded_plan_on_a_task_subset_is_the_full_plans_episodes():
     assert len({j.task_pos for j in orig}) == 10  # the subset is the confounded split's only
 
 
+def test_original_plan_on_a_task_subset_is_the_full_plans_episodes():
+    """collect.original.tasks keeps those tasks' jobs at the nominal view, unchanged."""
+    sets = ["collect.suite=spatial", "collect.original.episodes_per_task=3"]
+    subset = ["collect.original.tasks=[0,4]", "evaluate.robustness.tasks=[0,4]"]
+    full = plan_jobs(load_section("collect", SMOKE, sets), "original")
+    sub = plan_jobs(load_section("collect", SMOKE, [*sets, *subset]), "original")
+    assert sub == [j for j in full if j.task_pos in (0, 4)] and len(sub) == 6
+    assert {j.azimuths for j in sub} == {(40.0,)}
+
+
 def test_colour_view_plan_red_left_blue_right_on_the_colour_suite():
     cfg = load_section("collect", SMOKE, ["collect.colour_view.episodes_per_task=5", "collect.suite=spatial"])
     jobs = plan_jobs(cfg, "colour_view")

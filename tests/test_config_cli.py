@@ -106,6 +106,8 @@ def test_every_profile_loads_every_section(params):
     ("collect.original.azimuth=30", "collect.original.azimuth", "evaluate.robustness.nominal_azimuth"),
     ("collect.confounded.tasks=[0, 4]", "collect.confounded.tasks", "evaluate.shortcut.tasks"),
     ("evaluate.shortcut.tasks=[0, 1, 4]", "collect.confounded.tasks", "evaluate.shortcut.tasks"),
+    ("collect.original.tasks=[0, 4]", "collect.original.tasks", "evaluate.robustness.tasks"),
+    ("evaluate.robustness.tasks=[0, 4]", "collect.original.tasks", "evaluate.robustness.tasks"),
 ])
 @pytest.mark.parametrize("section", ["collect", "policy", "report"])
 def test_disagreeing_sections_are_one_error_naming_both_keys(override, first, second, section):
@@ -122,6 +124,7 @@ def test_agreeing_overrides_load():
         "collect.confounded.left_range=[10, 10]", "evaluate.shortcut.left_range=[10.0, 10.0]",
         "collect.original.azimuth=30", "evaluate.robustness.nominal_azimuth=30",
         "collect.confounded.tasks=[0, 4]", "evaluate.shortcut.tasks=[4, 0]",  # the same subset, cycled 4 first
+        "collect.original.tasks=[0, 4]", "evaluate.robustness.tasks=[0, 4]",
     ])
     assert cfg.shortcut.tasks == [4, 0] and cfg.robustness.nominal_azimuth == 30
     # null is every task: the same as listing all ten

@@ -90,6 +90,19 @@ def test_task_and_condition_subsets_are_checked(key, value, why):
         load_section(key.split(".")[0], SMOKE, [f"{key}={value}"])
 
 
+def test_robustness_plan_on_a_task_subset(tmp_path):
+    """evaluate.robustness.tasks cycles the commanded tasks over the subset, each task meeting
+    distinct evaluation initial states, and the Noise effects still reach every task."""
+    sets = ["evaluate.suite=spatial", "evaluate.robustness.episodes_per_condition=10", "evaluate.robustness.tasks=[0,4]",
+            "collect.original.tasks=[0,4]"]
+    plans = plan_episodes("robustness", _cfg(tmp_path, *sets))
+    assert {p.task for p in plans} == {0, 4} and [p.task for p in plans[:4]] == [0, 4, 0, 4]
+    original = [p for p in plans if p.condition == "original"]
+    assert len({(p.task, p.seed) for p in original}) == 10
+    noise = [p for p in plans if p.condition == "noise_1"]
+    assert all(len({p.perturbation.noise.parts[0].type for p in noise if p.task == k}) >= 2 for k in (0, 4))
+
+
 def test_robustness_plan_severities_and_categories(tmp_path):
     cfg = _cfg(tmp_path, "evaluate.robustness.episodes_per_condition=10", "evaluate.robustness.severities=[0.5,1.0]")
     plans = plan_episodes("robustness", cfg)

@@ -114,7 +114,7 @@ def plan_jobs(cfg: CollectConfig, split: str) -> list[Job]:
     if split == "colour_view":
         return _plan_colour_view(cfg, get_suite("colour"), common)
     suite = get_suite(cfg.suite)
-    chosen = cfg.confounded.tasks if split == "confounded" else None
+    chosen = cfg.confounded.tasks if split == "confounded" else cfg.original.tasks
     for task in suite.tasks:
         k = int(task.index)
         if chosen is not None and k not in chosen:

@@ -11,7 +11,8 @@ under the counterfactual view; or with and without a perturbation) and differenc
 conditions are not layout noise. The per-episode draws of a condition (an in-distribution
 azimuth, a perturbation) come from :func:`condition_rng` of (seed, protocol, condition,
 ``e``). Tasks cycle over the ten suite tasks: episode ``e`` commands task ``e % 10`` (the
-shortcut diagnostic cycles over ``evaluate.shortcut.tasks`` instead when it names a subset).
+shortcut and robustness protocols cycle over ``evaluate.shortcut.tasks`` /
+``evaluate.robustness.tasks`` instead when they name a subset).
 
 **Shortcut diagnostic** (paper Sec. 4.1, App. B.1). Conditions ``in_dist`` (Task-L at an
 azimuth drawn from the left training range, Task-R from the right one), ``center_ood``
@@ -164,6 +165,7 @@ def plan_robustness(cfg: EvaluateConfig) -> list[EpisodePlan]:
     """Every episode of the robustness protocol, condition by condition."""
     rb, suite = cfg.robustness, get_suite(cfg.suite)
     nominal = suite.camera(rb.nominal_azimuth)
+    tasks = list(rb.tasks) if rb.tasks is not None else list(range(len(suite.tasks)))
     plans = []
     for name, cat, level, s in robustness_conditions(cfg):
         for e in range(rb.episodes_per_condition):
@@ -176,11 +178,11 @@ def plan_robustness(cfg: EvaluateConfig) -> list[EpisodePlan]:
             elif cat == "bg":
                 perturbation = pt.bg_shift(rng, s, rb.bg)
             elif cat == "noise":
-                kind = pt.noise_type_for(e, rb.noise.types, len(suite.tasks))
+                kind = pt.noise_type_for(e, rb.noise.types, len(tasks))
                 perturbation = pt.Perturbation(noise=pt.noise_condition(rng, s, rb.noise, kind))
-            plans.append(EpisodePlan("robustness", name, e, e % len(suite.tasks),
-                                     layout_seed(cfg.seed, "robustness", e, suite), camera, None, perturbation, cat,
-                                     level, s, suite=suite.name))
+            plans.append(EpisodePlan("robustness", name, e, tasks[e % len(tasks)],
+                                     layout_seed(cfg.seed, "robustness", e, suite, len(tasks)), camera, None,
+                                     perturbation, cat, level, s, suite=suite.name))
     return plans
 
 
