@@ -1,8 +1,9 @@
-# dill default profile: the study of the shortcut protocol configuration (docs/study_log.md, rung 9b: spatial suite,
+# dill default profile: the study of the shortcut protocol configuration (docs/study_log.md, rung 10: spatial suite,
 # tasks 0 and 4, fixed views 10 / 70, 50 demos per task, categorical head, no proprioception, frozen sentence
-# encoder, moving-average weights, 6000 steps from scratch), `base` and `dill` over three training seeds, and the
-# robustness pair (3000 steps from its pretraining), sized to fit 2 h on a 2-core CPU (docs/study_log.md, "The
-# default profile"). The ablation rows and the colour-view protocol are presets (README, "Results"):
+# encoder, moving-average weights, no random shift, 6000 steps from scratch), `base` and `dill` over three training
+# seeds, and the robustness pair on tasks 0 and 4 at the nominal view (3000 steps from its pretraining), sized to fit
+# 2 h on a 2-core CPU (docs/study_log.md, "The default profile" and "Random shift off"). The ablation rows and the
+# colour-view protocol are presets (README, "Results"):
 #   dvc exp run -S 'study.variants=[base,base_sa,entangled_la,dill_wo_ch,dill_wo_la,dill]' ...
 # Every stage reads only its section. Override any key on the command line: dill collect --set collect.resolution=32
 collect:
@@ -30,9 +31,9 @@ collect:
     right_range: [70, 70]
     tasks: [0, 4]         # suite task ids collected (null: all ten); [0, 4]: Xing's one task per group (= evaluate.shortcut.tasks)
   original:               # robustness split: the suite's tasks at one nominal view
-    episodes_per_task: 20
+    episodes_per_task: 50   # Xing's 50, as the confounded split (ten tasks x 20 demos: 10 % Original, study log)
     azimuth: 40
-    tasks: null           # suite task ids collected (null: all ten); = evaluate.robustness.tasks
+    tasks: [0, 4]         # suite task ids collected (null: all ten); = evaluate.robustness.tasks
   colour_view:            # paper's real-world protocol (Sec. 4.4): always the colour suite, whatever suite says
     episodes_per_task: 20   # x4 tasks: pick_red, point_red (left views only), pick_blue, point_blue (right only)
     left_range: [10, 25]    # red targets' views
@@ -177,7 +178,7 @@ finetune:                 # the same objective on a downstream split, from the v
   init: scratch           # the protocol configuration: tuned from scratch (the 100-step pretrained init froze: study log, test C)
   steps: 6000             # the protocol configuration's
   per_split:              # keys that one split sets otherwise
-    original: {init: pretrain, steps: 3000}      # the robustness pair differs by its pretraining; 3000 fit the budget
+    original: {init: pretrain, steps: 3000}      # the robustness pair differs by its pretraining; 3000: base_sa 9/10 Original
     colour_view: {init: pretrain, steps: 3000}   # the colour-view preset, as it was run
   batch: 64
   lr: 0.0003              # 1e-3 stalls: the policy could not even overfit 200 samples (L_act ~3 after 400 steps)
@@ -190,7 +191,7 @@ finetune:                 # the same objective on a downstream split, from the v
   sigreg_directions: 64    # M random directions per step (resampled every step)
   sigreg_sigma: 1.0
   replan_every: 4
-  shift: 4                # random-shift augmentation of o_t, pixels
+  shift: 0                # random-shift augmentation of o_t, pixels (4 cost the 1 px grasp at the fixed camera: study log, rung 10)
   l_ground: 0.0           # grounding auxiliary weight (needs policy.keypoints; the colour suite used 2.0)
   ground_target: instructed  # keypoint 0 -> the instructed object's centroid | objects (keypoint j -> object j; 2% in-dist)
   checkpoint_every: 50
@@ -233,7 +234,7 @@ evaluate:                 # closed-loop rollouts in the benchmark suite (dill ev
   robustness:             # paper Sec. 4.2 / App. B.3, LIBERO-Plus style; Noise reuses the SA transforms (not zero-shot)
     episodes_per_condition: 10        # x(1 + 4 categories x 3 severities) = 130 episodes
     nominal_azimuth: 40   # collect.original.azimuth
-    tasks: null           # commanded task ids, cycled (null: all ten); = collect.original.tasks
+    tasks: [0, 4]         # commanded task ids, cycled (null: all ten); = collect.original.tasks
     severities: [0.33, 0.67, 1.0]
     camera: {azimuth: 75, elevation: 10, distance_scale: 2.0, roll: 10}
     light: {intensity: 1.0, colour: 0.5, tilt: 60}
