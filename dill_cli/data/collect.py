@@ -6,7 +6,7 @@ Three datasets, each one HDF5 store under ``out_dir``:
   robosuite scripted experts), every episode rendered from every source camera;
 * ``confounded.h5`` — the benchmark suite's (``collect.suite``: spatial or colour) shortcut-confounded split (Task-L only at
   left azimuths, Task-R only at right azimuths);
-* ``original.h5`` — the suite's original split (all tasks at the nominal view);
+* ``original.h5`` — the suite's original split (its tasks, or ``collect.original.tasks``, at the nominal view);
 * ``colour_view.h5`` — the paper's real-world colour-view split (Sec. 4.4, App. D), always on
   the colour suite: pick_red and point_red only at ``collect.colour_view.left_range`` azimuths,
   pick_blue and point_blue only at ``right_range`` ones.
