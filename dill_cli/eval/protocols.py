@@ -129,11 +129,16 @@ class EpisodePlan:
         return d
 
 
+def _commanded_tasks(subset: list[int] | None, suite: Suite) -> list[int]:
+    """The task ids a protocol cycles over, in order: ``subset``, or all of the suite's when None."""
+    return list(subset) if subset is not None else list(range(len(suite.tasks)))
+
+
 def plan_shortcut(cfg: EvaluateConfig) -> list[EpisodePlan]:
     """Every episode of the shortcut diagnostic, condition by condition (``evaluate.shortcut.
     conditions``), cycling over ``evaluate.shortcut.tasks`` (all of the suite's when None)."""
     sc, suite = cfg.shortcut, get_suite(cfg.suite)
-    tasks = list(sc.tasks) if sc.tasks is not None else list(range(len(suite.tasks)))
+    tasks = _commanded_tasks(sc.tasks, suite)
     plans = []
     for cond in sc.conditions:
         for e in range(sc.episodes_per_condition):
@@ -165,7 +170,7 @@ def plan_robustness(cfg: EvaluateConfig) -> list[EpisodePlan]:
     """Every episode of the robustness protocol, condition by condition."""
     rb, suite = cfg.robustness, get_suite(cfg.suite)
     nominal = suite.camera(rb.nominal_azimuth)
-    tasks = list(rb.tasks) if rb.tasks is not None else list(range(len(suite.tasks)))
+    tasks = _commanded_tasks(rb.tasks, suite)
     plans = []
     for name, cat, level, s in robustness_conditions(cfg):
         for e in range(rb.episodes_per_condition):
