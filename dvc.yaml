@@ -546,67 +546,14 @@ stages:
         - reports/eval/${item}_colour_view/colour_view.json:
             cache: false
   # The headline comparison over training seeds (study.seeds x study.seed_variants): the same commands as
-  # pretrain-policy, finetune-confounded and evaluate-shortcut, with the seed set and the files under
+  # finetune-confounded and evaluate-shortcut, with the seed set and the files under
   # data/policy_seeds/s<seed>/, reports/policy_seeds/s<seed>/ and reports/eval_seeds/<variant>_s<seed>/.
-  # finetune finds its start under its own out_dir (<out_dir>/<variant>/pretrain), so each seed pretrains
-  # too, with the same seed: the seed covers the policy's whole training (the encoders stay one run).
+  # A seed covers the tuning (its initial weights when finetune.init is scratch, the default, and its
+  # batches); a pretrained start (finetune.init: pretrain) is the one run's (finetune.start_dir), so no
+  # seed pretrains again: the default tunes the confounded split from scratch, and pretraining each seed
+  # cost a pretrain-policy run per seed whose policy nothing read. The encoders stay one run too.
   # The one-run stages are the comparison's seed finetune.seed (the report reads the seed they record), so
   # study.seeds lists only the seeds besides it.
-  pretrain-policy-seeds:
-    matrix:
-      variant: ${study.seed_variants}
-      seed: ${study.seeds}
-    cmd: dill pretrain-policy --variant ${item.variant} --set pretrain_policy.seed=${item.seed}
-      --set pretrain_policy.out_dir=data/policy_seeds/s${item.seed}
-      --set pretrain_policy.reports_dir=reports/policy_seeds/s${item.seed}
-    deps:
-      - data/source.h5
-      - data/source_views.h5
-      - data/textures.npz
-      - data/encoder/encoder.pt
-      - data/encoder_entangled/encoder.pt
-      - dill_cli/__init__.py
-      - dill_cli/atomic.py
-      - dill_cli/checkpoints.py
-      - dill_cli/cli.py
-      - dill_cli/config.py
-      - dill_cli/devices.py
-      - dill_cli/digest.py
-      - dill_cli/errors.py
-      - dill_cli/inference.py
-      - dill_cli/interface.py
-      - dill_cli/losses.py
-      - dill_cli/names.py
-      - dill_cli/data/__init__.py
-      - dill_cli/data/action_stats.py
-      - dill_cli/data/store.py
-      - dill_cli/models
-      - dill_cli/sim/__init__.py
-      - dill_cli/sim/base.py
-      - dill_cli/sim/recording.py
-      - dill_cli/train
-      - dill_cli/transforms/__init__.py
-      - dill_cli/transforms/_common.py
-      - dill_cli/transforms/appearance.py
-      - dill_cli/transforms/camera.py
-      - dill_cli/transforms/chunk.py
-      - dill_cli/transforms/degradation.py
-      - dill_cli/transforms/eta.py
-      - dill_cli/transforms/pairs.py
-      - dill_cli/transforms/registry.py
-      - dill_cli/transforms/textures.py
-      - dill_cli/transforms/viewpoint.py
-    params:
-      - policy
-      - pretrain_policy
-    outs:
-      - data/policy_seeds/s${item.seed}/${item.variant}/pretrain/policy.pt
-    metrics:
-      - reports/policy_seeds/s${item.seed}/${item.variant}/pretrain.json:
-          cache: false
-    plots:
-      - reports/policy_seeds/s${item.seed}/${item.variant}/pretrain_loss.png:
-          cache: false
   finetune-confounded-seeds:
     matrix:
       variant: ${study.seed_variants}
@@ -614,9 +561,10 @@ stages:
     cmd: dill finetune --variant ${item.variant} --split confounded --set finetune.seed=${item.seed}
       --set finetune.out_dir=data/policy_seeds/s${item.seed}
       --set finetune.reports_dir=reports/policy_seeds/s${item.seed}
+      --set finetune.start_dir=data/policy
     deps:
       - data/confounded.h5
-      - data/policy_seeds/s${item.seed}/${item.variant}/pretrain/policy.pt
+      - data/policy/${item.variant}/pretrain/policy.pt
       - data/encoder/encoder.pt
       - data/encoder_entangled/encoder.pt
       - dill_cli/__init__.py

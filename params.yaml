@@ -146,7 +146,7 @@ pretrain_policy:          # L_policy on the multi-view source collection
   entangled_encoder: data/encoder_entangled/encoder.pt
   out_dir: data/policy
   reports_dir: reports/policy
-  steps: 100             # 300 in the long recipe (pretraining did not help at this scale: study log)
+  steps: 1000            # item 5's curve: the smallest budget within 5 points of each robustness variant's best (study log)
   batch: 64
   lr: 0.0003              # 1e-3 stalls: the policy could not even overfit 200 samples (L_act ~3 after 400 steps)
   weight_decay: 0.01
@@ -205,10 +205,11 @@ study:                    # what dvc repro trains and evaluates
   colour_view_variants: []   # colour-view protocol (paper Table tab:real_world_main's rows): the preset [base, dill, dill_current]
   # pretrain-policy's list: every variant above (the colour-view preset adds dill_current, tuned only on that split)
   pretrain_variants: [base, base_sa, dill]
-  # the headline comparison over training seeds: each seed variant is pretrained, tuned on the confounded split
-  # and evaluated on the shortcut protocol once per seed (pretrain_policy.seed = finetune.seed = the seed;
-  # stages *-seeds, files under data/policy_seeds/s<seed>/ and reports/eval_seeds/<variant>_s<seed>/);
-  # every other row of the report is one run. Each seed adds one pretrain + finetune + evaluate per variant.
+  # the headline comparison over training seeds: each seed variant is tuned on the confounded split and
+  # evaluated on the shortcut protocol once per seed (finetune.seed = the seed; a pretrained start is the one
+  # run's, finetune.start_dir; stages *-seeds, files under data/policy_seeds/s<seed>/ and
+  # reports/eval_seeds/<variant>_s<seed>/); every other row of the report is one run. Each seed adds one
+  # finetune + evaluate per variant.
   # The one run (finetune.seed 0) is the first seed of the comparison, so these two make three.
   seeds: [1, 2]
   seed_variants: [base, dill]                 # a subset of variants

@@ -717,6 +717,9 @@ class FinetuneConfig(TrainPolicyConfig):
     (the robustness pair tunes from its pretraining, the shortcut study from scratch)."""
 
     per_split: dict[str, dict] = field(default_factory=dict, metadata=ADDED_LATER)
+    #: where ``init: pretrain`` finds the pretrained policies (``<start_dir>/<variant>/pretrain/policy.pt``);
+    #: null: ``out_dir``. The seed runs (``*-seeds``) tune under their own out_dir from the one run's start
+    start_dir: str | None = field(default=None, metadata=ADDED_LATER)
 
     def validate(self) -> None:
         self._validate("finetune")
@@ -752,9 +755,9 @@ class StudyConfig:
     #: the variants DVC's pretrain-policy stage trains; null: every variant of the lists above. When given it
     #: must cover them (each tuning stage starts from the variant's pretrained policy)
     pretrain_variants: list[str] | None = None
-    #: training seeds of the headline comparison: each variant of ``seed_variants`` is pretrained, tuned on the
-    #: confounded split and evaluated on the shortcut protocol once per seed (pretrain_policy.seed and
-    #: finetune.seed; DVC stages *-seeds), besides the one run every variant gets, which the report counts as
+    #: training seeds of the headline comparison: each variant of ``seed_variants`` is tuned on the
+    #: confounded split and evaluated on the shortcut protocol once per seed (finetune.seed, from the one
+    #: run's pretrained policy when finetune.init is pretrain; DVC stages *-seeds), besides the one run every variant gets, which the report counts as
     #: the seed it records (finetune.seed, 0 by default): seeds [1, 2] make three seeds of the comparison
     seeds: list[int] = field(default_factory=lambda: [1, 2])
     #: the variants run once per seed of ``seeds`` (a subset of ``variants``)

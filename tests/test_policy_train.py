@@ -161,6 +161,17 @@ def test_cli_end_to_end_and_errors(smoke_encoders, tmp_path):
     m = json.loads((tmp_path / "reports" / "dill" / "original.json").read_text())
     assert (m["steps"], m["seed"]) == (3, 7)
     assert re.search(r"dill original\b.*: \d+/3 \(", r.stdout + r.stderr), r.stderr[-2000:]  # the bar: the split's steps
+    # a seed run tunes under its own out_dir from the one run's pretraining (finetune.start_dir)
+    seeded = ("--set", f"finetune.out_dir={tmp_path / 'seed1'}", "--set", f"finetune.reports_dir={tmp_path / 'rs1'}",
+              "--set", "finetune.per_split={original: {steps: 1}}")
+    r = run_dill("finetune", "--variant", "dill", "--split", "original", "--params", str(SMOKE), *sets, *seeded,
+                 "--set", f"finetune.start_dir={tmp_path / 'policy'}", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    m = json.loads((tmp_path / "rs1" / "dill" / "original.json").read_text())
+    assert m["init"] == str(tmp_path / "policy" / "dill" / "pretrain" / "policy.pt")
+    r = run_dill("finetune", "--variant", "dill", "--split", "original", "--params", str(SMOKE), *sets, *seeded,
+                 cwd=tmp_path)  # no start_dir: the start is looked for under its own out_dir, where there is none
+    assert r.returncode == 1 and "pretrain-policy --variant dill" in r.stderr, r.stderr[-2000:]
     before = (tmp_path / "policy" / "dill" / "original" / "policy.pt").read_bytes()
     for args, code, words in (
         (("pretrain-policy", "--variant", "nope"), 2, "unknown variant"),

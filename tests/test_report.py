@@ -154,8 +154,8 @@ def build_tree(root: Path, study: StudyConfig) -> Path:
             res = shortcut_results(cfg, successes, shortcuts)
             _write(root / "eval_seeds" / f"{v}_s{seed}" / "shortcut.json",
                    _eval_file(cfg, "shortcut", f"{v}_s{seed}", shortcut_metrics(res), len(res)))
-            for name, secs in (("pretrain", 60.0 + seed), ("confounded", 30.0 + seed)):
-                _write(root / "policy_seeds" / f"s{seed}" / v / f"{name}.json", _policy_file(v, name, secs, 5.0, seed))
+            _write(root / "policy_seeds" / f"s{seed}" / v / "confounded.json",
+                   _policy_file(v, "confounded", 30.0 + seed, 5.0, seed))
     for v in study.robustness_variants:
         res = robustness_results(cfg, ROBUST.get(v, (5, 5, 5, 5, 5)))
         _write(root / "eval" / v / "robustness.json",
@@ -386,8 +386,8 @@ def test_cost_and_wall_time_tables(full):
     assert _cells(_row(md, "Base VLA + SA", "Per variant (one run each):"))[7:] == ["", ""]  # not a colour-view variant
     assert _cells(_row(md, "collect@colour_view", "## Wall time"))[1] == "50.0 s"
     assert _cells(_row(md, "Entangled LA", "Per variant (one run each):"))[3] == ""  # not a robustness variant
-    # the seeded runs: pretrain 60 + seed + 5 s, finetune 30 + seed + 5 s, evaluate 40 s + 30 episodes
-    assert _cells(_row(md, "DILL (seed 2)", "Per training seed"))[1:] == ["67.0 s", "37.0 s", "70.0 s"]
+    # the seeded runs (no pretraining of their own): finetune 30 + seed + 5 s, evaluate 40 s + 30 episodes
+    assert _cells(_row(md, "DILL (seed 2)", "Per training seed"))[1:] == ["37.0 s", "70.0 s"]
 
 
 @pytest.mark.slow
@@ -700,8 +700,7 @@ def test_results_json_beside_the_markdown_holds_the_tables_numbers(full):
     wall = doc["wall_time"]
     assert wall["stages"]["collect@source"] == 543.6 and wall["per_variant"]["dill"]["evaluate shortcut"] == 70.0
     assert "evaluate robustness" not in wall["per_variant"]["entangled_la"]  # not part of its study: no key
-    assert wall["per_seed"]["dill"]["2"] == {"pretrain-policy": 67.0, "finetune (confounded)": 37.0,
-                                             "evaluate shortcut": 70.0}
+    assert wall["per_seed"]["dill"]["2"] == {"finetune (confounded)": 37.0, "evaluate shortcut": 70.0}
     assert "sum of every recorded stage time: " in md and wall["total_seconds"] > 0
 
 

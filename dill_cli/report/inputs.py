@@ -12,7 +12,7 @@ Layout under ``report.reports_dir`` (the stages' defaults):
 | ``policy/<variant>/{pretrain,confounded,original,colour_view}.json`` | ``dill pretrain-policy`` / ``dill finetune`` |
 | ``eval/<variant>/{shortcut,robustness}.json`` | ``dill evaluate ... --run <variant>`` (DVC); ``eval/<variant>_<split>/`` (the default run name) is accepted too |
 | ``eval/<variant>_colour_view/colour_view.json`` | ``dill evaluate --protocol colour_view ... --run <variant>_colour_view`` (DVC; also the default run name); ``eval/<variant>/colour_view.json`` is accepted too |
-| ``policy_seeds/s<seed>/<variant>/{pretrain,confounded}.json`` | ``dill pretrain-policy`` / ``dill finetune`` with ``--set {pretrain_policy,finetune}.seed=<seed>`` (DVC stages ``*-seeds@<variant>-<seed>``) |
+| ``policy_seeds/s<seed>/<variant>/confounded.json`` | ``dill finetune --split confounded`` with ``--set finetune.seed=<seed>`` (DVC stage ``finetune-confounded-seeds@<variant>-<seed>``) |
 | ``eval_seeds/<variant>_s<seed>/shortcut.json`` | ``dill evaluate --protocol shortcut ... --run <variant>_s<seed>`` with ``--set evaluate.reports_dir=reports/eval_seeds`` (DVC stage ``evaluate-shortcut-seeds@<variant>-<seed>``) |
 | ``costs.json`` | ``python benchmarks/bench_policy_cost.py --json reports/costs.json`` |
 
@@ -160,15 +160,12 @@ class Inputs:
                           f"--run {variant}` (DVC stage evaluate-{protocol}@{variant})")
 
     # --- the runs over training seeds (study.seeds x study.seed_variants) -------------------------
-    def seeded_policy(self, variant: str, seed: int, name: str) -> dict | None:
-        """``policy_seeds/s<seed>/<variant>/<name>.json`` (``name``: pretrain or confounded)."""
-        section, stage = (("pretrain_policy", "pretrain-policy-seeds") if name == "pretrain"
-                          else ("finetune", "finetune-confounded-seeds"))
-        command = ("dill pretrain-policy" if name == "pretrain" else "dill finetune --split confounded")
-        return self.read(f"policy_seeds/s{seed}/{variant}/{name}.json",
-                         f"run `{command} --variant {variant} --set {section}.seed={seed} --set "
-                         f"{section}.out_dir=data/policy_seeds/s{seed} --set {section}.reports_dir=reports/policy_seeds/"
-                         f"s{seed}` (DVC stage {stage}@{variant}-{seed})")
+    def seeded_policy(self, variant: str, seed: int) -> dict | None:
+        """``policy_seeds/s<seed>/<variant>/confounded.json``: the confounded tuning of one training seed."""
+        return self.read(f"policy_seeds/s{seed}/{variant}/confounded.json",
+                         f"run `dill finetune --split confounded --variant {variant} --set finetune.seed={seed} --set "
+                         f"finetune.out_dir=data/policy_seeds/s{seed} --set finetune.reports_dir=reports/policy_seeds/"
+                         f"s{seed} --set finetune.start_dir=data/policy` (DVC stage finetune-confounded-seeds@{variant}-{seed})")
 
     def seeded_evaluation(self, variant: str, seed: int) -> dict | None:
         """``eval_seeds/<variant>_s<seed>/shortcut.json``: the shortcut protocol of one training seed."""

@@ -114,7 +114,8 @@ SHORTCUT_KEYS: tuple[str, ...] = ("in_dist", "center_ood", "counter_ood", "avera
 SEED_INTERVAL = "t"
 SEED_NOTE = ("Seeds: the training runs behind a row. A row over several seeds (`study.seed_variants`: the one run, "
              "`eval/<variant>/shortcut.json`, whose seed `policy/<variant>/confounded.json` records, and one run per "
-             "seed of `study.seeds`, each pretrained, tuned on the confounded split and evaluated: "
+             "seed of `study.seeds`, each tuned on the confounded split (from the one run's pretraining when "
+             "`finetune.init` is pretrain) and evaluated: "
              "`eval_seeds/<variant>_s<seed>/shortcut.json`) shows the mean of the per-seed rates with a 95% Student-t "
              "interval over those rates (S - 1 degrees of freedom for S seeds, clipped to [0, 100]): it measures how "
              "much the training seed moves the number, and it is zero-wide when every seed gives the same rate; the "
@@ -752,13 +753,12 @@ def stage_tables(inputs: Inputs, study_variants: Sequence[str], robustness_varia
     per_variant = md_table(["Variant"] + columns, prow)
 
     srow = []
-    seed_columns = ["pretrain-policy", "finetune (confounded)", "evaluate shortcut"]
+    seed_columns = ["finetune (confounded)", "evaluate shortcut"]  # a seed starts from the one run's pretraining
     with inputs.track() as snotes:
         for v in (v for v in study_variants if v in seed_variants):
             seed_times[v] = {}
             for s in seeds:
-                times = [_tuning_seconds(inputs.seeded_policy(v, s, "pretrain")),
-                         _tuning_seconds(inputs.seeded_policy(v, s, "confounded")),
+                times = [_tuning_seconds(inputs.seeded_policy(v, s)),
                          number(dig(inputs.seeded_evaluation(v, s), "seconds"))]
                 total += sum(t for t in times if t is not None)
                 seed_times[v][str(s)] = dict(zip(seed_columns, times))

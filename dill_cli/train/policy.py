@@ -217,7 +217,8 @@ def _initial_model(cfg: TrainPolicyConfig, model_cfg: PolicyConfig, variant: Var
     if split is None or cfg.init == "scratch":
         tok = _new_tokenizer(model_cfg, instructions)
         return build_policy(model_cfg, tok.vocab_size, getattr(tok, "table", None)), tok, {"init": "scratch"}
-    src = run_dir(cfg, variant.name, None) / POLICY_FILE
+    start = getattr(cfg, "start_dir", None)  # finetune only: the seed runs start from the one run's pretraining
+    src = (Path(start) / variant.name / "pretrain" if start else run_dir(cfg, variant.name, None)) / POLICY_FILE
     if not src.exists():
         raise DataError(f"{src}: no pretrained policy for variant {variant.name} "
                         f"(run `dill pretrain-policy --variant {variant.name}` first, or set finetune.init=scratch)")
