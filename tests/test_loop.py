@@ -165,8 +165,9 @@ def test_loop_options_are_validated_and_recorded_only_when_on():
         expected = {k: v for k, v in to_dict(cfg).items() if k not in ("grad_clip", "ema")}
         if section == "pretrain_encoder":  # and the encoder keys that the section gained later, at their defaults
             expected["model"] = {k: v for k, v in expected["model"].items() if k not in _ENCODER_KEYS_ADDED_LATER}
-        if section == "finetune":  # per_split: a key the section gained later, at its default (none)
+        if section == "finetune":  # per_split and start_dir: keys the section gained later, at their defaults
             expected.pop("per_split")
+            expected.pop("start_dir")
         assert recorded_config(cfg) == expected
         on = load_section(section, SMOKE, [f"{section}.grad_clip=1.0", f"{section}.ema=0.99"])
         assert recorded_config(on)["grad_clip"] == 1.0 and recorded_config(on)["ema"] == 0.99
