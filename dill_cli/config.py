@@ -757,8 +757,9 @@ class StudyConfig:
     pretrain_variants: list[str] | None = None
     #: training seeds of the headline comparison: each variant of ``seed_variants`` is tuned on the
     #: confounded split and evaluated on the shortcut protocol once per seed (finetune.seed, from the one
-    #: run's pretrained policy when finetune.init is pretrain; DVC stages *-seeds), besides the one run every variant gets, which the report counts as
-    #: the seed it records (finetune.seed, 0 by default): seeds [1, 2] make three seeds of the comparison
+    #: run's pretrained policy when finetune.init is pretrain; DVC stages *-seeds), besides the one run
+    #: every variant gets, which the report counts as the seed it records (finetune.seed, 0 by default):
+    #: seeds [1, 2] make three seeds of the comparison
     seeds: list[int] = field(default_factory=lambda: [1, 2])
     #: the variants run once per seed of ``seeds`` (a subset of ``variants``)
     seed_variants: list[str] = field(default_factory=lambda: ["base", "dill"])

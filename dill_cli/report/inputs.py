@@ -165,7 +165,8 @@ class Inputs:
         return self.read(f"policy_seeds/s{seed}/{variant}/confounded.json",
                          f"run `dill finetune --split confounded --variant {variant} --set finetune.seed={seed} --set "
                          f"finetune.out_dir=data/policy_seeds/s{seed} --set finetune.reports_dir=reports/policy_seeds/"
-                         f"s{seed} --set finetune.start_dir=data/policy` (DVC stage finetune-confounded-seeds@{variant}-{seed})")
+                         f"s{seed} --set finetune.start_dir=data/policy` "
+                         f"(DVC stage finetune-confounded-seeds@{variant}-{seed})")
 
     def seeded_evaluation(self, variant: str, seed: int) -> dict | None:
         """``eval_seeds/<variant>_s<seed>/shortcut.json``: the shortcut protocol of one training seed."""

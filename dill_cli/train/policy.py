@@ -56,9 +56,9 @@ POLICY_FILE, LAST_FILE = "policy.pt", "last.pt"
 Progress = Callable[[str, int, int], None]  # (what, done, total)
 
 
-def run_dir(cfg: TrainPolicyConfig, variant: str, split: str | None) -> Path:
-    """``<out_dir>/<variant>/pretrain`` or ``<out_dir>/<variant>/<split>``."""
-    return Path(cfg.out_dir) / variant / (split or "pretrain")
+def run_dir(cfg: TrainPolicyConfig, variant: str, split: str | None, root: str | None = None) -> Path:
+    """``<out_dir>/<variant>/pretrain`` or ``<out_dir>/<variant>/<split>`` (``root`` in place of out_dir when given)."""
+    return Path(root or cfg.out_dir) / variant / (split or "pretrain")
 
 
 @dataclass
@@ -217,8 +217,8 @@ def _initial_model(cfg: TrainPolicyConfig, model_cfg: PolicyConfig, variant: Var
     if split is None or cfg.init == "scratch":
         tok = _new_tokenizer(model_cfg, instructions)
         return build_policy(model_cfg, tok.vocab_size, getattr(tok, "table", None)), tok, {"init": "scratch"}
-    start = getattr(cfg, "start_dir", None)  # finetune only: the seed runs start from the one run's pretraining
-    src = (Path(start) / variant.name / "pretrain" if start else run_dir(cfg, variant.name, None)) / POLICY_FILE
+    # finetune.start_dir (finetune only): the seed runs start from the one run's pretraining
+    src = run_dir(cfg, variant.name, None, root=getattr(cfg, "start_dir", None)) / POLICY_FILE
     if not src.exists():
         raise DataError(f"{src}: no pretrained policy for variant {variant.name} "
                         f"(run `dill pretrain-policy --variant {variant.name}` first, or set finetune.init=scratch)")
