@@ -520,7 +520,7 @@ class EvaluateConfig:
 class PolicyConfig:
     """Architecture of the policy: the ``policy`` section, the config that
     ``dill_cli.models.policy.build_policy`` builds from, and what ``policy.pt`` records
-    (``policy_config``). CPU defaults; paper values (DESIGN.md, Appendix A.4) in brackets.
+    (``policy_config``). CPU defaults; paper values (the paper's Appendix A.4; docs/architecture.md) in brackets.
     Every variant shares it: variants differ in data and losses. Checked on construction
     (:meth:`validate`).
 
