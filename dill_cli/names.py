@@ -4,7 +4,7 @@
 their list from here (or, where the list is the keys of a richer table they must keep,
 assert that their keys match it, see tests/test_names.py). So validating a params file
 never imports a model, a simulator adapter or a probe, and nothing imports config.py back
-through a name list (DESIGN.md: the bottom modules import nothing above them).
+through a name list (docs/architecture.md: the bottom modules import nothing above them).
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 """The import graph of ``dill_cli``, from the source (``ast``; nothing is imported).
 
 Prints the import circles (strongly connected components of more than one module) and the
-back-edges: imports that point up the layering of DESIGN.md, where the bottom modules
+back-edges: imports that point up the layering of docs/architecture.md, where the bottom modules
 (config, errors, atomic, interface, losses, names, parallel, digest, checkpoints, devices)
 import nothing above them and the rest follow
 ``sim -> data/formats -> transforms -> models/train/inference -> eval/probe/remote -> report -> cli``
@@ -22,7 +22,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 PACKAGE = "dill_cli"
-#: layer of each top-level part of the package (DESIGN.md); the bottom modules are layer 0
+#: layer of each top-level part of the package (docs/architecture.md); the bottom modules are layer 0
 LAYERS = {"sim": 1, "data": 2, "formats": 2, "transforms": 3, "models": 4, "train": 4, "inference": 4,
           "eval": 5, "probe": 5, "remote": 5, "report": 6, "cli": 7}
 

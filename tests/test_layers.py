@@ -1,4 +1,4 @@
-"""The layering that DESIGN.md promises, checked on the source (``ast``; nothing is imported)."""
+"""The layering that docs/architecture.md promises, checked on the source (``ast``; nothing is imported)."""
 
 from __future__ import annotations
 
@@ -25,7 +25,7 @@ def test_inference_side_loads_no_training_code() -> None:
 
 
 def test_no_import_circles_and_no_upward_imports() -> None:
-    """DESIGN.md's one-way layering (scripts/import_graph.py): no import circles, and no module imports
+    """docs/architecture.md's one-way layering (scripts/import_graph.py): no import circles, and no module imports
     a layer above its own, not even inside a function."""
     sys.path.insert(0, str(REPO / "scripts"))
     from import_graph import back_edges, circles, graph

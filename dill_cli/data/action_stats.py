@@ -1,4 +1,4 @@
-"""Per-dataset normalisation statistics of the common action (DESIGN: actions are stored in one
+"""Per-dataset normalisation statistics of the common action (docs/architecture.md: actions are stored in one
 convention and normalised per dataset with stored statistics).
 
 Training computes them from its samples and normalises the behaviour-cloning targets; the

@@ -1,6 +1,6 @@
 """A small convolutional video backbone for the CPU default (trained from scratch).
 
-Cost drives the design (DESIGN.md: a CNN that downsamples at once is ~5x cheaper per step
+Cost drives the design (docs/architecture.md, "Cost": a CNN that downsamples at once is ~5x cheaper per step
 on two cores than one that keeps 32x32 maps): an encoder step sees 2 branches x B clips x T
 frames, so each frame must cost little.
 

@@ -1,7 +1,7 @@
 """The CPU-default vision-language backbone M(o_t, l) -> tokens (paper Sec. 3.3).
 
     image (B, 3, H, W) -> ConvVideoBackbone with one-frame tubelets (k4/s4 then k3/s2:
-    downsampled at once, DESIGN.md's cost rule) -> (H/8 * W/8) patch tokens -> Linear to d
+    downsampled at once, the cost rule of docs/architecture.md) -> (H/8 * W/8) patch tokens -> Linear to d
     instruction ids (B, L) -> word embedding + learned position, or with a frozen sentence
         encoder (``text_encoder``): the ids' words -> one frozen sentence embedding -> Linear
     proprio (B, P), optional -> Linear to one token
