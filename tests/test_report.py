@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -569,16 +570,34 @@ def test_cli_writes_results_md_and_lists_what_is_missing(tmp_path):
     assert "Traceback" not in unwritable.stderr
 
 
-def test_study_log_is_included_under_what_was_tried(tmp_path):
-    log = tmp_path / "log.md"
+def test_study_log_is_linked_under_what_was_tried_not_pasted(tmp_path):
+    log = tmp_path / "docs" / "log.md"
+    log.parent.mkdir()
     log.write_text("# Log\n\n## One change\n\nin-dist 5% -> 7%\n")
     cfg = dataclasses.replace(_cfg(tmp_path, tmp_path / "nothing"), study_log=str(log))
     md = run_report(cfg, StudyConfig(variants=["base"], robustness_variants=["base"], probe_variants=["base"]))["markdown"]
     tried = md.split("## What was tried", 1)[1].split("## Missing inputs", 1)[0]
-    assert "### One change" in tried and "in-dist 5% -> 7%" in tried and "## Log" in tried
+    assert "One change" not in tried and "5% -> 7%" not in md and "## Log" not in md  # the log's text stays out
+    links = re.findall(r"\]\(([^)]+)\)", tried)
+    assert links == ["../docs/log.md"]  # relative to the report's folder (tmp_path/out), so it resolves from there
+    assert (Path(cfg.out).parent / links[0]).resolve() == log.resolve()
     log.unlink()
     md = run_report(cfg, StudyConfig(variants=["base"], robustness_variants=["base"], probe_variants=["base"]))["markdown"]
     assert f"`{log}` not found" in md
+
+
+def test_the_default_study_log_link_resolves_from_reports_and_from_docs(tmp_path, monkeypatch):
+    """reports/results.md links ../docs/study_log.md, which also resolves from docs/results.md, where
+    scripts/readme_results.py --publish copies the report."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "docs" / "study_log.md").write_text("# Log\n\n## A rung\n")
+    cfg = ReportConfig(reports_dir="reports", out="reports/results.md", figures_dir="reports/figures",
+                       study_log="docs/study_log.md")
+    md = run_report(cfg, StudyConfig(variants=["base"], robustness_variants=["base"], probe_variants=["base"]))["markdown"]
+    assert "[`docs/study_log.md`](../docs/study_log.md)" in md and "A rung" not in md
+    for where in ("reports", "docs"):
+        assert (tmp_path / where / "../docs/study_log.md").resolve() == (tmp_path / "docs" / "study_log.md").resolve()
 
 
 def test_figures_draw_rates_of_zero_successes(tmp_path):

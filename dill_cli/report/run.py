@@ -137,13 +137,12 @@ def render(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, figs: list[tup
                       f"*{title}: task-pair vs domain-pair cosine similarities (`{path}`).*", ""]
         else:
             parts += [f"- {title}: histogram `{path}` not found (written by the same `dill probe` run)", ""]
-    if cfg.study_log:
+    if cfg.study_log:  # linked, not pasted: this file is the run's tables and figures, the log is its history
         log = Path(cfg.study_log)
         parts += ["## What was tried", ""]
-        if log.is_file():  # its headings one level down, so they nest under this section
-            parts += [f"From `{log}` (kept by hand beside the params it describes).", "",
-                      "\n".join("#" + line if line.startswith("#") else line
-                                for line in log.read_text().splitlines()), ""]
+        if log.is_file():
+            parts += [f"The study log, [`{log}`]({_rel(log, here)}) (kept by hand beside the params it describes), "
+                      "says what was tried before these params, in what order, and what each change moved.", ""]
         else:
             parts += [f"- `{log}` not found (`report.study_log`)", ""]
     parts += ["## Missing inputs", ""]
