@@ -1,7 +1,7 @@
 # Each stage lists the code it runs in deps (its import closure): tests/test_dvc_deps.py checks it.
 stages:
   collect:
-    foreach: [source, confounded, original, colour_view]
+    foreach: [source, confounded, original, colour_view, suite_probe]
     do:
       cmd: dill collect --split ${item}
       deps:
@@ -742,4 +742,96 @@ stages:
             cache: false
       metrics:
         - reports/probe/final_${item}.json:
+            cache: false
+  probe-suite:            # do the frozen encoder's latents follow the task or the view, on the suite's own frames?
+    foreach: [encoder, encoder_entangled]
+    do:
+      cmd: dill probe --repr task --on suite --encoder data/${item}/encoder.pt --run ${item}
+      deps:
+        - data/${item}/encoder.pt
+        - data/suite_probe.h5
+        - data/confounded.h5
+        - data/original.h5
+        - dill_cli/__init__.py
+        - dill_cli/atomic.py
+        - dill_cli/checkpoints.py
+        - dill_cli/cli.py
+        - dill_cli/config.py
+        - dill_cli/data/__init__.py
+        - dill_cli/data/action_stats.py
+        - dill_cli/data/store.py
+        - dill_cli/devices.py
+        - dill_cli/digest.py
+        - dill_cli/errors.py
+        - dill_cli/eval/__init__.py
+        - dill_cli/eval/perturbations.py
+        - dill_cli/inference.py
+        - dill_cli/interface.py
+        - dill_cli/losses.py
+        - dill_cli/models
+        - dill_cli/names.py
+        - dill_cli/probe
+        - dill_cli/sim
+        - dill_cli/train/__init__.py
+        - dill_cli/train/distributed.py
+        - dill_cli/train/encoder.py
+        - dill_cli/train/loop.py
+        - dill_cli/train/plots.py
+        - dill_cli/train/policy.py
+        - dill_cli/train/policy_data.py
+        - dill_cli/train/variants.py
+        - dill_cli/transforms
+      params:
+        - probe.suite
+      outs:
+        - reports/probe/suite_${item}.png:
+            cache: false
+      metrics:
+        - reports/probe/suite_${item}.json:
+            cache: false
+  probe-suite-policy:     # the same probe of a tuned policy's z_look and z_curr
+    foreach: ${study.probe_variants}
+    do:
+      cmd: dill probe --repr final --on suite --policy data/policy/${item}/confounded/policy.pt --run ${item}
+      deps:
+        - data/policy/${item}/confounded/policy.pt
+        - data/suite_probe.h5
+        - data/confounded.h5
+        - data/original.h5
+        - dill_cli/__init__.py
+        - dill_cli/atomic.py
+        - dill_cli/checkpoints.py
+        - dill_cli/cli.py
+        - dill_cli/config.py
+        - dill_cli/data/__init__.py
+        - dill_cli/data/action_stats.py
+        - dill_cli/data/store.py
+        - dill_cli/devices.py
+        - dill_cli/digest.py
+        - dill_cli/errors.py
+        - dill_cli/eval/__init__.py
+        - dill_cli/eval/perturbations.py
+        - dill_cli/inference.py
+        - dill_cli/interface.py
+        - dill_cli/losses.py
+        - dill_cli/models
+        - dill_cli/names.py
+        - dill_cli/probe
+        - dill_cli/sim
+        - dill_cli/train/__init__.py
+        - dill_cli/train/distributed.py
+        - dill_cli/train/encoder.py
+        - dill_cli/train/loop.py
+        - dill_cli/train/plots.py
+        - dill_cli/train/policy.py
+        - dill_cli/train/policy_data.py
+        - dill_cli/train/variants.py
+        - dill_cli/transforms
+      params:
+        - probe.suite
+      outs:
+        - reports/probe/suite_${item}.png:
+            cache: false
+      metrics:
+        - reports/probe/suite_${item}.json:
             cache: false

@@ -38,6 +38,8 @@ collect:
     episodes_per_task: 20   # x4 tasks: pick_red, point_red (left views only), pick_blue, point_blue (right only)
     left_range: [10, 25]    # red targets' views
     right_range: [55, 70]   # blue targets' views
+  suite_probe:            # dill probe --on suite: confounded.tasks, each episode seen by a left and a right camera
+    episodes_per_task: 8    # held-out initial states; never trained on
 augment:
   seed: 0
   workers: 2
@@ -119,6 +121,10 @@ probe:                    # similarity diagnostics on unseen task-domain pairs
     lights: [nominal, dim, bright_warm, side_cool]        # of nominal, dim, bright_warm, side_cool, red_tint
     noises: [clean, sensor_noise, gaussian_blur, motion_blur]  # of clean, sensor_noise, gaussian_blur, motion_blur, fog, jpeg
     probe_cs: [0.01, 0.1, 1, 10, 100]  # logistic regression inverse L2 strengths, chosen by 3-fold CV
+  suite:                  # --on suite: task or view? the latents on collect's suite_probe split (~1 min)
+    every: 3              # every 3rd step of each episode and camera
+    batch: 64
+    probe_cs: [0.01, 0.1, 1, 10, 100]
 policy:                   # architecture shared by every variant (paper scale: configs/paper.yaml)
   backbone: small         # small (CNN + token transformer, from scratch) | qwen2_5_vl (LoRA, paper extra)
   d_model: 64

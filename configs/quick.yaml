@@ -24,6 +24,7 @@ collect:
     episodes_per_task: 2
     left_range: [10, 25]
     right_range: [55, 70]
+  suite_probe: {episodes_per_task: 2}
 augment:
   seed: 0
   workers: 2

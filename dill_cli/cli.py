@@ -108,7 +108,7 @@ def _human_bytes(n: float) -> str:
 
 @app.command()
 def collect(
-    split: List[str] = typer.Option(None, "--split", help="source, confounded, original or colour_view (repeatable; default all)."),
+    split: List[str] = typer.Option(None, "--split", help="source, confounded, original, colour_view or suite_probe (repeatable; default all)."),
     params: Path = ParamsOpt,
     overrides: Optional[List[str]] = SetOpt,
 ) -> None:
@@ -295,22 +295,41 @@ def finetune(variant: str = VariantOpt,
 def probe(
     repr_: str = typer.Option("task", "--repr", help="Which latent: task or domain (encoder branches), or final "
                                                      "(a policy's action-conditioning latent)."),
+    on: Optional[str] = typer.Option(None, "--on", help="What to probe on: pairs (held-out source clips, the default "
+                                                        "of task / domain), scenes (held-out suite scenes, the default "
+                                                        "of final) or suite (the suite probe collection: does the "
+                                                        "latent follow the task or the view? task / domain probe the "
+                                                        "encoder's three latents, final the policy's z_look, z_curr)."),
     policy: Optional[str] = typer.Option(None, "--policy", help="--repr final: the policy file (default: probe.policy)."),
-    run: Optional[str] = typer.Option(None, "--run", help="--repr final: report name (default: <variant>_<split> "
-                                                          "of the policy)."),
+    encoder: Optional[str] = typer.Option(None, "--encoder", help="--on suite with task / domain: the encoder file "
+                                                                  "(default: probe.encoder)."),
+    run: Optional[str] = typer.Option(None, "--run", help="Report name (--repr final: default <variant>_<split> of the "
+                                                          "policy; --on suite: default the checkpoint's folder name)."),
     params: Path = ParamsOpt,
     overrides: Optional[List[str]] = SetOpt,
 ) -> None:
     """Pairwise similarity diagnostics of a latent on unseen task-domain pairs (and, for --repr final,
-    cross-task linear probes of domain information)."""
+    cross-task linear probes of domain information); --on suite: task or view on the suite's own frames."""
     from dill_cli.config import load_section
     from dill_cli.probe.similarity import run_probe_encoder
 
     if repr_ not in ("task", "domain", "final"):
         raise ConfigError(f"unknown representation '{repr_}' (known: task, domain, final)")
-    if repr_ != "final" and (policy is not None or run is not None):
-        raise ConfigError("--policy and --run apply to --repr final only")
+    on = on or ("scenes" if repr_ == "final" else "pairs")
+    allowed = ("scenes", "suite") if repr_ == "final" else ("pairs", "suite")
+    if on not in allowed:
+        raise ConfigError(f"--repr {repr_} probes on {' or '.join(allowed)}, not {on!r}")
+    if repr_ != "final" and policy is not None:
+        raise ConfigError("--policy applies to --repr final only")
+    if encoder is not None and not (repr_ != "final" and on == "suite"):
+        raise ConfigError("--encoder applies to --on suite with --repr task or domain only")
+    if on == "pairs" and run is not None:
+        raise ConfigError("--run applies to --repr final and --on suite only")
     cfg = load_section("probe", params, overrides)
+    if on == "suite":
+        _probe_suite(cfg, "policy" if repr_ == "final" else "encoder",
+                     (policy or cfg.policy) if repr_ == "final" else (encoder or cfg.encoder), run)
+        return
     if repr_ == "final":
         _probe_final(cfg, policy or cfg.policy, run)
         return
@@ -322,6 +341,28 @@ def probe(
     table.add_row(f"{r['task_pair_mean']:.3f}", f"{r['domain_pair_mean']:.3f}", f"{r['gap']:+.3f}")
     table.caption = f"histograms: {cfg.reports_dir}/{repr_}_hist.png"
     Console().print(table)
+
+
+def _probe_suite(cfg, kind: str, path: str, run: str | None) -> None:
+    """``dill probe --on suite``: run it and print the task-or-view table."""
+    from dill_cli.probe.suite import run_probe_suite, suite_columns
+
+    run = run or Path(path).resolve().parent.name
+    with progress_bar() as progress:
+        r = run_probe_suite(cfg, kind, path, run, progress)
+    t = Table(title=f"dill probe --on suite — {run} ({kind}): {r['samples']} samples of {r['episodes']} episodes, "
+                    f"tasks {r['tasks']} at {', '.join(f'{v} {a:g} deg' for v, a in r['views'].items())}, "
+                    f"{r['seconds']:.0f} s")
+    columns = suite_columns()
+    for col, _ in columns:
+        t.add_column(col, justify="left" if col == "latent" else "right", no_wrap=True)
+    for name, m in r["latents"].items():
+        t.add_row(*[cell(name, m) for _, cell in columns])
+    t.caption = ("pairs of different episodes; gap = same task, other view - same view, other task (> 0: task-centric); "
+                 "cross-view: task fit at one view, tested at the other; confound transfer: fit on the confounded "
+                 f"cells, tested on the swapped ones; view acc.: fit on one task group, tested on the other (chance 50%)\n"
+                 f"metrics: {cfg.reports_dir}/suite_{run}.json, cell matrices: {cfg.reports_dir}/suite_{run}.png")
+    Console().print(t)
 
 
 def _probe_final(cfg, policy: str, run: str | None) -> None:

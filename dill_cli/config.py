@@ -80,6 +80,15 @@ class ColourViewSplitConfig:
 
 
 @dataclass
+class SuiteProbeSplitConfig:
+    """The suite probe's collection (never trained on): the confounded split's tasks, every episode
+    rendered from both training views (a camera in ``collect.confounded.left_range`` and one in
+    ``right_range``), from held-out initial states, so each task is seen at each view."""
+
+    episodes_per_task: int = 8
+
+
+@dataclass
 class CollectConfig:
     seed: int = 0
     resolution: int = 64
@@ -98,9 +107,13 @@ class CollectConfig:
     original: OriginalSplitConfig = field(default_factory=OriginalSplitConfig)
     #: the colour-view split (always the colour suite, whatever ``suite`` says)
     colour_view: ColourViewSplitConfig = field(default_factory=ColourViewSplitConfig)
+    #: the suite probe's two-view collection (``dill probe --on suite``), stored apart, never trained on
+    suite_probe: SuiteProbeSplitConfig = field(default_factory=SuiteProbeSplitConfig, metadata=ADDED_LATER)
 
     def validate(self) -> None:
         _require(self.resolution >= 16, "collect.resolution", "must be >= 16")
+        _require(self.suite_probe.episodes_per_task >= 2, "collect.suite_probe.episodes_per_task",
+                 "must be >= 2 (the probe needs two episodes per task and view)")
         _require(self.workers >= 1, "collect.workers", "must be >= 1")
         _require(self.max_retries >= 0, "collect.max_retries", "must be >= 0")
         _require(self.sim_backend in ("auto", "cpu", "gpu"), "collect.sim_backend", "must be auto, cpu or gpu")
@@ -295,6 +308,17 @@ class FinalProbeConfig:
 
 
 @dataclass
+class SuiteProbeConfig:
+    """``dill probe --on suite``: do the frozen latents follow the task or the view, on the suite's own
+    frames (``dill_cli.probe.suite``; data: ``<data_dir>/suite_probe.h5``)."""
+
+    every: int = 3  # keep every n-th step of each episode and camera
+    batch: int = 64  # chunks per forward pass
+    #: inverse L2 strengths of the logistic regressions, the best by 3-fold CV on the training side
+    probe_cs: list[float] = field(default_factory=lambda: [0.01, 0.1, 1.0, 10.0, 100.0])
+
+
+@dataclass
 class ProbeConfig:
     """Pairwise similarity diagnostics (paper Sec. 4.3, Appendix C.1) on unseen task-domain pairs."""
 
@@ -307,9 +331,13 @@ class ProbeConfig:
     threads: int = 2
     policy: str = "data/policy/dill/confounded/policy.pt"  # --repr final's default --policy
     final: FinalProbeConfig = field(default_factory=FinalProbeConfig)
+    suite: SuiteProbeConfig = field(default_factory=SuiteProbeConfig, metadata=ADDED_LATER)
 
     def validate(self) -> None:
         _require(self.threads >= 1, "probe.threads", "must be >= 1")
+        _require(self.suite.every >= 1 and self.suite.batch >= 1, "probe.suite", "every and batch must be >= 1")
+        _require(len(self.suite.probe_cs) >= 1 and min(self.suite.probe_cs) > 0, "probe.suite.probe_cs",
+                 "must list values > 0")
         f = self.final
         for key in ("batch", "views_per_bin"):
             _require(getattr(f, key) >= 1, f"probe.final.{key}", "must be >= 1")
@@ -1059,9 +1087,10 @@ def recorded_dict(cfg: Any) -> dict:
 def _drop_added_later(cfg: Any, data: dict) -> None:
     for f in dataclasses.fields(cfg):
         value = getattr(cfg, f.name)
-        if dataclasses.is_dataclass(value):
-            _drop_added_later(value, data[f.name])
-        elif f.metadata.get("added_later"):
+        if f.metadata.get("added_later"):
             default = f.default_factory() if f.default is dataclasses.MISSING else f.default  # type: ignore[misc]
             if value == default:
                 del data[f.name]
+                continue
+        if dataclasses.is_dataclass(value):
+            _drop_added_later(value, data[f.name])

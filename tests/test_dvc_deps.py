@@ -11,8 +11,8 @@ the imports inside the command's function and inside the ``cli.py`` helpers it c
 from there every ``dill_cli`` import of every reached module (module level, function level,
 and module names written as strings for ``importlib``), plus the ``__init__.py`` of every
 package on the way (Python runs them on import). It over-approximates on purpose: a
-function-level import counts even if the stage never calls that function. The one branch
-it knows about is the ``probe`` command's ``--repr final`` (``BRANCHES``).
+function-level import counts even if the stage never calls that function. The branches
+it knows about are the ``probe`` command's ``--repr final`` and ``--on suite`` (``BRANCHES``).
 """
 
 from __future__ import annotations
@@ -39,7 +39,8 @@ _TYPE_CHECKING = {"TYPE_CHECKING", "typing.TYPE_CHECKING"}
 #: cli.py helpers that a command calls only for some arguments: helper -> predicate on the
 #: stage's argument list (True: the stage reaches the helper)
 BRANCHES = {
-    "_probe_final": lambda args: _option(args, "--repr") == "final",
+    "_probe_final": lambda args: _option(args, "--repr") == "final" and _option(args, "--on") != "suite",
+    "_probe_suite": lambda args: _option(args, "--on") == "suite",
 }
 _MODULE_STRING = re.compile(rf"^{PACKAGE}(\.[A-Za-z_][A-Za-z0-9_]*)+$")
 

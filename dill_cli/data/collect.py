@@ -9,7 +9,11 @@ Three datasets, each one HDF5 store under ``out_dir``:
 * ``original.h5`` — the suite's original split (its tasks, or ``collect.original.tasks``, at the nominal view);
 * ``colour_view.h5`` — the paper's real-world colour-view split (Sec. 4.4, App. D), always on
   the colour suite: pick_red and point_red only at ``collect.colour_view.left_range`` azimuths,
-  pick_blue and point_blue only at ``right_range`` ones.
+  pick_blue and point_blue only at ``right_range`` ones;
+* ``suite_probe.h5`` — the suite probe's collection (``dill probe --on suite``), never trained
+  on: the confounded split's tasks, every episode rendered by a ``left`` camera (in
+  ``collect.confounded.left_range``) and a ``right`` one (in ``right_range``), from initial
+  states that no training split uses, so every task is seen at every training view.
 
 Every episode is a job with a seed derived from (collect seed, split, task, episode,
 attempt); jobs run in worker processes and are written in job order, so the files do not
@@ -27,13 +31,13 @@ from typing import Iterable
 
 import numpy as np
 
-from dill_cli.config import CollectConfig, to_dict
+from dill_cli.config import CollectConfig, recorded_dict
 from dill_cli.errors import ConfigError, DillError
 from dill_cli.parallel import ordered_map
 from dill_cli.sim.recording import EpisodeRecord
 from dill_cli.sim.registry import cached_source, close_cached_sources
 
-SPLITS = ("source", "confounded", "original", "colour_view")
+SPLITS = ("source", "confounded", "original", "colour_view", "suite_probe")
 #: the colour-view split's tasks (colour suite): the red targets seen only left, the blue only right
 COLOUR_VIEW_TASKS: dict[str, tuple[int, ...]] = {"left": (0, 5), "right": (2, 7)}
 _SPLIT_IDS = {name: i for i, name in enumerate(SPLITS)}
@@ -114,6 +118,8 @@ def plan_jobs(cfg: CollectConfig, split: str) -> list[Job]:
     if split == "colour_view":
         return _plan_colour_view(cfg, get_suite("colour"), common)
     suite = get_suite(cfg.suite)
+    if split == "suite_probe":
+        return _plan_suite_probe(cfg, suite, common)
     chosen = cfg.confounded.tasks if split == "confounded" else cfg.original.tasks
     for task in suite.tasks:
         k = int(task.index)
@@ -145,6 +151,22 @@ def _plan_colour_view(cfg: CollectConfig, suite, common: dict) -> list[Job]:
         for e in range(cv.episodes_per_task):
             azimuth = float(np.round(_view_rng(cfg.seed, "colour_view", k, e).uniform(lo, hi), 2))
             jobs.append(Job("colour_view", suite.source_name(k), k, e, (azimuth,), ("main",), None, **common))
+    return jobs
+
+
+def _plan_suite_probe(cfg: CollectConfig, suite, common: dict) -> list[Job]:
+    """The suite probe's jobs: each of the confounded split's tasks, every episode seen by a left and
+    a right camera (azimuths drawn in the confounded split's two ranges). Initial states are hashed
+    seeds (``fixed_seeds`` None), never the spatial suite's training or evaluation states."""
+    c, jobs = cfg.confounded, []
+    for task in suite.tasks:
+        k = int(task.index)
+        if c.tasks is not None and k not in c.tasks:
+            continue
+        for e in range(cfg.suite_probe.episodes_per_task):
+            rng = _view_rng(cfg.seed, "suite_probe", k, e)
+            views = tuple(float(np.round(rng.uniform(*r), 2)) for r in (c.left_range, c.right_range))
+            jobs.append(Job("suite_probe", suite.source_name(k), k, e, views, ("left", "right"), None, **common))
     return jobs
 
 
@@ -201,7 +223,9 @@ def collect_split(cfg: CollectConfig, split: str, progress=None) -> SplitSummary
         check_source(name)
     path = Path(cfg.out_dir) / f"{split}.h5"
     # the CPU path records the collect parameters as it always did; a GPU-rendered store says so
-    recorded = {k: v for k, v in to_dict(cfg).items() if k != "sim_backend"}
+    # (recorded_dict: a section added later is recorded only when it differs from its default, so
+    # the stores of the splits collected before it keep their bytes)
+    recorded = {k: v for k, v in recorded_dict(cfg).items() if k != "sim_backend"}
     meta = {"split": split, "collect": recorded}
     if any(j.render_backend != "cpu" for j in jobs):
         meta["render_backend"] = "gpu"

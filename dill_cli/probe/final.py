@@ -307,11 +307,12 @@ def default_run(policy, path: str | Path) -> str:
     return f"{variant}_{where}" if variant and where else Path(path).resolve().parent.name
 
 
-def policy_latents(policy, images: np.ndarray, instructions: list[str], proprio: np.ndarray | None = None,
-                   batch: int = 64, progress=None) -> np.ndarray:
-    """(N, dim) float32: :meth:`LoadedPolicy.latent` of each (image, instruction, proprioception),
-    computed in batches of one instruction (so that every input is exactly the one-observation
-    input). Each observation goes through the policy's own input preparation
+def policy_outputs(policy, images: np.ndarray, instructions: list[str], proprio: np.ndarray | None = None,
+                   keys: tuple[str, ...] = ("cond",), batch: int = 64, progress=None) -> dict[str, np.ndarray | None]:
+    """(N, dim) float32 arrays of the policy model's outputs ``keys`` (``cond`` = :meth:`LoadedPolicy.latent`,
+    ``z_look``, ``z_curr``; None for a head the policy lacks) of each (image, instruction,
+    proprioception), computed in batches of one instruction (so that every input is exactly the
+    one-observation input). Each observation goes through the policy's own input preparation
     (:meth:`LoadedPolicy.inputs`: image size check, tokenizer, proprioception, device)."""
     import torch
 
@@ -321,7 +322,7 @@ def policy_latents(policy, images: np.ndarray, instructions: list[str], proprio:
     if proprio is None:
         proprio = np.zeros((len(images), 0), np.float32)
     task = progress.add_task("latents", total=len(images)) if progress else None
-    out: np.ndarray | None = None
+    out: dict[str, np.ndarray | None] = {}
     text = np.asarray(instructions, dtype=object)
     with torch.no_grad():
         for instruction in sorted(set(instructions)):
@@ -330,15 +331,27 @@ def policy_latents(policy, images: np.ndarray, instructions: list[str], proprio:
                 chunk = rows[i:i + batch]
                 parts = [policy.inputs(Observation({CAMERA: Frame(images[j], seg)}, proprio[j]), instruction)
                          for j in chunk]
-                z = policy.model(*[torch.cat(column) for column in zip(*parts)])["cond"].float().cpu().numpy()
-                if out is None:
-                    out = np.empty((len(images), z.shape[1]), np.float32)
-                out[chunk] = z
+                got = policy.model(*[torch.cat(column) for column in zip(*parts)])
+                for key in keys:
+                    if got.get(key) is None:
+                        out[key] = None
+                        continue
+                    z = got[key].float().cpu().numpy()
+                    if out.get(key) is None:
+                        out[key] = np.empty((len(images), z.shape[1]), np.float32)
+                    out[key][chunk] = z
                 if progress:
                     progress.update(task, advance=len(chunk))
-    if out is None:
+    if not len(images):
         raise DataError("no observations to compute latents of")
     return out
+
+
+def policy_latents(policy, images: np.ndarray, instructions: list[str], proprio: np.ndarray | None = None,
+                   batch: int = 64, progress=None) -> np.ndarray:
+    """(N, dim) float32: :meth:`LoadedPolicy.latent` (the action head's input) of each observation
+    (:func:`policy_outputs`)."""
+    return policy_outputs(policy, images, instructions, proprio, ("cond",), batch, progress)["cond"]
 
 
 # --- the stage ----------------------------------------------------------------------------------------
