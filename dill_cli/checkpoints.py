@@ -1,8 +1,21 @@
-"""Atomic torch checkpoints: the file layer under training's resume and the self-contained policy
-checkpoint (a bottom module: imports nothing above ``atomic`` and ``errors``)."""
+"""Atomic, verified torch checkpoints: the file layer under training's resume and the
+self-contained policy checkpoint (a bottom module: imports nothing above ``atomic`` and ``errors``).
+
+Integrity: ``torch.save`` writes a zip archive whose every member carries a CRC-32, but
+``torch.load`` never checks them (a flipped byte in a weight loads as a silently wrong value).
+:func:`load_checkpoint` checks every member's CRC before unpickling anything, so a damaged
+checkpoint is one DataError naming the file and the member, never a model.
+
+Kinds: every loader says what it expects (:data:`ENCODER_KIND`, :data:`POLICY_KIND`,
+:data:`TRAINING_STATE_KIND`); a file of another kind, or a foreign torch file, is one line
+naming what was expected and what was found.
+"""
 
 from __future__ import annotations
 
+import os
+import zipfile
+import zlib
 from pathlib import Path
 from typing import Any
 
@@ -11,21 +24,101 @@ import torch
 from dill_cli.atomic import atomic_output
 from dill_cli.errors import DataError
 
-__all__ = ["save_checkpoint", "load_checkpoint"]
+__all__ = ["ENCODER_KIND", "POLICY_KIND", "TRAINING_STATE_KIND", "checkpoint_kind", "save_checkpoint",
+           "load_checkpoint", "verify_checkpoint"]
+
+ENCODER_KIND = "task_domain_encoder"
+POLICY_KIND = "dill_policy"
+#: the resume state of a training run (``last.pt``): it records no kind, its keys say what it is
+TRAINING_STATE_KIND = "training_state"
+_TRAINING_STATE_KEYS = frozenset({"model", "opt", "sched", "step"})
+
+_DESCRIPTIONS = {
+    ENCODER_KIND: "an encoder checkpoint (encoder.pt, written by `dill pretrain-encoder`)",
+    POLICY_KIND: "a policy checkpoint (policy.pt, written by `dill pretrain-policy` or `dill finetune`)",
+    TRAINING_STATE_KIND: "a training state (last.pt, the resume point of a training run)",
+}
+
+# (resolved path, size, mtime_ns) of the files whose CRCs were checked in this process
+_VERIFIED: set[tuple[str, int, int]] = set()
+
+
+def checkpoint_kind(ck: Any) -> str | None:
+    """The kind of a loaded checkpoint (one of the ``*_KIND`` names), or None for a foreign object."""
+    if not isinstance(ck, dict):
+        return None
+    if ck.get("kind") in _DESCRIPTIONS:
+        return ck["kind"]
+    if _TRAINING_STATE_KEYS <= ck.keys():
+        return TRAINING_STATE_KIND
+    return None
+
+
+def _found(ck: Any) -> str:
+    """What a loaded object is, in words, for the expected-versus-found line."""
+    kind = checkpoint_kind(ck)
+    if kind is not None:
+        return _DESCRIPTIONS[kind]
+    if isinstance(ck, dict):
+        keys = ", ".join(sorted(map(str, ck))[:6]) + (", ..." if len(ck) > 6 else "")
+        return f"a torch file that is no dill checkpoint (a dict of {keys or 'nothing'})"
+    return f"a torch file that is no dill checkpoint (it holds a {type(ck).__name__})"
 
 
 def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> None:
-    """Write ``payload`` with torch.save to a temporary file, then rename it onto ``path``."""
+    """Write ``payload`` with torch.save to a temporary file, fsync it, then rename it onto ``path``.
+
+    torch.save writes through a Python file object, so that a full disk is an OSError with its
+    errno (one DiskError line from :func:`~dill_cli.atomic.atomic_output`), not a C++ assertion."""
     with atomic_output(path) as tmp:
-        torch.save(payload, tmp)
+        with open(tmp, "wb") as fh:
+            torch.save(payload, fh)
+            fh.flush()
+            os.fsync(fh.fileno())
 
 
-def load_checkpoint(path: str | Path) -> dict[str, Any]:
-    """Load a checkpoint written by :func:`save_checkpoint`; a bad file is a one-line DataError."""
+def verify_checkpoint(path: str | Path) -> None:
+    """Check the CRC-32 of every member of the checkpoint zip at ``path``; a mismatch is a DataError.
+
+    Files that are not zip archives (torch's legacy format) carry no checksum and pass unchecked."""
     path = Path(path)
-    if not path.exists():
-        raise DataError(f"{path}: no such checkpoint")
+    st = path.stat()
+    key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
+    if key in _VERIFIED or not zipfile.is_zipfile(path):
+        return
     try:
-        return torch.load(path, map_location="cpu", weights_only=False)
+        with zipfile.ZipFile(path) as z:
+            for info in z.infolist():
+                crc = 0
+                with z.open(info) as fh:  # read in blocks: a checkpoint may be larger than memory allows twice
+                    for block in iter(lambda: fh.read(1 << 24), b""):
+                        crc = zlib.crc32(block, crc)
+                if crc != info.CRC:
+                    raise DataError(f"{path}: damaged checkpoint: {info.filename} does not match its checksum "
+                                    f"(the bytes changed after they were written)")
+    except (zipfile.BadZipFile, OSError, EOFError, zlib.error) as e:
+        raise DataError(f"{path}: damaged checkpoint ({type(e).__name__}: {str(e)[:120]})") from None
+    _VERIFIED.add(key)
+
+
+def load_checkpoint(path: str | Path, expect: str | None = None) -> dict[str, Any]:
+    """Load a checkpoint written by :func:`save_checkpoint`, its checksums verified first.
+
+    ``expect`` (a ``*_KIND`` name) also checks its kind. A missing, damaged, foreign or
+    other-kind file is a one-line DataError that says what was expected and what was found."""
+    path = Path(path)
+    wanted = f"; expected {_DESCRIPTIONS[expect]}" if expect else ""
+    if not path.exists():
+        raise DataError(f"{path}: no such checkpoint{wanted}")
+    if path.is_dir():
+        raise DataError(f"{path}: a directory, not a checkpoint file{wanted}")
+    verify_checkpoint(path)
+    try:
+        ck = torch.load(path, map_location="cpu", weights_only=False)
     except Exception as e:  # noqa: BLE001 - any unreadable checkpoint is the same user error
-        raise DataError(f"{path}: not a readable checkpoint ({type(e).__name__})") from None
+        raise DataError(f"{path}: not a readable checkpoint ({type(e).__name__}){wanted}") from None
+    if not isinstance(ck, dict):
+        raise DataError(f"{path}: found {_found(ck)}{wanted or '; expected a dill checkpoint'}")
+    if expect is not None and checkpoint_kind(ck) != expect:
+        raise DataError(f"{path}: expected {_DESCRIPTIONS[expect]}, found {_found(ck)}")
+    return ck

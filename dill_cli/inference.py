@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from dill_cli.checkpoints import load_checkpoint, save_checkpoint
+from dill_cli.checkpoints import POLICY_KIND, load_checkpoint, save_checkpoint
 from dill_cli.config import PolicyConfig
 from dill_cli.data.action_stats import ActionStats
 from dill_cli.devices import resolve_device
@@ -35,8 +35,6 @@ from dill_cli.models.policy import DillPolicy, build_policy
 from dill_cli.models.tokenizer import Tokenizer
 
 __all__ = ["POLICY_KIND", "save_policy", "read_policy", "load_policy", "load_controller", "LoadedPolicy"]
-
-POLICY_KIND = "dill_policy"
 
 
 def save_policy(path: str | Path, model: DillPolicy, tokenizer: Tokenizer, stats: ActionStats, *,
@@ -60,9 +58,7 @@ def _checkpoint_policy_config(d: dict[str, Any]) -> PolicyConfig:
 
 def read_policy(path: str | Path) -> tuple[DillPolicy, Tokenizer, ActionStats, dict[str, Any]]:
     """(model in eval mode, tokenizer, action stats, the checkpoint's other entries)."""
-    ck = load_checkpoint(path)
-    if ck.get("kind") != POLICY_KIND:
-        raise DataError(f"{path}: not a dill policy checkpoint (kind {ck.get('kind')!r})")
+    ck = load_checkpoint(path, expect=POLICY_KIND)  # verified, and of the policy kind
     try:
         from dill_cli.models.hf_tokenizer import tokenizer_from_dict
 

@@ -2,12 +2,24 @@
 
 Writing goes to a hidden temporary file that is renamed onto the target only when the
 writer closes cleanly, and the root carries ``complete = True`` only then: a killed run
-leaves either the old file or nothing. Reading validates on open and names the file in
-every error.
+leaves either the old file or nothing. One writer per store: a second one stops at once
+(:func:`dill_cli.atomic.acquire`). A full or unwritable disk is one :class:`~dill_cli.errors.DiskError`
+line, with the temporary file removed and the old store untouched.
+
+Integrity: every dataset carries HDF5's ``fletcher32`` checksum (per chunk, checked by HDF5 on
+every read), the file's structure carries HDF5's own checksums (file format ``v110``), and the
+attributes (which HDF5 keeps in unchecked heap blocks) a SHA-256 per episode and one for the
+root (``attrs_sha256``), checked on open; a damaged array is one DataError naming the file, the episode and the array, raised when it is
+read, so damaged values never reach a trainer. Stores written before the checksums (no
+``checksums`` attribute) still read, with one warning. Reading validates on open and names
+the file in every error.
 """
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
+import io
 import json
 import os
 from contextlib import contextmanager
@@ -18,8 +30,8 @@ from typing import Iterator
 import h5py
 import numpy as np
 
-from dill_cli.atomic import temp_path_for
-from dill_cli.errors import DataError
+from dill_cli.atomic import acquire, check_writable, disk_error, release, temp_path_for
+from dill_cli.errors import DataError, warn
 from dill_cli.interface import ACTION_DIM
 from dill_cli.sim.base import CameraPose
 from dill_cli.sim.recording import CameraTrack, EpisodeRecord
@@ -27,12 +39,114 @@ from dill_cli.sim.recording import CameraTrack, EpisodeRecord
 FORMAT_NAME = "dill-episodes"
 FORMAT_VERSION = 1
 _EPISODE_ATTRS = ("simulator", "task_id", "instruction", "seed", "success", "view_azimuth", "num_steps")
-# track_times off: the same episodes give the same bytes (reproducible DVC outputs)
-_COMPRESSION = dict(compression="gzip", compression_opts=4, shuffle=True, track_times=False)
+#: the root attribute ``checksums``: every dataset has this HDF5 filter (absent: a store from before them)
+CHECKSUMS = "fletcher32"
+# track_times off: the same episodes give the same bytes (reproducible DVC outputs); fletcher32: a
+# checksum per chunk, which HDF5 verifies on every read (it changes the file, not the arrays)
+_PLAIN = dict(fletcher32=True, track_times=False)
+_COMPRESSION = dict(compression="gzip", compression_opts=4, shuffle=True, **_PLAIN)
+# the file format pinned (not "whatever this HDF5 writes"): v110 object headers carry checksums of
+# the metadata itself (attributes, layouts), which the default earliest format lacks
+_LIBVER = ("v110", "v110")
+
+
+_DIGEST_ATTR = "attrs_sha256"
+
+
+def _plain(value):
+    """An HDF5 attribute value as plain JSON-able Python (numpy scalars and arrays, bytes)."""
+    if isinstance(value, bytes):
+        return value.decode("utf-8", "replace")
+    if isinstance(value, (np.ndarray, np.generic)):
+        return value.tolist()
+    return value
+
+
+def _attrs_digest(*nodes: h5py.HLObject) -> str:
+    """SHA-256 of the attributes of ``nodes`` (in order, the digest attribute itself left out)."""
+    doc = [{k: _plain(n.attrs[k]) for k in sorted(n.attrs) if k != _DIGEST_ATTR} for n in nodes]
+    return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
+
+
+def _episode_nodes(g: h5py.Group) -> list[h5py.HLObject]:
+    """An episode group and its camera groups: the nodes whose attributes its digest covers."""
+    return [g, *(g["cameras"][name] for name in sorted(g["cameras"]))]
 
 
 def _episode_key(index: int) -> str:
     return f"ep_{index:06d}"
+
+
+class _GuardedFile(io.RawIOBase):
+    """The store's bytes, written through Python (h5py's ``fileobj`` driver) so that a failed write
+    can be survived: h5py/HDF5 crash the interpreter (SIGSEGV) when the disk fills during a write.
+    The first OSError is kept in ``error`` and HDF5 is told the write succeeded; the writer checks
+    ``error`` after every episode and gives up the (useless) file with one line."""
+
+    def __init__(self, path: Path):
+        super().__init__()
+        self._fh = open(path, "w+b", buffering=1 << 20)
+        self.error: OSError | None = None
+
+    def readable(self) -> bool:
+        return True
+
+    def writable(self) -> bool:
+        return True
+
+    def seekable(self) -> bool:
+        return True
+
+    def seek(self, offset: int, whence: int = os.SEEK_SET) -> int:
+        return self._fh.seek(offset, whence)
+
+    def tell(self) -> int:
+        return self._fh.tell()
+
+    def readinto(self, buffer) -> int:
+        return self._fh.readinto(buffer)
+
+    def write(self, data) -> int:
+        n = memoryview(data).nbytes
+        if self.error is None:
+            try:
+                return self._fh.write(data)
+            except OSError as e:
+                self.error = e
+        self._fh.seek(n, os.SEEK_CUR)  # lost: the file is given up anyway
+        return n
+
+    def truncate(self, size: int | None = None) -> int:
+        if self.error is None:
+            try:
+                return self._fh.truncate(size)
+            except OSError as e:
+                self.error = e
+        return self.tell() if size is None else size
+
+    def flush(self) -> None:
+        if self.error is None and not self._fh.closed:
+            try:
+                self._fh.flush()
+            except OSError as e:
+                self.error = e
+
+    def sync(self) -> None:
+        """Flush and fsync: the bytes are on the disk before the rename makes them the store."""
+        self.flush()
+        if self.error is None:
+            try:
+                os.fsync(self._fh.fileno())
+            except OSError as e:
+                self.error = e
+
+    def close(self) -> None:
+        if not self._fh.closed:
+            try:
+                self._fh.close()
+            except OSError as e:
+                self.error = self.error or e
+        super().close()
 
 
 class EpisodeWriter:
@@ -43,16 +157,37 @@ class EpisodeWriter:
 
     def __init__(self, path: str | os.PathLike, meta: dict | None = None):
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        check_writable(self.path.parent)  # before any work: a full or read-only disk fails here
+        acquire(self.path)  # one writer per store; also sweeps dead writers' temporary files
+        self._locked = True
         self._tmp = temp_path_for(self.path)
-        self._f = h5py.File(self._tmp, "w", track_order=True)
-        self._f.attrs["format"] = FORMAT_NAME
-        self._f.attrs["format_version"] = FORMAT_VERSION
-        self._f.attrs["complete"] = False
-        self._f.attrs["meta"] = json.dumps(meta or {}, sort_keys=True)
-        self._episodes = self._f.create_group("episodes")
+        self._raw: _GuardedFile | None = None
+        self._f: h5py.File | None = None
+        try:
+            self._raw = _GuardedFile(self._tmp)
+            self._f = h5py.File(self._raw, "w", track_order=True, libver=_LIBVER)
+            self._f.attrs["format"] = FORMAT_NAME
+            self._f.attrs["format_version"] = FORMAT_VERSION
+            self._f.attrs["checksums"] = CHECKSUMS
+            self._f.attrs["complete"] = False
+            self._f.attrs["meta"] = json.dumps(meta or {}, sort_keys=True)
+            self._episodes = self._f.create_group("episodes")
+            self._check_disk()
+        except OSError as e:
+            self._discard()
+            raise disk_error(self.path, e) from None
+        except BaseException:
+            self._discard()
+            raise
         self.count = 0
         self.bytes_raw = 0
+
+    def _check_disk(self) -> None:
+        """Raise the first write failure of the file as one DiskError (the temporary file is discarded)."""
+        if self._raw is not None and self._raw.error is not None:
+            err = self._raw.error
+            self._discard()
+            raise disk_error(self.path, err)
 
     def append(self, rec: EpisodeRecord) -> None:
         rec.validate()
@@ -61,36 +196,70 @@ class EpisodeWriter:
             g.attrs[key] = getattr(rec, key) if key != "num_steps" else rec.num_steps
         g.attrs["segmentation_labels"] = json.dumps({str(k): v for k, v in sorted(rec.segmentation_labels.items())})
         g.attrs["extra"] = json.dumps(rec.attrs, sort_keys=True)
-        g.create_dataset("actions", data=rec.actions.astype(np.float32), track_times=False)
-        g.create_dataset("proprio", data=rec.proprio.astype(np.float32), track_times=False)
-        g.create_dataset("states", data=rec.states.astype(np.float64), track_times=False)
+        g.create_dataset("actions", data=rec.actions.astype(np.float32), **_PLAIN)
+        g.create_dataset("proprio", data=rec.proprio.astype(np.float32), **_PLAIN)
+        g.create_dataset("states", data=rec.states.astype(np.float64), **_PLAIN)
         cams = g.create_group("cameras")
         for name, track in rec.cameras.items():
             c = cams.create_group(name)
             t, h, w, _ = track.rgb.shape
             c.create_dataset("rgb", data=track.rgb, chunks=(1, h, w, 3), **_COMPRESSION)
             c.create_dataset("seg", data=track.seg.astype(np.uint8), chunks=(1, h, w), **_COMPRESSION)
-            c.create_dataset("cam_to_world", data=track.pose.cam_to_world(), track_times=False)
+            c.create_dataset("cam_to_world", data=track.pose.cam_to_world(), **_PLAIN)
             c.attrs["pose"] = json.dumps(track.pose.to_dict())
             c.attrs["fovy"] = track.pose.fovy
             c.attrs["width"], c.attrs["height"] = w, h
             self.bytes_raw += track.rgb.nbytes + track.seg.nbytes
+        g.attrs[_DIGEST_ATTR] = _attrs_digest(*_episode_nodes(g))
         self.count += 1
+        self._check_disk()
 
     def close(self) -> None:
-        """Finish the file and move it into place."""
-        self._f.attrs["num_episodes"] = self.count
-        self._f.attrs["complete"] = True
-        self._f.close()
-        os.replace(self._tmp, self.path)
+        """Finish the file and move it into place (a write failure: DiskError, nothing replaced)."""
+        if self._f is None:
+            raise DataError(f"{self.path}: the writer was already closed or gave up")
+        try:
+            self._f.attrs["num_episodes"] = self.count
+            self._f.attrs["complete"] = True
+            self._f.attrs[_DIGEST_ATTR] = _attrs_digest(self._f)
+            self._f.close()
+            self._f = None
+            self._raw.sync()
+            self._check_disk()
+            self._raw.close()
+            self._check_disk()
+            os.replace(self._tmp, self.path)
+        except OSError as e:
+            self._discard()
+            raise disk_error(self.path, e) from None
+        except BaseException:
+            self._discard()
+            raise
+        self._raw = None
+        self._unlock()
+
+    def _unlock(self) -> None:
+        if getattr(self, "_locked", False):
+            self._locked = False
+            release(self.path)
+
+    def _discard(self) -> None:
+        """Close everything, delete the temporary file and release the lock (the target is left as it was)."""
+        with contextlib.suppress(Exception):  # closing after a failed write may fail again: nothing to keep
+            if self._f is not None:
+                self._f.close()
+        self._f = None
+        if self._raw is not None:
+            self._raw.close()
+        self._raw = None
+        with contextlib.suppress(OSError):
+            if self._tmp.exists():
+                self._tmp.unlink()
+        self._unlock()
 
     def abort(self) -> None:
         """Drop the temporary file; the target path is left as it was."""
-        try:
-            self._f.close()
-        finally:
-            if self._tmp.exists():
-                self._tmp.unlink()
+        self._discard()
 
     def __enter__(self) -> "EpisodeWriter":
         return self
@@ -153,6 +322,12 @@ class EpisodeStore:
             raise self._fail("incomplete episode file (its writer did not finish)")
         if "episodes" not in self._f or len(self._f["episodes"]) != int(a.get("num_episodes", -1)):
             raise self._fail("episode count does not match the header")
+        self.checksums = a.get("checksums") == CHECKSUMS
+        if not self.checksums:
+            warn(f"{self.path}: written without checksums (by a dill from before them): damage to its arrays "
+                 f"cannot be detected; re-run the stage that wrote it to add them", once_key=str(self.path.resolve()))
+        elif a.get(_DIGEST_ATTR) != _attrs_digest(self._f):
+            raise self._fail("damaged header: its attributes do not match their checksum")
         try:
             for key in self._f["episodes"]:
                 self._validate_episode(key)
@@ -175,6 +350,16 @@ class EpisodeStore:
         for cam, c in g["cameras"].items():
             if c["rgb"].shape[0] != t or c["seg"].shape != c["rgb"].shape[:3]:
                 raise self._fail(f"episode {key}, camera {cam}: image arrays do not match {t} steps")
+        if self.checksums and g.attrs.get(_DIGEST_ATTR) != _attrs_digest(*_episode_nodes(g)):
+            raise self._fail(f"episode {key} is damaged: its attributes (instruction, task, seed, camera poses, ...) "
+                             f"do not match their checksum")
+        if self.checksums:  # a checksummed store whose array lacks one was altered after it was written
+            arrays = {n: g[n] for n in ("actions", "proprio", "states")}
+            arrays.update({f"camera {cam} {n}": c[n] for cam, c in g["cameras"].items() for n in ("rgb", "seg")})
+            bare = [n for n, d in arrays.items() if not d.fletcher32]
+            if bare:
+                raise self._fail(f"episode {key}: {', '.join(bare)} without the checksum its store promises "
+                                 f"(altered after it was written)")
 
     # --- access ------------------------------------------------------------------
     def __len__(self) -> int:
@@ -195,27 +380,35 @@ class EpisodeStore:
 
     @contextmanager
     def _reading(self, index: int, what: str) -> Iterator[None]:
-        """Turn h5py's OSError on a read (a damaged compressed chunk: its filter fails) into one
-        DataError naming the file and the episode. Opening validates only the layout: chunks are
-        read, and found damaged, when an episode's arrays are."""
+        """Turn h5py's OSError on a read (a chunk whose fletcher32 checksum or decompression fails)
+        into one DataError naming the file, the episode and the array. Opening validates only the
+        layout: chunks are read, and found damaged, when an episode's arrays are, before any of
+        their values is returned."""
         try:
             yield
         except OSError as e:
-            reason = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+            text = str(e).strip()
+            reason = ("its checksum does not match: the bytes changed after they were written"
+                      if "filter" in text.lower() else (text.splitlines()[0] if text else type(e).__name__))
             raise DataError(f"{self.path}: episode {index} ({_episode_key(index)}) is damaged: cannot read its "
                             f"{what} ({reason})") from None
 
     def frames(self, index: int, camera: str, start: int = 0, stop: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """RGB (n, H, W, 3) and semantic segmentation (n, H, W) of one camera for steps [start, stop)."""
         c = self._group(index)["cameras"][camera]
-        with self._reading(index, f"camera {camera} images"):
-            return c["rgb"][start:stop], c["seg"][start:stop]
+        with self._reading(index, f"camera {camera} rgb array"):
+            rgb = c["rgb"][start:stop]
+        with self._reading(index, f"camera {camera} seg array"):
+            return rgb, c["seg"][start:stop]
 
     def arrays(self, index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Actions (T, 7), proprioception (T, P) and states (T, S) of one episode, without its images."""
         g = self._group(index)
-        with self._reading(index, "actions, proprioception and states"):
-            return g["actions"][()], g["proprio"][()], g["states"][()]
+        out = []
+        for name in ("actions", "proprio", "states"):
+            with self._reading(index, f"{name} array"):
+                out.append(g[name][()])
+        return out[0], out[1], out[2]
 
     def segmentation_labels(self, index: int) -> dict[int, str]:
         """Segmentation id -> name of one episode (``background``, ``table``, ``red_cube``, ...)."""
@@ -226,9 +419,10 @@ class EpisodeStore:
         g = self._group(index)
         info = self.infos[index]
         cams = {}
-        for name, c in g["cameras"].items():
-            with self._reading(index, f"camera {name} images"):
-                cams[name] = CameraTrack(CameraPose.from_dict(json.loads(c.attrs["pose"])), c["rgb"][()], c["seg"][()])
+        for name in g["cameras"]:
+            c = g["cameras"][name]
+            rgb, seg = self.frames(index, name)
+            cams[name] = CameraTrack(CameraPose.from_dict(json.loads(c.attrs["pose"])), rgb, seg)
         labels = self.segmentation_labels(index)
         actions, proprio, states = self.arrays(index)
         return EpisodeRecord(simulator=info.simulator, task_id=info.task_id, instruction=info.instruction,

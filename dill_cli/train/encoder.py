@@ -33,7 +33,7 @@ from typing import Callable
 import numpy as np
 import torch
 
-from dill_cli.checkpoints import load_checkpoint, save_checkpoint
+from dill_cli.checkpoints import ENCODER_KIND, load_checkpoint, save_checkpoint
 from dill_cli.config import EncoderConfig, PretrainEncoderConfig
 from dill_cli.errors import ConfigError, DataError
 from dill_cli.losses import info_nce, sigreg
@@ -56,11 +56,13 @@ def _checkpoint_encoder_config(d: dict) -> EncoderConfig:
 
 def load_encoder(path: str | Path) -> tuple[TaskDomainEncoder, dict]:
     """The trained encoder (eval mode) and its checkpoint metadata from ``encoder.pt``."""
-    ck = load_checkpoint(path)
-    if ck.get("kind") != "task_domain_encoder":
-        raise DataError(f"{path}: not a Task-Domain Encoder checkpoint")
-    model = build_encoder(_checkpoint_encoder_config(ck["encoder_config"]))
-    model.load_state_dict(ck["model"])
+    ck = load_checkpoint(path, expect=ENCODER_KIND)  # verified, and of the encoder kind
+    try:
+        model = build_encoder(_checkpoint_encoder_config(ck["encoder_config"]))
+        model.load_state_dict(ck["model"])
+    except (KeyError, TypeError, ValueError, RuntimeError) as e:
+        raise DataError(f"{path}: damaged encoder checkpoint ({type(e).__name__}: "
+                        f"{str(e).splitlines()[0][:120]})") from None
     model.eval()
     return model, ck
 
