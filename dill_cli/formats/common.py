@@ -123,6 +123,31 @@ class EEPoses:
         return out.astype(np.float32)
 
 
+_JSON_TYPES: tuple[tuple[type | tuple[type, ...], str], ...] = (
+    (bool, "a boolean"), ((int, float), "a number"), (str, "a string"), (list, "an array"), (dict, "an object"),
+    (type(None), "null"))
+
+
+def json_type(value: object) -> str:
+    """The JSON name of a parsed value's type ("an object", "an array", ...), for error lines."""
+    for tp, name in _JSON_TYPES:  # bool first: it is an int to isinstance
+        if isinstance(value, tp):
+            return name
+    return type(value).__name__
+
+
+def expect_json(value: object, tp: type | tuple[type, ...], where: str, what: str) -> object:
+    """``value`` if it has the JSON type ``tp``; else one DataError line saying what was expected and found.
+
+    Metadata is foreign input: a wrong type must fail here, in words, and not as a traceback
+    deep in the reader (``'list' object has no attribute 'get'``)."""
+    ok = isinstance(value, tp) and not (isinstance(value, bool) and tp in ((int, float), int, float))
+    if not ok:
+        expected = next(name for t, name in _JSON_TYPES if t == tp)
+        raise DataError(f"{where}: {what} must be {expected}, found {json_type(value)}")
+    return value
+
+
 def need(group: h5py.Group, key: str, where: str) -> h5py.Dataset | h5py.Group:
     """``group[key]``, or a DataError that names the missing key and where it was expected."""
     if key not in group:

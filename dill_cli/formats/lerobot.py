@@ -36,7 +36,8 @@ from typing import Iterator
 
 import numpy as np
 
-from dill_cli.formats.common import ImportOptions, Reader, imported_record, instruction_from_name, pick_cameras
+from dill_cli.formats.common import (ImportOptions, Reader, expect_json, imported_record, instruction_from_name,
+                                     pick_cameras)
 from dill_cli.errors import ConfigError, DataError
 from dill_cli.interface import ACTION_DIM
 from dill_cli.sim.recording import EpisodeRecord
@@ -145,6 +146,7 @@ class LeRobotReader(Reader):
             self.info = json.loads(info_path.read_text())
         except (json.JSONDecodeError, UnicodeDecodeError) as e:
             raise DataError(f"{info_path}: not valid JSON ({e})") from None
+        expect_json(self.info, dict, str(info_path), "the top level")
         version = str(self.info.get("codebase_version", "?"))
         if not version.startswith("v3."):
             raise DataError(f"{info_path}: codebase_version {version}, this importer reads v3.x "
@@ -152,10 +154,21 @@ class LeRobotReader(Reader):
         for key in ("features", "fps"):
             if key not in self.info:
                 raise DataError(f"{info_path}: missing '{key}'")
-        self.features: dict = self.info["features"]
+        self.features: dict = expect_json(self.info["features"], dict, str(info_path), "'features'")
+        for key, feature in self.features.items():
+            expect_json(feature, dict, str(info_path), f"feature '{key}'")
+            expect_json(feature.get("dtype"), str, str(info_path), f"feature '{key}': 'dtype'")
         if "action" not in self.features:
             raise DataError(f"{info_path}: no 'action' feature")
-        self.fps = float(self.info["fps"])
+        self.fps = float(expect_json(self.info["fps"], (int, float), str(info_path), "'fps'"))
+        if not self.fps > 0:
+            raise DataError(f"{info_path}: 'fps' must be positive, found {self.info['fps']}")
+        if "data_path" in self.info:
+            expect_json(self.info["data_path"], str, str(info_path), "'data_path'")
+        has_video = any(f["dtype"] == "video" for f in self.features.values())
+        if "video_path" in self.info and (has_video or self.info["video_path"] is not None):
+            # null is how image-only datasets say they have no videos
+            expect_json(self.info["video_path"], str, str(info_path), "'video_path'")
         keys = [k for k, f in self.features.items() if f.get("dtype") in ("image", "video")]
         names = {camera_name(k): k for k in keys}
         cams = pick_cameras(list(names), opts.cameras, str(root))

@@ -10,8 +10,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from dill_cli.formats.common import (EEPoses, ImportOptions, Reader, as_rgb, imported_record, instruction_from_name,
-                                     need, open_h5, pick_cameras, pose_from_cam2world)
+from dill_cli.formats.common import (EEPoses, ImportOptions, Reader, as_rgb, expect_json, imported_record,
+                                     instruction_from_name, need, open_h5, pick_cameras, pose_from_cam2world)
 from dill_cli.errors import DataError
 from dill_cli.sim.base import CameraPose
 from dill_cli.sim.recording import EpisodeRecord
@@ -58,7 +58,13 @@ class ManiSkillReader(Reader):
                 raise DataError(f"{json_path}: not valid JSON ({e})") from None
             if not isinstance(self._json, dict) or not isinstance(self._json.get("episodes"), list):
                 raise DataError(f"{json_path}: no 'episodes' list (not a ManiSkill trajectory JSON)")
-            env_info = self._json.get("env_info") or {}
+            env_info = expect_json(self._json.get("env_info") or {}, dict, str(json_path), "'env_info'")
+            for i, ep in enumerate(self._json["episodes"]):
+                expect_json(ep, dict, str(json_path), f"episodes[{i}]")
+                if "episode_id" not in ep:
+                    raise DataError(f"{json_path}: episodes[{i}] lacks 'episode_id'")
+                if ep.get("reset_kwargs") is not None:
+                    expect_json(ep["reset_kwargs"], dict, str(json_path), f"episodes[{i}].reset_kwargs")
             self.env_id = str(env_info.get("env_id") or path.stem)
             self.meta = {"env_info": env_info, "source_type": self._json.get("source_type")}
             self._episodes = self._json["episodes"]

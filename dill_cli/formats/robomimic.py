@@ -11,8 +11,8 @@ from typing import Iterator
 import h5py
 import numpy as np
 
-from dill_cli.formats.common import (EEPoses, ImportOptions, Reader, as_rgb, imported_record, instruction_from_name,
-                                     need, open_h5, pick_cameras)
+from dill_cli.formats.common import (EEPoses, ImportOptions, Reader, as_rgb, expect_json, imported_record,
+                                     instruction_from_name, need, open_h5, pick_cameras)
 from dill_cli.errors import DataError
 from dill_cli.sim.recording import EpisodeRecord
 
@@ -50,6 +50,9 @@ class RobomimicReader(Reader):
                 self.env_args = json.loads(data.attrs["env_args"]) if "env_args" in data.attrs else {}
             except (json.JSONDecodeError, TypeError) as e:
                 raise DataError(f"{path}: data.attrs['env_args'] is not valid JSON ({e})") from None
+            expect_json(self.env_args, dict, str(path), "data.attrs['env_args']")
+            if self.env_args.get("env_kwargs") is not None:
+                expect_json(self.env_args["env_kwargs"], dict, str(path), "data.attrs['env_args'].env_kwargs")
             self.env_name = str(self.env_args.get("env_name") or path.stem)
             demos = sorted((k for k in data if isinstance(data[k], h5py.Group)), key=_demo_order)
             if opts.filter_key:
