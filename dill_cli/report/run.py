@@ -20,7 +20,7 @@ from typing import Any
 
 from dill_cli.atomic import write_text_atomic
 from dill_cli.config import ReportConfig, StudyConfig
-from dill_cli.errors import DillError
+from dill_cli.errors import DillError, DiskError
 from dill_cli.report import figures, paper, tables
 from dill_cli.report.inputs import Inputs
 
@@ -208,5 +208,7 @@ def run_report(cfg: ReportConfig, study: StudyConfig | None = None) -> dict:
         write_text_atomic(cfg.out, text)
     except OSError as e:  # an unwritable output folder: one line, not a traceback
         raise DillError(f"cannot write the report: {e.strerror or e} ({e.filename or cfg.out})") from None
+    except DiskError as e:  # dill_cli.atomic's own one line (full disk, unwritable folder): say what failed
+        raise DiskError(f"cannot write the report: {e}") from None
     return {"out": str(cfg.out), "json": str(out_json), "figures": [str(p) for _, p in figs],
             "inputs": [str(p) for p in inputs.used], "warnings": inputs.warnings, "markdown": text, "results": doc}
