@@ -702,6 +702,9 @@ class _PolicyTrainingTail:
     threads: int = 2
     grad_clip: float = 0.0  # max global gradient norm (0: no clipping)
     ema: float = 0.0  # decay of the weights' moving average that policy.pt holds (0: none, the last weights)
+    #: L_dis's estimator of the dependence of z_curr on sg(E_dom(o+)): "sigreg" (the paper's SIGReg on
+    #: [z_curr; z_dom]) or "cross_correlation" (beyond the paper: their batch cross-correlation, direct)
+    dis_estimator: str = field(default="sigreg", metadata=ADDED_LATER)
 
 
 # The fields come in three pieces so that pretrain_policy keeps its SA fields where they always were:
@@ -717,6 +720,8 @@ class TrainPolicyConfig(_PolicyTrainingTail, _PolicyTrainingHead):
         for key in ("steps", "batch", "checkpoint_every", "threads", "replan_every"):
             _require(getattr(self, key) >= 1, f"{section}.{key}", "must be >= 1")
         _require(self.shift >= 0, f"{section}.shift", "must be >= 0")
+        _require(self.dis_estimator in names.DIS_ESTIMATORS, f"{section}.dis_estimator",
+                 f"must be one of {', '.join(names.DIS_ESTIMATORS)}")
         _require(self.ground_target in ("objects", "instructed"), f"{section}.ground_target",
                  "must be 'objects' or 'instructed'")
         _require(self.batch >= 2, f"{section}.batch", "InfoNCE needs at least two samples")

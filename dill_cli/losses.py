@@ -1,4 +1,6 @@
-"""The two losses of DILL: InfoNCE (paper Eq. 3) and SIGReg (Appendix A.2, Eq. 17-18).
+"""The losses of DILL: InfoNCE (paper Eq. 3) and SIGReg (Appendix A.2, Eq. 17-18), and one
+direct dependence estimator beyond the paper (``cross_correlation``) offered beside SIGReg for
+L_dis.
 
 ``info_nce`` trains the task and domain encoders (and aligns the policy's lookahead latent);
 ``sigreg`` is the Gaussian disentanglement regulariser applied to a concatenation of two
@@ -156,3 +158,26 @@ def sigreg(
     err = (re - torch.exp(-0.5 * t * t)) ** 2 + im**2
     ep = err @ c  # (M,) Epps-Pulley statistic per direction
     return ep.mean()
+
+
+def cross_correlation(a: Tensor, b: Tensor, eps: float = 1e-5) -> Tensor:
+    """Mean squared entry of the batch cross-correlation matrix of ``a`` (B, Da) and ``b`` (B, Db).
+
+    Beyond the paper: SIGReg asks the joint ``[a; b]`` to look N(0, I) along random directions,
+    and a code shared by a few dimensions of both halves moves a random projection very little
+    (tests/test_losses.py measures it), so it hardly penalises the dependence that L_dis is
+    meant to remove. This measures the dependence directly: each column is standardised over
+    the batch (so the loss cannot fall by shrinking ``a``), ``C = a_s^T b_s / B`` and the result
+    is ``mean(C ** 2)`` in [0, 1] — the linear-kernel HSIC of the standardised halves, scaled.
+    For independent halves it is ~1/B (sampling noise); a shared code raises it towards the
+    code's share of the dimensions. Differentiable; float32 at least.
+    """
+    if a.ndim != 2 or b.ndim != 2 or a.shape[0] != b.shape[0] or a.shape[0] < 2:
+        raise ValueError(f"cross_correlation expects two (B, D) batches with one B >= 2, got "
+                         f"{tuple(a.shape)} and {tuple(b.shape)}")
+    dtype = torch.float64 if torch.float64 in (a.dtype, b.dtype) else torch.float32
+    a, b = a.to(dtype), b.to(dtype)
+    a = (a - a.mean(0)) / (a.std(0, unbiased=False) + eps)
+    b = (b - b.mean(0)) / (b.std(0, unbiased=False) + eps)
+    c = a.T @ b / a.shape[0]
+    return (c * c).mean()

@@ -47,3 +47,6 @@ PROBE_IN_SIMULATOR_TYPES: tuple[str, ...] = ("rendered_view", "background_replac
 PROBE_LIGHTS: tuple[str, ...] = ("nominal", "dim", "bright_warm", "side_cool", "red_tint")
 #: its noise probe's settings
 PROBE_NOISES: tuple[str, ...] = ("clean", "sensor_noise", "gaussian_blur", "motion_blur", "fog", "jpeg")
+
+#: L_dis's estimators (dill_cli.losses): the paper's SIGReg, and the direct cross-correlation beyond it
+DIS_ESTIMATORS: tuple[str, ...] = ("sigreg", "cross_correlation")

@@ -1,4 +1,5 @@
-"""InfoNCE (Eq. 3) and SIGReg (Eq. 17-18) against independent float64 computations."""
+"""InfoNCE (Eq. 3) and SIGReg (Eq. 17-18) against independent float64 computations; the direct
+cross-correlation estimator of L_dis against a shared code."""
 
 from __future__ import annotations
 
@@ -8,7 +9,13 @@ import numpy as np
 import pytest
 import torch
 
-from dill_cli.losses import info_nce, sigreg
+import sys
+from pathlib import Path
+
+from dill_cli.losses import cross_correlation, info_nce, sigreg
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+from ldis_sensitivity import estimates  # noqa: E402 - the shared-code batches, one definition
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -211,3 +218,41 @@ def test_info_nce_rejects_bad_input() -> None:
         info_nce(torch.randn(4, 3), torch.randn(5, 3), 0.1)
     with pytest.raises(ValueError):
         info_nce(torch.randn(4, 3), torch.randn(4, 3), 0.0)
+
+
+def test_cross_correlation_hand_computed() -> None:
+    a = torch.tensor([[1.0, 0.0], [-1.0, 1.0], [1.0, 0.0], [-1.0, -1.0]])
+    b = torch.tensor([[2.0], [-2.0], [2.0], [-2.0]])  # = 2 * a[:, 0]; independent of a[:, 1]
+    assert cross_correlation(a, b).item() == pytest.approx(0.5, abs=1e-4)  # entries 1 and 0
+    assert cross_correlation(a, -3 * b).item() == pytest.approx(0.5, abs=1e-4)  # scale- and sign-free
+    with pytest.raises(ValueError, match="two"):
+        cross_correlation(a, b[:3])
+
+
+def test_a_shared_code_moves_cross_correlation_much_more_than_sigreg() -> None:
+    """A view bit spread over both halves: SIGReg moves, the direct estimator moves far more (in
+    units of its batch-to-batch spread); a code in z_curr alone is no dependence, and only the
+    direct estimator says so (SIGReg reads it as non-Gaussianity)."""
+    base, shared, alone = (estimates(case, 10) for case in ("independent", "shared", "curr_only"))
+
+    def z(got, name):
+        return (got[name].mean() - base[name].mean()) / base[name].std()
+
+    assert z(shared, "cross_correlation") > 10 * z(shared, "sigreg") > 0
+    assert shared["cross_correlation"].mean() > 5 * base["cross_correlation"].mean()
+    assert abs(z(alone, "cross_correlation")) < 3
+    assert alone["sigreg"].mean() > 1.5 * base["sigreg"].mean()
+
+
+def test_cross_correlation_descent_removes_the_dependence_not_the_scale() -> None:
+    g = torch.Generator().manual_seed(0)
+    b = torch.randn(64, 8, generator=g)
+    a = (0.5 * torch.randn(64, 8, generator=g) + b[:, :1]).requires_grad_(True)
+    opt = torch.optim.SGD([a], lr=20.0)
+    start = cross_correlation(a, b).item()
+    for _ in range(200):
+        opt.zero_grad()
+        cross_correlation(a, b).backward()
+        opt.step()
+    assert cross_correlation(a, b).item() < 0.2 * start
+    assert a.detach().std(0).min().item() > 0.3  # standardised inside: shrinking a cannot help

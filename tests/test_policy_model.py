@@ -188,6 +188,13 @@ def test_loss_terms_present_as_configured(tok: Tokenizer) -> None:
     with pytest.raises(ValueError, match="Lookahead"):
         policy_loss(no_la, a, zt, zd)
     assert set(policy_loss(no_la, a, None, zd)) == {"loss", "act", "dis"}
+    # L_dis's direct estimator (beyond the paper) on the same halves
+    from dill_cli.losses import cross_correlation
+
+    direct = policy_loss(out, a, zt, zd, LossWeights(dis_estimator="cross_correlation"))
+    torch.testing.assert_close(direct["dis"], cross_correlation(out["z_curr"], zd))
+    with pytest.raises(ValueError, match="estimator"):
+        policy_loss(out, a, zt, zd, LossWeights(dis_estimator="hsic"))
 
 
 def test_gradients_reach_policy_not_targets(tok: Tokenizer) -> None:

@@ -32,7 +32,7 @@ from torch import Tensor, nn
 from dill_cli.config import PolicyConfig, TrainPolicyConfig  # PolicyConfig: the policy section, checked on construction
 from dill_cli.errors import ConfigError
 from dill_cli.interface import ACTION_DIM
-from dill_cli.losses import info_nce, sigreg
+from dill_cli.losses import cross_correlation, info_nce, sigreg
 from dill_cli.models.heads import ActionHead, AttentiveLatentHead
 from dill_cli.models.vl_backbone import SmallVLBackbone
 from dill_cli.names import POLICY_BACKBONES  # the list lives in the leaf module config.py validates with
@@ -163,6 +163,7 @@ class LossWeights:
         l_act, l_look, l_dis: weights of the L1 action, lookahead InfoNCE and SIGReg terms.
         tau: InfoNCE temperature tau_look.
         sigreg_directions, sigreg_sigma: SIGReg's M random directions and sigma.
+        dis_estimator: L_dis's estimator, ``sigreg`` (the paper's) or ``cross_correlation``.
         l_ground: weight of the small backbone's grounding auxiliary (0: off).
     """
 
@@ -173,6 +174,7 @@ class LossWeights:
     sigreg_directions: int = 256
     sigreg_sigma: float = 1.0
     l_ground: float = 0.0
+    dis_estimator: str = "sigreg"  # or "cross_correlation" (beyond the paper, dill_cli.losses)
 
     @classmethod
     def of(cls, cfg: TrainPolicyConfig) -> LossWeights:
@@ -244,8 +246,13 @@ def policy_loss(
             raise ValueError("a domain latent was given but the policy has no Current Representation Head")
         z_curr = out["z_curr"]
         u = g(torch.cat([z_curr, target_domain_latent.detach().to(z_curr.dtype)], dim=1))
-        add("dis", weights.l_dis, sigreg(u, num_directions=weights.sigreg_directions, sigma=weights.sigreg_sigma,
-                                         generator=generator))
+        if weights.dis_estimator == "cross_correlation":
+            dis = cross_correlation(u[:, :z_curr.shape[1]], u[:, z_curr.shape[1]:])
+        elif weights.dis_estimator == "sigreg":
+            dis = sigreg(u, num_directions=weights.sigreg_directions, sigma=weights.sigreg_sigma, generator=generator)
+        else:
+            raise ValueError(f"unknown L_dis estimator {weights.dis_estimator!r}")
+        add("dis", weights.l_dis, dis)
     if weights.l_ground and target_ground is not None:
         if out.get("keypoints") is None:
             raise ValueError("a grounding target was given but the policy has no keypoints (policy.keypoints)")
