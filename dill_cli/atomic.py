@@ -75,7 +75,10 @@ def remove_stale_temps(path: str | os.PathLike) -> list[Path]:
         if not m or int(m.group(1)) == os.getpid() or pid_alive(int(m.group(1))):
             continue
         try:
-            p.unlink()
+            if p.is_dir() and not p.is_symlink():  # a directory output's temporary (export's dataset)
+                shutil.rmtree(p)
+            else:
+                p.unlink()
         except OSError:
             continue
         removed.append(p)

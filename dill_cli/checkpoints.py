@@ -72,7 +72,13 @@ def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> None:
     errno (one DiskError line from :func:`~dill_cli.atomic.atomic_output`), not a C++ assertion."""
     with atomic_output(path) as tmp:
         with open(tmp, "wb") as fh:
-            torch.save(payload, fh)
+            try:
+                torch.save(payload, fh)
+            except RuntimeError as e:
+                # the failed write's OSError, masked by torch's zip writer failing to finish after it
+                if isinstance(e.__context__, OSError):
+                    raise e.__context__ from None
+                raise
             fh.flush()
             os.fsync(fh.fileno())
 
@@ -89,13 +95,15 @@ def verify_checkpoint(path: str | Path) -> None:
     try:
         with zipfile.ZipFile(path) as z:
             for info in z.infolist():
-                crc = 0
-                with z.open(info) as fh:  # read in blocks: a checkpoint may be larger than memory allows twice
-                    for block in iter(lambda: fh.read(1 << 24), b""):
-                        crc = zlib.crc32(block, crc)
-                if crc != info.CRC:
+                try:
+                    with z.open(info) as fh:  # zipfile checks the member's CRC-32 when it reaches its end
+                        while fh.read(1 << 24):  # in blocks: a checkpoint may be larger than memory allows twice
+                            pass
+                except zipfile.BadZipFile as e:
+                    if "CRC" not in str(e):
+                        raise
                     raise DataError(f"{path}: damaged checkpoint: {info.filename} does not match its checksum "
-                                    f"(the bytes changed after they were written)")
+                                    f"(the bytes changed after they were written)") from None
     except (zipfile.BadZipFile, OSError, EOFError, zlib.error) as e:
         raise DataError(f"{path}: damaged checkpoint ({type(e).__name__}: {str(e)[:120]})") from None
     _VERIFIED.add(key)

@@ -4,6 +4,7 @@ warnings and causes that go with them (a bottom module: imports nothing of dill_
 from __future__ import annotations
 
 import errno
+import os
 import re
 import sys
 
@@ -51,13 +52,18 @@ _HDF5_ERRNO = re.compile(r"errno\s*=\s*(\d+)")
 
 def disk_cause(exc: BaseException) -> str | None:
     """The file-system cause of ``exc`` ("no space left on device", "permission denied", ...) or None
-    when it is not such a fault. Reads ``OSError.errno`` and, for h5py/HDF5, the errno in the text."""
+    when it is not such a fault. Reads ``OSError.errno``, else the errno in HDF5's text, else the
+    C library's wording of one in the text."""
     code = getattr(exc, "errno", None)
     if code in DISK_ERRNOS:
         return DISK_ERRNOS[code]
-    m = _HDF5_ERRNO.search(str(exc))
+    text = str(exc)
+    m = _HDF5_ERRNO.search(text)
     if m and int(m.group(1)) in DISK_ERRNOS:
         return DISK_ERRNOS[int(m.group(1))]
+    for code, cause in DISK_ERRNOS.items():  # pyarrow and others: only the C library's text ("No space left ...")
+        if os.strerror(code) in text:
+            return cause
     return None
 
 

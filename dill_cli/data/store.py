@@ -9,10 +9,10 @@ line, with the temporary file removed and the old store untouched.
 Integrity: every dataset carries HDF5's ``fletcher32`` checksum (per chunk, checked by HDF5 on
 every read), the file's structure carries HDF5's own checksums (file format ``v110``), and the
 attributes (which HDF5 keeps in unchecked heap blocks) a SHA-256 per episode and one for the
-root (``attrs_sha256``), checked on open; a damaged array is one DataError naming the file, the episode and the array, raised when it is
-read, so damaged values never reach a trainer. Stores written before the checksums (no
-``checksums`` attribute) still read, with one warning. Reading validates on open and names
-the file in every error.
+root (``attrs_sha256``), checked on open. A damaged array is one DataError naming the file,
+the episode and the array, raised when it is read, so damaged values never reach a trainer.
+Stores written before the checksums (no ``checksums`` attribute) still read, with one
+warning. Reading validates on open and names the file in every error.
 """
 
 from __future__ import annotations
@@ -80,12 +80,15 @@ def _episode_key(index: int) -> str:
 class _GuardedFile(io.RawIOBase):
     """The store's bytes, written through Python (h5py's ``fileobj`` driver) so that a failed write
     can be survived: h5py/HDF5 crash the interpreter (SIGSEGV) when the disk fills during a write.
-    The first OSError is kept in ``error`` and HDF5 is told the write succeeded; the writer checks
-    ``error`` after every episode and gives up the (useless) file with one line."""
+    The first OSError is kept in ``error`` and HDF5 is told the write succeeded (no method here
+    ever raises into HDF5); the writer checks ``error`` after every episode and gives up the
+    (useless) file with one line. Positioned I/O on an unbuffered descriptor: nothing is pending
+    in a buffer that could fail later, at a seek or a close."""
 
     def __init__(self, path: Path):
         super().__init__()
-        self._fh = open(path, "w+b", buffering=1 << 20)
+        self._fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_TRUNC, 0o644)
+        self._pos = self._size = 0
         self.error: OSError | None = None
 
     def readable(self) -> bool:
@@ -98,54 +101,64 @@ class _GuardedFile(io.RawIOBase):
         return True
 
     def seek(self, offset: int, whence: int = os.SEEK_SET) -> int:
-        return self._fh.seek(offset, whence)
+        base = {os.SEEK_SET: 0, os.SEEK_CUR: self._pos, os.SEEK_END: self._size}[whence]
+        self._pos = base + offset
+        return self._pos
 
     def tell(self) -> int:
-        return self._fh.tell()
+        return self._pos
 
     def readinto(self, buffer) -> int:
-        return self._fh.readinto(buffer)
+        view = memoryview(buffer).cast("B")
+        try:
+            data = os.pread(self._fd, len(view), self._pos)
+        except OSError as e:
+            self.error = self.error or e
+            data = b""
+        view[:len(data)] = data
+        self._pos += len(data)
+        return len(data)
 
     def write(self, data) -> int:
-        n = memoryview(data).nbytes
-        if self.error is None:
+        view = memoryview(data).cast("B")
+        done = 0
+        while self.error is None and done < len(view):
             try:
-                return self._fh.write(data)
+                done += os.pwrite(self._fd, view[done:], self._pos + done)
             except OSError as e:
                 self.error = e
-        self._fh.seek(n, os.SEEK_CUR)  # lost: the file is given up anyway
-        return n
+        self._pos += len(view)  # what was not written is lost: the file is given up anyway
+        self._size = max(self._size, self._pos)
+        return len(view)
 
     def truncate(self, size: int | None = None) -> int:
+        size = self._pos if size is None else size
         if self.error is None:
             try:
-                return self._fh.truncate(size)
+                os.ftruncate(self._fd, size)
             except OSError as e:
                 self.error = e
-        return self.tell() if size is None else size
+        self._size = size
+        return size
 
     def flush(self) -> None:
-        if self.error is None and not self._fh.closed:
-            try:
-                self._fh.flush()
-            except OSError as e:
-                self.error = e
+        pass  # unbuffered: every write is already the kernel's
 
     def sync(self) -> None:
-        """Flush and fsync: the bytes are on the disk before the rename makes them the store."""
-        self.flush()
+        """fsync: the bytes are on the disk before the rename makes them the store."""
         if self.error is None:
             try:
-                os.fsync(self._fh.fileno())
+                os.fsync(self._fd)
             except OSError as e:
                 self.error = e
 
     def close(self) -> None:
-        if not self._fh.closed:
+        if self._fd >= 0:
             try:
-                self._fh.close()
+                os.close(self._fd)
             except OSError as e:
                 self.error = self.error or e
+            self._fd = -1
         super().close()
 
 

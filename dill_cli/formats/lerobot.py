@@ -38,7 +38,8 @@ import numpy as np
 
 from dill_cli.formats.common import (ImportOptions, Reader, expect_json, imported_record, instruction_from_name,
                                      pick_cameras)
-from dill_cli.errors import ConfigError, DataError
+from dill_cli.atomic import check_writable, disk_error, output_lock, temp_path_for
+from dill_cli.errors import ConfigError, DataError, disk_cause
 from dill_cli.interface import ACTION_DIM
 from dill_cli.sim.recording import EpisodeRecord
 
@@ -594,13 +595,14 @@ def export_lerobot(store_path: str | os.PathLike, out_dir: str | os.PathLike, fp
     if fps <= 0:
         raise ConfigError(f"--fps must be positive, got {fps}")
     _check_out_dir(out, force)
-    with EpisodeStore(store_path) as store:
+    with EpisodeStore(store_path) as store, output_lock(out):
         if len(store) == 0:
             raise DataError(f"{store_path}: no episodes to export")
+        check_writable(out.parent)  # a full or read-only disk fails now, not after the episodes are encoded
         infos = store.infos
         layout = _layout(store, store_path)
         features = _features(layout)
-        tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
+        tmp = temp_path_for(out)
         if tmp.exists():
             shutil.rmtree(tmp)
         stats = {k: _Stats() for k in features if k.startswith(IMAGE_PREFIX) or k in ("action", "observation.state")}
@@ -620,6 +622,10 @@ def export_lerobot(store_path: str | os.PathLike, out_dir: str | os.PathLike, fp
             _write_meta(tmp, infos, layout, features, stats, rows, total, fps)
             size = sum(p.stat().st_size for p in tmp.rglob("*") if p.is_file())
             _swap_into_place(tmp, out)
+        except OSError as e:  # pyarrow's and PNG writes: a full disk is one line, not a traceback
+            if disk_cause(e) is None:
+                raise
+            raise disk_error(out, e) from None
         finally:
             files.close()
             if tmp.exists():
