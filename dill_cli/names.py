@@ -25,7 +25,8 @@ ENCODER_BACKBONES: tuple[str, ...] = ("conv", "vjepa2")
 POLICY_BACKBONES: tuple[str, ...] = ("small", "qwen2_5_vl")
 
 #: the policy variants (``dill_cli.train.variants.VARIANTS``, same order)
-VARIANTS: tuple[str, ...] = ("base", "base_sa", "entangled_la", "dill_wo_ch", "dill_wo_la", "dill", "dill_current")
+VARIANTS: tuple[str, ...] = ("base", "base_sa", "entangled_la", "dill_wo_ch", "dill_wo_la", "dill", "dill_current",
+                             "dill_oracle")
 #: the benchmark suites (``dill_cli.sim.suites.SUITES``' keys)
 SUITE_NAMES: tuple[str, ...] = ("colour", "spatial")
 #: tasks per benchmark suite (both suites have ten) and their groups, the same in both suites

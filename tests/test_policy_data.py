@@ -13,7 +13,7 @@ from dill_cli.data.action_stats import GRIPPER_DIM, ActionStats
 from dill_cli.transforms.pairs import FrameBank
 from dill_cli.train.policy_data import (Augment, PolicySamples, cache_targets,
                                         default_cache_path, key_cache_path, load_or_compute_targets, make_batch,
-                                        sample_batch_indices, target_fingerprint)
+                                        sample_batch_indices, state_targets, target_fingerprint)
 from dill_cli.data.store import EpisodeStore, EpisodeWriter
 from dill_cli.models.encoders import EncoderConfig, build_encoder
 from dill_cli.models.tokenizer import Tokenizer
@@ -298,3 +298,21 @@ def test_grounding_target_is_the_instructed_objects_centroid(data):
                 assert bool(b["ground_valid"][j, slot]) == ok
                 np.testing.assert_allclose(b["ground"][j, slot].numpy(), want, atol=1e-6)
     assert "ground" not in make_batch(s, idx, bank, tok, stats)
+
+
+def test_oracle_state_targets_are_the_same_from_every_view(data):
+    """dill_oracle's privileged target: the future chunk's simulator states through a fixed projection."""
+    _, store, _ = data
+    multi = PolicySamples.build(store, K_A, T_V, stride=2, multi_view=True)
+    z = state_targets(store, multi, d_z=16)
+    assert z.shape == (len(multi), 1, 16) and z.dtype == np.float32 and np.isfinite(z).all()
+    by_moment = {}
+    for i in range(len(multi)):
+        e, _, t = multi.sample(i)
+        by_moment.setdefault((e, t), []).append(z[i, 0])
+    assert all(len(v) == 2 and np.array_equal(v[0], v[1]) for v in by_moment.values())  # two cameras, one target
+    np.testing.assert_array_equal(z, state_targets(store, multi, d_z=16))  # deterministic
+    assert not np.allclose(z[0], z[len(multi) // 2 - 1])  # other moments, other targets
+    # the future chunk's states, not the current frame's: the first sample's target uses t+1, t+3, ...
+    shifted = dataclasses.replace(multi, t=multi.t + 1)
+    assert not np.allclose(state_targets(store, shifted, 16)[0], z[0])

@@ -19,7 +19,8 @@ from dill_cli.train.variants import VARIANTS
 # Every variant also has the small backbone's grounding auxiliary (the smoke profile turns it on).
 EXPECTED_TERMS = {v: sorted(t + ["ground"]) for v, t in {
     "base": ["act"], "base_sa": ["act"], "entangled_la": ["act", "look"], "dill_wo_ch": ["act", "look"],
-    "dill_wo_la": ["act", "dis"], "dill": ["act", "dis", "look"], "dill_current": ["act", "dis", "look"]}.items()}
+    "dill_wo_la": ["act", "dis"], "dill": ["act", "dis", "look"], "dill_current": ["act", "dis", "look"],
+    "dill_oracle": ["act", "dis", "look"]}.items()}
 
 
 def _sets(data, out, extra=()):

@@ -138,6 +138,22 @@ def _policy_file(variant: str, name: str, train: float, target: float, seed: int
             "world_size": 1, "device": "cpu"}
 
 
+def _suite_probe(run: str, kind: str, latents: tuple[str, ...], follows_view: bool) -> dict:
+    """A ``dill probe --on suite`` report (the keys run_probe_suite writes), its numbers by the real
+    metric function on synthetic latents that hold the view (or the task) and noise."""
+    from dill_cli.probe.suite import suite_metrics
+
+    rng = np.random.default_rng(0)
+    task = np.repeat([0, 4], 40)
+    view, episode, step = np.tile(np.repeat([0, 1], 20), 2), np.repeat(np.arange(8), 10), np.tile(np.arange(10), 8)
+    code = view if follows_view else (task == 4).astype(int)
+    z = rng.normal(size=(2, 8))[code] + 0.3 * rng.normal(size=(80, 8))
+    group = np.where(task == 0, "L", "R")
+    return {"run": run, "source": {"kind": kind, "path": f"data/{run}/x.pt"}, "samples": 80, "episodes": 4,
+            "tasks": [0, 4], "views": {"left": 10.0, "right": 70.0}, "chunk_len": 4, "frame_stride": 2, "every": 3,
+            "latents": {name: suite_metrics(z, task, view, episode, step, group) for name in latents}, "seconds": 1.0}
+
+
 def build_tree(root: Path, study: StudyConfig) -> Path:
     """A complete reports tree for ``study`` under ``root`` (the report's ``reports_dir``)."""
     from dill_cli.data.collect import SplitSummary
@@ -191,6 +207,11 @@ def build_tree(root: Path, study: StudyConfig) -> Path:
     _write(root / "probe" / "final_base.json", _final_probe("base", "base", 0.61, 0.77, True))
     _write(root / "probe" / "final_dill.json", _final_probe("dill", "dill", 0.83, 0.36, False))
     plot_histograms(np.full(60, 0.83), np.full(80, 0.36), "final latent, dill", root / "probe" / "final_dill_hist.png")
+    for run, names in (("encoder", ("task_future", "task_current", "domain")),
+                       ("encoder_entangled", ("task_future", "task_current", "domain"))):
+        _write(root / "probe" / f"suite_{run}.json", _suite_probe(run, "encoder", names, follows_view=True))
+    for v in study.probe_variants:
+        _write(root / "probe" / f"suite_{v}.json", _suite_probe(v, "policy", ("z_look", "z_curr"), follows_view=v == "base"))
     _write(root / "costs.json", {"split": "confounded", "steps": None, "chunk": 8, "reps": 400, "latency_threads": 1,
                                  "runs": {"base": {"wall_s": 50.0, "peak_rss_mb": 800.0},
                                           "dill": {"wall_s": 60.0, "peak_rss_mb": 880.0}},
@@ -781,3 +802,18 @@ def test_verb_outcome_section_left_out_when_every_evaluation_is_of_the_spatial_s
         {"suite": "colour", "conditions": {"in_dist": {"per_task": {"pick_red": {"executed": {"pick_red": 2}}}}}}))
     md = verb_outcome_table(Inputs(tmp_path), ["base", "dill"], data)
     assert "## Outcomes by commanded verb" in md and "| Base VLA | pick |" in md and "| DILL |" not in md
+
+
+def test_target_probe_table_and_its_json(full):
+    cfg, result = full
+    md = result["markdown"]
+    assert "## Do the frozen latents follow the task or the view?" in md
+    row = _cells(_row(md, "`encoder`: the study's Task-Domain Encoder", "follow the task or the view"))
+    assert row[1] == "task_future" and float(row[4]) < 0  # a latent that holds the view: negative gap
+    tp = result["results"]["target_probe"]
+    assert set(tp) >= {"encoder", "encoder_entangled", *STUDY.probe_variants}
+    assert set(tp["encoder"]) == {"task_future", "task_current", "domain"}
+    assert set(tp["dill"]) == {"z_look", "z_curr"} and tp["dill"]["z_curr"]["gap"] > 0
+    for entry in tp["encoder"].values():
+        assert len(entry["cross_view_accuracy"]) == 2 and 0 <= entry["confound_transfer_accuracy"] <= 1
+        assert set(entry["cells"]) >= {"same_task_other_view", "other_task_same_view"}

@@ -141,6 +141,15 @@ class Inputs:
         d = self.path("probe")
         return sorted(p.stem[len("final_"):] for p in d.glob("final_*.json")) if d.is_dir() else []
 
+    def suite_probe(self, run: str, how: str) -> dict | None:
+        """``probe/suite_<run>.json``: ``dill probe --on suite`` of an encoder or a policy (``how``: the stage)."""
+        return self.read(f"probe/suite_{run}.json", how)
+
+    def suite_probe_runs(self) -> list[str]:
+        """Run names of every ``probe/suite_<run>.json`` present."""
+        d = self.path("probe")
+        return sorted(p.stem[len("suite_"):] for p in d.glob("suite_*.json")) if d.is_dir() else []
+
     def policy(self, variant: str, name: str) -> dict | None:
         if name == "pretrain":
             hint = f"run `dill pretrain-policy --variant {variant}` (DVC stage pretrain-policy@{variant})"

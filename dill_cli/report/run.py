@@ -122,7 +122,8 @@ def render(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, figs: list[tup
         tables.colour_view_table(inputs, colour_view, data),
     ]
     latent, hists = tables.latent_table(inputs, finals, split, data)
-    parts += [latent,
+    parts += [tables.target_probe_table(inputs, finals, data),
+              latent,
               tables.linear_probe_table(inputs, finals, split, data),
               tables.cost_table(inputs, data),
               tables.stage_tables(inputs, study.variants, study.robustness_variants, finals, split, colour_view,

@@ -540,6 +540,62 @@ def latent_table(inputs: Inputs, final_variants: Sequence[str], split: str,
                    intro, md_table(header, rows), notes), hists
 
 
+#: the suite probe's encoder sources: run name -> what it is
+SUITE_PROBE_ENCODERS: dict[str, str] = {"encoder": "the study's Task-Domain Encoder",
+                                        "encoder_entangled": "the entangled encoder (entangled_la's target)"}
+#: the numbers of one latent that results.json's ``target_probe`` keeps
+TARGET_PROBE_KEYS = ("gap", "cross_view_accuracy", "confound_transfer_accuracy", "cross_task_view_accuracy", "cells")
+
+
+def target_probe_table(inputs: Inputs, policy_variants: Sequence[str], data: dict | None = None) -> str:
+    """"Do the frozen latents follow the task or the view?": the suite probe (``probe/suite_<run>.json``) of
+    the encoders' latents and of the tuned policies' z_look and z_curr; ``data["target_probe"]`` gets one
+    entry per probed source (results.json)."""
+    from dill_cli.probe.suite import suite_columns
+
+    columns = suite_columns()
+    rows, recorded = [], {}
+    with inputs.track() as notes:
+        sources = [(run, f"`{run}`: {what}", f"run `dill probe --repr task --on suite --encoder data/{run}/encoder.pt "
+                                              f"--run {run}` (DVC stage probe-suite@{run})")
+                   for run, what in SUITE_PROBE_ENCODERS.items()]
+        sources += [(v, f"`{v}`: {label(v)}, tuned on the confounded split",
+                     f"run `dill probe --repr final --on suite --policy data/policy/{v}/confounded/policy.pt --run {v}` "
+                     f"(DVC stage probe-suite-policy@{v})") for v in policy_variants]
+        known = {run for run, _, _ in sources}
+        sources += [(run, f"`{run}`" + (f": {label(run)}" if run in VARIANTS else ""), "")
+                    for run in inputs.suite_probe_runs() if run not in known]
+        for run, title, how in sources:
+            m = inputs.suite_probe(run, how) if how else inputs.read(f"probe/suite_{run}.json", "")
+            if m is None:
+                rows.append([title] + [DASH] * (len(columns) - 1))
+                continue
+            recorded[run] = {name: {k: lat.get(k) for k in TARGET_PROBE_KEYS}
+                             for name, lat in (m.get("latents") or {}).items()}
+            for name, lat in (m.get("latents") or {}).items():
+                rows.append([title] + [cell(name, lat) for _, cell in columns])
+                title = ""
+    if data is not None:
+        data["target_probe"] = recorded
+    notes = list(notes)
+    notes += ["data: `suite_probe.h5` (`dill collect --split suite_probe`): the confounded split's tasks, every "
+              "episode rendered at both training views, from initial states no training split uses; never trained on",
+              "encoder latents: `task_future` = E_task of the future chunk (the lookahead target, as the policy's "
+              "training caches it), `task_current` = E_task of the current chunk, `domain` = E_dom of the future "
+              "chunk; policy latents: `z_look`, `z_curr` of the current frame and instruction",
+              "similarities: mean cosine over pairs of different episodes; gap = same task, other view minus same "
+              "view, other task (> 0: the latent follows the task); cross-view: a logistic regression of the task "
+              "fit at one view, tested at the other (left -> right / right -> left); confound transfer: fit on "
+              "the confounded cells (each task at its training view), tested on the swapped cells (0: the view's "
+              "task); view acc.: the view read from the latent, fit on one task group, tested on the other "
+              "(chance 50%)",
+              "`dill_oracle` is privileged: its lookahead target is the future simulator state"]
+    header = ["Source"] + [c for c, _ in columns]
+    return section("Do the frozen latents follow the task or the view?",
+                   "The chain DILL rests on, link 1 and 3: on the suite's own frames, is one task seen from two views "
+                   "closer than two tasks seen from one view (docs/architecture.md)?", md_table(header, rows), notes)
+
+
 PROBE_FACTORS: tuple[str, ...] = ("viewpoint", "lighting", "noise")
 
 

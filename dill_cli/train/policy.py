@@ -40,7 +40,7 @@ from dill_cli.checkpoints import load_checkpoint, save_checkpoint
 from dill_cli.config import FinetuneConfig, PolicyConfig, TrainPolicyConfig
 from dill_cli.data.action_stats import ActionStats
 from dill_cli.train.policy_data import Augment, PolicySamples, load_or_compute_targets, make_batch, \
-    sample_batch_indices
+    sample_batch_indices, state_targets
 from dill_cli.errors import ConfigError, DataError
 from dill_cli.models.policy import DillPolicy, LossWeights, build_policy, policy_loss
 from dill_cli.inference import read_policy, save_policy
@@ -149,6 +149,8 @@ def prepare_data(cfg: TrainPolicyConfig, variant: Variant, split: str | None, d_
     try:
         samples = PolicySamples.build(opened[0], chunk, chunk_len, stride, multi_view=split is None)
         bank = FrameBank(opened, samples.episodes)
+        # the oracle's privileged targets: the future simulator state, no encoder (fast: no cache)
+        state_look = state_targets(opened[0], samples, d_z) if variant.lookahead == "state" else None
         resolution = int(opened[0].frames(0, samples.cameras[0], 0, 1)[0].shape[1])
     finally:
         for s in opened:
@@ -194,6 +196,10 @@ def prepare_data(cfg: TrainPolicyConfig, variant: Variant, split: str | None, d_
                 targets["dom"] = got["dom"]
         else:
             targets["look"] = got["task"]
+    if state_look is not None:
+        if augment is not None:  # one target per augmented version: the state is the same under every one
+            state_look = np.repeat(state_look, 1 + augment.conditions, axis=1)
+        targets["look"] = state_look
     return PolicyData(samples, bank, ActionStats.from_samples(samples), targets, augment, resolution,
                       time.perf_counter() - t0, all(hits))
 

@@ -49,7 +49,7 @@ from dill_cli.transforms.pairs import FrameBank, batch_indices
 
 __all__ = [
     "PolicySamples", "Augment", "PolicyBatch", "FrameSource",
-    "cache_targets", "target_fingerprint", "save_targets", "load_targets", "load_or_compute_targets",
+    "cache_targets", "state_targets", "target_fingerprint", "save_targets", "load_targets", "load_or_compute_targets",
     "default_cache_path", "key_cache_path", "make_batch", "sample_batch_indices", "TARGETS_VERSION", "TARGET_KEYS",
 ]
 
@@ -351,6 +351,30 @@ def cache_targets(encoder: torch.nn.Module, bank_or_store: FrameSource, samples:
         return {k: np.concatenate(v).astype(np.float32) for k, v in out.items()}
     finally:
         encoder.train(was_training)
+
+
+def state_targets(store: EpisodeStore, samples: PolicySamples, d_z: int, seed: int = 0) -> np.ndarray:
+    """(N, 1, d_z) float32: the oracle's lookahead targets, view-invariant by construction.
+
+    The simulator state (robot and objects) of the future chunk's frames ``o+_t`` (the same
+    indices as E_task's target, :meth:`PolicySamples.future_indices`), each state dimension
+    standardised over the split's frames (constant dimensions dropped), flattened and passed
+    through a fixed Gaussian random projection to ``d_z`` (seeded by ``seed``, so every run and
+    seed of the study sees the same targets). No camera is involved: two views of one moment
+    have the same target. Privileged: a deployed policy has no such target."""
+    states = {e: store.arrays(e)[2].astype(np.float64) for e in samples.episodes}
+    width = max(a.shape[1] for a in states.values())  # a source collection mixes simulators: zero-pad
+    states = {e: np.pad(a, ((0, 0), (0, width - a.shape[1]))) for e, a in states.items()}
+    frames = np.concatenate(list(states.values()))
+    mean, std = frames.mean(0), frames.std(0)
+    keep = std > 1e-8
+    if not keep.any():
+        raise DataError(f"{store.path}: every state dimension is constant; no state target to learn")
+    rows = np.stack([((states[e][samples.future_indices(i)] - mean) / np.where(keep, std, 1.0))[:, keep].ravel()
+                     for i, e in enumerate(samples.ep.tolist())])
+    rng = np.random.default_rng([int(seed), 0x57A7E])
+    projection = rng.normal(size=(rows.shape[1], int(d_z))) / np.sqrt(rows.shape[1])
+    return (rows @ projection).astype(np.float32)[:, None, :]
 
 
 def target_fingerprint(encoder_path: str | os.PathLike, dataset_paths: Sequence[str | os.PathLike],
