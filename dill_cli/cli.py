@@ -18,7 +18,8 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
-from dill_cli.errors import ConfigError, DillError
+from dill_cli.atomic import check_writable, output_lock
+from dill_cli.errors import ConfigError, DillError, disk_cause
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -122,7 +123,9 @@ def collect(
         if s not in SPLITS:
             raise ConfigError(f"unknown split '{s}' (known: {', '.join(SPLITS)})")
     t0 = time.perf_counter()
-    with progress_bar() as progress:
+    # every store this run will write is locked for the whole run: a second `dill collect` into
+    # the same out_dir stops at once, instead of taking the splits this one has not reached yet
+    with output_lock(*(Path(cfg.out_dir) / f"{s}.h5" for s in splits)), progress_bar() as progress:
         summaries = run_collect(cfg, splits, progress)
     table = Table(title=f"dill collect — {time.perf_counter() - t0:.0f} s, files in {cfg.out_dir}/")
     for col in ("split", "episodes", "expert success", "frames", "size", "seconds"):
@@ -176,6 +179,7 @@ def pretrain_encoder(
 
     cfg = load_section("pretrain_encoder", params, overrides)
     out_dir, _ = output_dirs(cfg, objective)
+    check_writable(out_dir)  # a full or read-only disk fails now, not at the first checkpoint
     t0 = time.perf_counter()
     with progress_bar() as progress:
         task = progress.add_task("encoder", total=cfg.steps)
@@ -221,6 +225,7 @@ def _train_policy(section: str, variant: str, split: str | None, resume: bool, p
         cfg = cfg.for_split(split)
     model_cfg = load_section("policy", params, overrides)
     from dill_cli.train.policy import run_dir, run_finetune, run_pretrain_policy
+    check_writable(run_dir(cfg, variant, split))  # a full or read-only disk: now, not at the first checkpoint
     name = "pretrain" if split is None else split
     t0 = time.perf_counter()
     with progress_bar() as progress:
@@ -429,6 +434,7 @@ def evaluate(
 
     check_protocol(protocol)
     cfg = load_section("evaluate", params, overrides)
+    check_writable(cfg.reports_dir)  # before any rollout: a full or read-only disk fails now
     with progress_bar() as progress:
         m = run_evaluate(cfg, protocol, policy, run, videos, progress, resume)
     title = (f"dill evaluate --protocol {protocol} — {m['run']}: {m['episodes']} episodes, {m['seconds']:.0f} s "
@@ -615,6 +621,14 @@ def main() -> None:
     except KeyboardInterrupt:
         console.print("[bold red]interrupted[/]")
         sys.exit(130)
+    except OSError as e:
+        # a full or unwritable disk met by a plain write in any stage: the path and the cause, one line
+        cause = disk_cause(e)
+        if cause is None:
+            raise
+        where = f"{e.filename}: {cause}" if e.filename else f"cannot write ({cause})"
+        console.print(f"[bold red]error:[/] {where}", highlight=False, soft_wrap=True)
+        sys.exit(1)
     except Exception as e:
         # Usage errors of typer's (vendored) click: a one-line message and exit code 2.
         if hasattr(e, "format_message") and hasattr(e, "exit_code"):

@@ -960,6 +960,11 @@ def read_params(path: str | Path) -> dict:
         raise ConfigError(f"params file not found: {path}")
     try:
         data = yaml.safe_load(path.read_text()) or {}
+    except yaml.MarkedYAMLError as e:  # where the parser gave up, as file:line:column (editors jump there)
+        mark = e.problem_mark or e.context_mark
+        where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark is not None else str(path)
+        what = " ".join(x for x in (e.context, e.problem) if x) or str(e).splitlines()[0]
+        raise ConfigError(f"{where}: not valid YAML ({what})") from None
     except yaml.YAMLError as e:
         raise ConfigError(f"{path}: not valid YAML ({str(e).splitlines()[0]})") from None
     if not isinstance(data, dict):

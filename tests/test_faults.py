@@ -472,3 +472,43 @@ def test_robomimic_env_args_a_list(tmp_path):
     with pytest.raises(DataError, match=re.escape("data.attrs['env_args'] must be an object, found an array")):
         open_reader("robomimic", src, ImportOptions())
 
+
+
+# ============================================================================ the stages' own checks
+
+SMOKE = REPO / "configs" / "smoke.yaml"
+
+
+def test_collect_locks_every_split_of_its_run_before_it_starts(tmp_path):
+    """Another process writes confounded.h5: a run of source + confounded stops at once, before it
+    writes source.h5 (before: both runs exit 0 and leave a mix of the two)."""
+    out = tmp_path / "data"
+    first = subprocess.Popen([sys.executable, "-c", _HOLDER, str(out / "confounded.h5")], stdout=subprocess.PIPE,
+                             text=True, cwd=REPO)
+    try:
+        assert first.stdout.readline().strip() == "ready"
+        r = run_dill("collect", "--split", "source", "--split", "confounded", "--params", str(SMOKE),
+                     "--set", f"collect.out_dir={out}", cwd=tmp_path, timeout=120)
+        _one_line_error(r, 3, str(out / "confounded.h5"), f"pid {first.pid}")
+        assert not (out / "source.h5").exists() and not list(out.glob(".source.h5*"))
+    finally:
+        first.kill()
+        first.wait()
+
+
+@pytest.mark.parametrize("stage", ["collect", "finetune"])
+def test_stage_checks_its_output_directory_before_it_computes(tmp_path, small_fs, stage):
+    """A read-only output location fails in the first second, before simulators or training start
+    (before: finetune trained until its first checkpoint, then a traceback)."""
+    fs = small_fs(1 << 20, readonly=True)
+    args = (("collect", "--split", "source", "--set", f"collect.out_dir={fs}/data") if stage == "collect"
+            else ("finetune", "--variant", "base", "--split", "confounded", "--set", f"finetune.out_dir={fs}/policy"))
+    r = run_dill(*args, "--params", str(SMOKE), cwd=tmp_path, timeout=120)
+    _one_line_error(r, 1, str(fs), "read-only file system")
+
+
+def test_yaml_syntax_error_keeps_its_line_and_column(tmp_path):
+    params = tmp_path / "bad.yaml"
+    params.write_text("collect:\n  seed: 1\n\tresolution: 32\n")
+    r = run_dill("collect", "--params", str(params), cwd=tmp_path, timeout=120)
+    _one_line_error(r, 2, f"{params}:3:1: not valid YAML", "cannot start any token")

@@ -215,43 +215,47 @@ class SplitSummary:
 
 def collect_split(cfg: CollectConfig, split: str, progress=None) -> SplitSummary:
     """Write ``<out_dir>/<split>.h5``; the previous file stays intact until the new one is complete."""
+    from dill_cli.atomic import check_writable, output_lock
     from dill_cli.data.store import EpisodeWriter
     from dill_cli.sim.registry import check_source
 
-    jobs = plan_jobs(cfg, split)
-    for name in sorted({j.source for j in jobs}):
-        check_source(name)
     path = Path(cfg.out_dir) / f"{split}.h5"
-    # the CPU path records the collect parameters as it always did; a GPU-rendered store says so
-    # (recorded_dict: a section added later is recorded only when it differs from its default, so
-    # the stores of the splits collected before it keep their bytes)
-    recorded = {k: v for k, v in recorded_dict(cfg).items() if k != "sim_backend"}
-    meta = {"split": split, "collect": recorded}
-    if any(j.render_backend != "cpu" for j in jobs):
-        meta["render_backend"] = "gpu"
-    task_id = progress.add_task(f"{split}", total=len(jobs)) if progress else None
-    t0 = time.perf_counter()
-    summary = SplitSummary(split, str(path), 0, 0, 0, 0, 0.0)
-    with EpisodeWriter(path, meta) as writer:
-        for res in ordered_map(run_job, jobs, cfg.workers, on_exit=close_cached_sources):
-            task_stats = summary.per_task.setdefault(res.job.source, {"episodes": 0, "attempts": 0})
-            task_stats["attempts"] += res.attempts
-            summary.attempts += res.attempts
-            if res.record is None:
-                raise DillError(f"{res.job.source}: the expert failed {res.attempts} attempts in a row "
-                                f"(seeds {res.failed_seeds}); raise collect.max_retries or check the task")
-            writer.append(res.record)
-            task_stats["episodes"] += 1
-            summary.episodes += 1
-            summary.frames += res.record.num_steps * len(res.record.cameras)
-            if progress:
-                rate = summary.episodes / summary.attempts
-                progress.update(task_id, advance=1, description=f"{split}  expert success {rate:.0%}")
-    summary.seconds = time.perf_counter() - t0
-    summary.bytes = path.stat().st_size
-    for stats in summary.per_task.values():
-        stats["expert_success_rate"] = stats["episodes"] / stats["attempts"]
-    return summary
+    # before any simulator starts: a second writer of this store, or a full or read-only disk, stops here
+    with output_lock(path):
+        check_writable(path.parent)
+        jobs = plan_jobs(cfg, split)
+        for name in sorted({j.source for j in jobs}):
+            check_source(name)
+        # the CPU path records the collect parameters as it always did; a GPU-rendered store says so
+        # (recorded_dict: a section added later is recorded only when it differs from its default, so
+        # the stores of the splits collected before it keep their bytes)
+        recorded = {k: v for k, v in recorded_dict(cfg).items() if k != "sim_backend"}
+        meta = {"split": split, "collect": recorded}
+        if any(j.render_backend != "cpu" for j in jobs):
+            meta["render_backend"] = "gpu"
+        task_id = progress.add_task(f"{split}", total=len(jobs)) if progress else None
+        t0 = time.perf_counter()
+        summary = SplitSummary(split, str(path), 0, 0, 0, 0, 0.0)
+        with EpisodeWriter(path, meta) as writer:
+            for res in ordered_map(run_job, jobs, cfg.workers, on_exit=close_cached_sources):
+                task_stats = summary.per_task.setdefault(res.job.source, {"episodes": 0, "attempts": 0})
+                task_stats["attempts"] += res.attempts
+                summary.attempts += res.attempts
+                if res.record is None:
+                    raise DillError(f"{res.job.source}: the expert failed {res.attempts} attempts in a row "
+                                    f"(seeds {res.failed_seeds}); raise collect.max_retries or check the task")
+                writer.append(res.record)
+                task_stats["episodes"] += 1
+                summary.episodes += 1
+                summary.frames += res.record.num_steps * len(res.record.cameras)
+                if progress:
+                    rate = summary.episodes / summary.attempts
+                    progress.update(task_id, advance=1, description=f"{split}  expert success {rate:.0%}")
+        summary.seconds = time.perf_counter() - t0
+        summary.bytes = path.stat().st_size
+        for stats in summary.per_task.values():
+            stats["expert_success_rate"] = stats["episodes"] / stats["attempts"]
+        return summary
 
 
 def run_collect(cfg: CollectConfig, splits: Iterable[str] = SPLITS, progress=None,
