@@ -93,26 +93,29 @@ def disk_error(path: str | os.PathLike, exc: BaseException, doing: str = "cannot
 
 
 def check_writable(directory: str | os.PathLike, min_free: int = MIN_FREE_BYTES) -> Path:
-    """Make ``directory`` and check that a file can be created in it and that it has ``min_free``
-    bytes free: a stage calls this before it computes, so that an unwritable or full output
-    location fails at once and not after minutes of work. Returns the directory."""
+    """Check that files can be created in ``directory`` (or, while it does not exist, in its nearest
+    existing ancestor, so that a stage that fails later leaves no empty directory behind) and that
+    its file system has ``min_free`` bytes free: a stage calls this before it computes, so that an
+    unwritable or full output location fails at once and not after minutes of work."""
     d = Path(directory)
-    try:
-        d.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise disk_error(d, e, "cannot create the output directory") from None
-    probe = d / f".dill-write-check.tmp-{os.getpid()}"
+    probe_dir = d
+    while not probe_dir.exists() and probe_dir != probe_dir.parent:
+        probe_dir = probe_dir.parent
+    if not probe_dir.is_dir():
+        raise DiskError(f"{d}: cannot create the output directory ({probe_dir} is not a directory)")
+    probe = probe_dir / f".dill-write-check.tmp-{os.getpid()}"
     try:
         with open(probe, "wb") as fh:
             fh.write(b"\0")
             fh.flush()
             os.fsync(fh.fileno())
     except OSError as e:
-        raise disk_error(d, e, "cannot write in the output directory") from None
+        raise disk_error(d, e, "cannot write in the output directory" if probe_dir == d
+                         else "cannot create the output directory") from None
     finally:
         with contextlib.suppress(OSError):
             probe.unlink()
-    free = shutil.disk_usage(d).free
+    free = shutil.disk_usage(probe_dir).free
     if free < min_free:
         raise DiskError(f"{d}: {DISK_ERRNOS[28]} ({free} bytes free, at least {min_free} needed to start)")
     return d

@@ -496,13 +496,20 @@ def test_collect_locks_every_split_of_its_run_before_it_starts(tmp_path):
         first.wait()
 
 
-@pytest.mark.parametrize("stage", ["collect", "finetune"])
+STAGE_OUTPUTS = {
+    "collect": ("collect", "--split", "source", "--set", "collect.out_dir={fs}/data"),
+    "pretrain-encoder": ("pretrain-encoder", "--set", "pretrain_encoder.out_dir={fs}/encoder"),
+    "finetune": ("finetune", "--variant", "base", "--split", "confounded", "--set", "finetune.out_dir={fs}/policy"),
+    "evaluate": ("evaluate", "--protocol", "shortcut", "--policy", "expert", "--set", "evaluate.reports_dir={fs}/eval"),
+}
+
+
+@pytest.mark.parametrize("stage", sorted(STAGE_OUTPUTS))
 def test_stage_checks_its_output_directory_before_it_computes(tmp_path, small_fs, stage):
-    """A read-only output location fails in the first second, before simulators or training start
+    """A read-only output location fails in the first seconds, before simulators or training start
     (before: finetune trained until its first checkpoint, then a traceback)."""
     fs = small_fs(1 << 20, readonly=True)
-    args = (("collect", "--split", "source", "--set", f"collect.out_dir={fs}/data") if stage == "collect"
-            else ("finetune", "--variant", "base", "--split", "confounded", "--set", f"finetune.out_dir={fs}/policy"))
+    args = [a.format(fs=fs) for a in STAGE_OUTPUTS[stage]]
     r = run_dill(*args, "--params", str(SMOKE), cwd=tmp_path, timeout=120)
     _one_line_error(r, 1, str(fs), "read-only file system")
 
