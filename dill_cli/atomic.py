@@ -216,6 +216,14 @@ def acquire(target: str | os.PathLike) -> None:
             os.close(fd)
             raise LockedError(f"{target}: another dill process is writing it ({_describe(holder)}); wait for it "
                               f"to finish or stop it (lock file {lp})") from None
+        except OSError as e:  # a file system without flock (some network and FUSE mounts): write unguarded
+            os.close(fd)
+            with contextlib.suppress(OSError):
+                os.unlink(lp)
+            warn(f"{lp}: cannot lock on this file system ({e.strerror or e}); a second writer of {target} "
+                 f"will not be stopped", once_key=str(lp.parent))
+            _HELD[key] = [-1, 1]
+            return
         # the file may have been unlinked by its releasing holder between our open and our flock:
         # then we locked an orphan inode, and must lock the file that is now at lp instead
         try:
@@ -229,8 +237,11 @@ def acquire(target: str | os.PathLike) -> None:
     if previous.get("pid") not in (None, os.getpid()):  # a released lock is removed: this one's holder died
         gone = "which is no longer running" if not pid_alive(int(previous["pid"])) else "which no longer holds it"
         warn(f"took over the lock of {target} from {_describe(previous)}, {gone} (it did not finish writing)")
-    record = {"pid": os.getpid(), "host": socket.gethostname(), "command": " ".join(Path(sys.argv[0]).name.split()
-              + sys.argv[1:]), "since": time.strftime("%Y-%m-%d %H:%M:%S")}
+    program = Path(sys.argv[0]).name if sys.argv and sys.argv[0] else "python"
+    if program in ("cli.py", "__main__.py"):  # python -m dill_cli.cli: the user knows it as dill
+        program = "dill"
+    record = {"pid": os.getpid(), "host": socket.gethostname(), "command": " ".join([program, *sys.argv[1:]]),
+              "since": time.strftime("%Y-%m-%d %H:%M:%S")}
     try:
         os.ftruncate(fd, 0)
         os.pwrite(fd, json.dumps(record).encode(), 0)
@@ -250,6 +261,8 @@ def release(target: str | os.PathLike) -> None:
     if held[1] > 0:
         return
     del _HELD[key]
+    if held[0] < 0:  # taken unguarded (no flock on this file system): no lock file to remove
+        return
     # unlink first, then unlock: a waiting opener of the old inode sees it is gone (acquire's check)
     with contextlib.suppress(OSError):
         os.unlink(lock_path_for(target))

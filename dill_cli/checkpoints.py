@@ -34,9 +34,9 @@ TRAINING_STATE_KIND = "training_state"
 _TRAINING_STATE_KEYS = frozenset({"model", "opt", "sched", "step"})
 
 _DESCRIPTIONS = {
-    ENCODER_KIND: "an encoder checkpoint (encoder.pt, written by `dill pretrain-encoder`)",
-    POLICY_KIND: "a policy checkpoint (policy.pt, written by `dill pretrain-policy` or `dill finetune`)",
-    TRAINING_STATE_KIND: "a training state (last.pt, the resume point of a training run)",
+    ENCODER_KIND: "a dill encoder checkpoint (encoder.pt, written by `dill pretrain-encoder`)",
+    POLICY_KIND: "a dill policy checkpoint (policy.pt, written by `dill pretrain-policy` or `dill finetune`)",
+    TRAINING_STATE_KIND: "a dill training state (last.pt, the resume point of a training run)",
 }
 
 # (resolved path, size, mtime_ns) of the files whose CRCs were checked in this process
@@ -61,8 +61,8 @@ def _found(ck: Any) -> str:
         return _DESCRIPTIONS[kind]
     if isinstance(ck, dict):
         keys = ", ".join(sorted(map(str, ck))[:6]) + (", ..." if len(ck) > 6 else "")
-        return f"a torch file that is no dill checkpoint (a dict of {keys or 'nothing'})"
-    return f"a torch file that is no dill checkpoint (it holds a {type(ck).__name__})"
+        return f"a torch file of another program (a dict of {keys or 'nothing'})"
+    return f"a torch file of another program (it holds a {type(ck).__name__})"
 
 
 def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> None:
@@ -115,7 +115,7 @@ def load_checkpoint(path: str | Path, expect: str | None = None) -> dict[str, An
     ``expect`` (a ``*_KIND`` name) also checks its kind. A missing, damaged, foreign or
     other-kind file is a one-line DataError that says what was expected and what was found."""
     path = Path(path)
-    wanted = f"; expected {_DESCRIPTIONS[expect]}" if expect else ""
+    wanted = f" (expected {_DESCRIPTIONS[expect]})" if expect else ""
     if not path.exists():
         raise DataError(f"{path}: no such checkpoint{wanted}")
     if path.is_dir():
@@ -125,8 +125,8 @@ def load_checkpoint(path: str | Path, expect: str | None = None) -> dict[str, An
         ck = torch.load(path, map_location="cpu", weights_only=False)
     except Exception as e:  # noqa: BLE001 - any unreadable checkpoint is the same user error
         raise DataError(f"{path}: not a readable checkpoint ({type(e).__name__}){wanted}") from None
-    if not isinstance(ck, dict):
-        raise DataError(f"{path}: found {_found(ck)}{wanted or '; expected a dill checkpoint'}")
     if expect is not None and checkpoint_kind(ck) != expect:
-        raise DataError(f"{path}: expected {_DESCRIPTIONS[expect]}, found {_found(ck)}")
+        raise DataError(f"{path}: not {_DESCRIPTIONS[expect]}: it is {_found(ck)}")
+    if not isinstance(ck, dict):
+        raise DataError(f"{path}: not a dill checkpoint: it is {_found(ck)}")
     return ck

@@ -370,10 +370,10 @@ def _payloads() -> dict[str, object]:
             "tensor": torch.zeros(3)}
 
 
-FOUND = {"encoder": "found an encoder checkpoint (encoder.pt", "policy": "found a policy checkpoint (policy.pt",
-         "training state": "found a training state (last.pt",
-         "foreign dict": "found a torch file that is no dill checkpoint (a dict of epoch, state_dict)",
-         "tensor": "found a torch file that is no dill checkpoint (it holds a Tensor)"}
+FOUND = {"encoder": "it is a dill encoder checkpoint (encoder.pt", "policy": "it is a dill policy checkpoint (policy.pt",
+         "training state": "it is a dill training state (last.pt",
+         "foreign dict": "it is a torch file of another program (a dict of epoch, state_dict)",
+         "tensor": "it is a torch file of another program (it holds a Tensor)"}
 
 
 @pytest.mark.parametrize("loader,given", [("policy", "encoder"), ("policy", "training state"),
@@ -385,10 +385,10 @@ def test_loaders_name_what_they_expected_and_found(tmp_path, loader, given):
     torch.save(_payloads()[given], path)
     if loader == "policy":
         from dill_cli.inference import read_policy as load
-        expected = "expected a policy checkpoint (policy.pt"
+        expected = "not a dill policy checkpoint (policy.pt"
     else:
         from dill_cli.train.encoder import load_encoder as load
-        expected = "expected an encoder checkpoint (encoder.pt"
+        expected = "not a dill encoder checkpoint (encoder.pt"
     with pytest.raises(DataError) as e:
         load(path)
     msg = str(e.value)
@@ -399,7 +399,7 @@ def test_serve_refuses_an_encoder_as_the_policy(tmp_path):
     path = tmp_path / "encoder.pt"
     torch.save(_payloads()["encoder"], path)
     r = run_dill("serve", "--policy", str(path), "--port", "0", cwd=tmp_path, timeout=120)
-    _one_line_error(r, 1, str(path), "expected a policy checkpoint", "found an encoder checkpoint")
+    _one_line_error(r, 1, str(path), "not a dill policy checkpoint", "it is a dill encoder checkpoint")
 
 
 # ============================================================================ 5. foreign files

@@ -149,3 +149,23 @@ def test_cli_export_of_a_damaged_chunk_is_one_line(damaged_store, tmp_path):
     errors = [ln for ln in lines if ln.startswith("error:")]
     assert len(errors) == 1 and str(damaged_store) in errors[0] and "episode 1 (ep_000001)" in errors[0], r.stderr
     assert not (tmp_path / "out").exists()  # nothing half-written left behind
+
+
+def test_every_array_carries_a_checksum_and_the_values_are_unchanged(tmp_path, record_factory):
+    """The integrity layer adds HDF5 checksums to the file, not to the data: the arrays read back equal."""
+    recs = [record_factory(seed=s) for s in range(2)]
+    path = tmp_path / "d.h5"
+    _write(path, recs)
+    with h5py.File(path, "r") as f:
+        assert f.attrs["checksums"] == "fletcher32" and len(f.attrs["attrs_sha256"]) == 64
+        datasets = []
+        f.visititems(lambda name, obj: datasets.append(obj) if isinstance(obj, h5py.Dataset) else None)
+        assert len(datasets) == 2 * (3 + 2 * 3) and all(d.fletcher32 for d in datasets)
+    with EpisodeStore(path) as store:
+        assert store.checksums
+        for i, rec in enumerate(recs):
+            got = store.episode(i)
+            for name in ("actions", "proprio", "states"):
+                a = getattr(got, name)
+                assert a.dtype == (np.float64 if name == "states" else np.float32)
+                np.testing.assert_array_equal(a, getattr(rec, name))
