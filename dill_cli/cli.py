@@ -367,7 +367,7 @@ def _probe_suite(cfg, kind: str, path: str, run: str | None) -> None:
                  "cross-view: task fit at one view, tested at the other; confound transfer: fit on the confounded "
                  f"cells, tested on the swapped ones; view acc.: fit on one task group, tested on the other (chance 50%)\n"
                  f"metrics: {cfg.reports_dir}/suite_{run}.json, cell matrices: {cfg.reports_dir}/suite_{run}.png")
-    Console().print(t)
+    Console(width=max(Console().width, 120)).print(t)  # seven numeric columns: wider than 80
 
 
 def _probe_final(cfg, policy: str, run: str | None) -> None:

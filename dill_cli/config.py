@@ -46,6 +46,12 @@ class SourceCollectConfig:
     azimuths: list[float] = field(default_factory=lambda: [0.0, 30.0, 60.0, 90.0])
     #: None: the scene's default elevation
     elevation: float | None = None
+    #: the paper's MimicGen part: tasks of the benchmark suite (``collect.suite``) other than the
+    #: protocol's, its own simulator, robot and table, seen by the same cameras (suite task ids;
+    #: the confounded and original splits' tasks are refused)
+    suite_tasks: list[int] = field(default_factory=list, metadata=ADDED_LATER)
+    #: episodes of each of those (None: episodes_per_task)
+    suite_episodes_per_task: int | None = field(default=None, metadata=ADDED_LATER)
 
 
 @dataclass
@@ -110,6 +116,12 @@ class CollectConfig:
     #: the suite probe's two-view collection (``dill probe --on suite``), stored apart, never trained on
     suite_probe: SuiteProbeSplitConfig = field(default_factory=SuiteProbeSplitConfig, metadata=ADDED_LATER)
 
+    def protocol_tasks(self) -> set[int]:
+        """The suite tasks of the protocols' splits (confounded and original; None: all ten)."""
+        every = range(names.SUITE_TASK_COUNT)
+        return set(self.confounded.tasks if self.confounded.tasks is not None else every) | \
+            set(self.original.tasks if self.original.tasks is not None else every)
+
     def validate(self) -> None:
         _require(self.resolution >= 16, "collect.resolution", "must be >= 16")
         _require(self.suite_probe.episodes_per_task >= 2, "collect.suite_probe.episodes_per_task",
@@ -125,7 +137,17 @@ class CollectConfig:
         for name in ("source", "confounded", "original"):
             _require(getattr(self, name).episodes_per_task >= 1, f"collect.{name}.episodes_per_task", "must be >= 1")
         _require(len(self.source.azimuths) >= 1, "collect.source.azimuths", "needs at least one camera")
-        _require(len(self.source.tasks) >= 1, "collect.source.tasks", "needs at least one task")
+        _require(len(self.source.tasks) + len(self.source.suite_tasks) >= 1, "collect.source.tasks",
+                 "needs at least one task")
+        st = self.source.suite_tasks
+        _require(len(set(st)) == len(st) and all(0 <= k < names.SUITE_TASK_COUNT for k in st),
+                 "collect.source.suite_tasks", f"must be distinct task ids in 0..{names.SUITE_TASK_COUNT - 1}")
+        _require(self.source.suite_episodes_per_task is None or self.source.suite_episodes_per_task >= 1,
+                 "collect.source.suite_episodes_per_task", "must be >= 1 (or null)")
+        protocol = self.protocol_tasks()
+        _require(not protocol & set(self.source.suite_tasks), "collect.source.suite_tasks",
+                 f"must not hold the protocol's tasks {sorted(protocol & set(self.source.suite_tasks))} "
+                 "(collect.confounded.tasks, collect.original.tasks): the encoder's source never sees them")
         for key in ("left_range", "right_range"):
             r = getattr(self.confounded, key)
             _require(len(r) == 2 and r[0] <= r[1], f"collect.confounded.{key}", "must be [low, high] with low <= high")

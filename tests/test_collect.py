@@ -113,3 +113,29 @@ def test_render_states_reproduces_recorded_frames(name):
         assert not np.array_equal(other["b"].rgb, rec.cameras["a"].rgb[:3])
     finally:
         src.close()
+
+
+def test_suite_probe_plan_sees_each_protocol_task_at_both_training_views():
+    cfg = load_section("collect", "params.yaml")
+    jobs = plan_jobs(cfg, "suite_probe")
+    assert {j.source for j in jobs} == {"spatial/blue_front", "spatial/yellow_behind"}  # confounded.tasks [0, 4]
+    assert len(jobs) == 2 * cfg.suite_probe.episodes_per_task
+    assert all(j.camera_names == ("left", "right") and j.azimuths == (10.0, 70.0) for j in jobs)
+    assert all(j.fixed_seeds is None for j in jobs)  # hashed seeds: not the 50 training initial states
+
+
+def test_source_suite_part_never_holds_the_protocols_tasks():
+    from dill_cli.errors import ConfigError
+
+    sets = ["collect.source.suite_tasks=[1,2,3,5,6,7,8,9]", "collect.source.suite_episodes_per_task=2"]
+    cfg = load_section("collect", "params.yaml", sets)
+    jobs = plan_jobs(cfg, "source")
+    suite = [j for j in jobs if j.source.startswith("spatial/")]
+    assert len(suite) == 16 and len(jobs) == 16 + len(cfg.source.tasks) * cfg.source.episodes_per_task
+    assert all(j.camera_names == jobs[0].camera_names for j in jobs)  # one camera set for every source episode
+    assert len({j.task_pos for j in suite}) == 8  # every task its own seeds
+    with pytest.raises(ConfigError, match="protocol's tasks"):
+        load_section("collect", "params.yaml", ["collect.source.suite_tasks=[0,1]"])
+    named = load_section("collect", "params.yaml", ["collect.source.tasks=[spatial/yellow_behind]"])
+    with pytest.raises(ConfigError, match="yellow_behind"):
+        plan_jobs(named, "source")

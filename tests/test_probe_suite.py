@@ -108,4 +108,4 @@ def test_suite_probe_of_an_encoder_and_a_policy(smoke_encoders, tmp_path):
     assert r.returncode == 0, r.stderr[-3000:]
     pol = json.loads((reports / "suite_tiny.json").read_text())
     assert set(pol["latents"]) == {"z_look", "z_curr"} and pol["samples"] == enc["samples"]
-    assert "same view, other task" in r.stdout
+    assert "other task" in r.stdout and "confound" in r.stdout

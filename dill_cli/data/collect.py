@@ -112,6 +112,7 @@ def plan_jobs(cfg: CollectConfig, split: str) -> list[Job]:
         for t, src in enumerate(cfg.source.tasks):
             for e in range(cfg.source.episodes_per_task):
                 jobs.append(Job(split, src, t, e, az, names, cfg.source.elevation, **common))
+        jobs += _plan_suite_source(cfg, az, names, common)
         return jobs
     from dill_cli.sim.suites import get_suite  # the task list and groups are the protocol's, kept in one place
 
@@ -140,6 +141,22 @@ def plan_jobs(cfg: CollectConfig, split: str) -> list[Job]:
                 fixed = tuple(suite.module.train_seed(e, a) for a in range(cfg.max_retries + 1))
             jobs.append(Job(split, suite.source_name(k), k, e, (azimuth,), ("main",), None, **common, fixed_seeds=fixed))
     return jobs
+
+
+def _plan_suite_source(cfg: CollectConfig, az: tuple[float, ...], names: tuple[str, ...], common: dict) -> list[Job]:
+    """The source's suite part (the paper's MimicGen part): ``collect.source.suite_tasks``, seen by the
+    source cameras, from hashed initial states; refuses a task of the protocol named in ``source.tasks``."""
+    from dill_cli.sim.suites import get_suite
+
+    suite, src = get_suite(cfg.suite), cfg.source
+    protocol = {suite.source_name(k) for k in cfg.protocol_tasks()}
+    named = sorted(protocol & set(src.tasks))
+    if named:
+        raise ConfigError(f"collect.source.tasks holds {', '.join(named)}, a task of the protocol "
+                          "(collect.confounded.tasks / original.tasks): the encoder's source never sees them")
+    n = src.suite_episodes_per_task if src.suite_episodes_per_task is not None else src.episodes_per_task
+    return [Job("source", suite.source_name(k), len(src.tasks) + i, e, az, names, src.elevation, **common)
+            for i, k in enumerate(src.suite_tasks) for e in range(n)]
 
 
 def _plan_colour_view(cfg: CollectConfig, suite, common: dict) -> list[Job]:

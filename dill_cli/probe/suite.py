@@ -198,12 +198,12 @@ def suite_columns() -> list[tuple[str, Callable[[str, dict], str]]]:
     c = lambda key: (lambda n, m: f"{m['cells'][key]:.2f}")  # noqa: E731
     return [
         ("latent", lambda n, m: n),
-        ("same task, other view", c("same_task_other_view")),
-        ("same view, other task", c("other_task_same_view")),
+        ("same task,\nother view", c("same_task_other_view")),
+        ("same view,\nother task", c("other_task_same_view")),
         ("gap", lambda n, m: f"{m['gap']:+.2f}"),
-        ("cross-view task acc. (L->R / R->L)", lambda n, m: " / ".join(pct(a) for a in m["cross_view_accuracy"])),
-        ("confound transfer", lambda n, m: pct(m["confound_transfer_accuracy"])),
-        ("view acc. (cross-task)", lambda n, m: " / ".join(pct(a) for a in m["cross_task_view_accuracy"])),
+        ("cross-view task\nacc. L->R / R->L", lambda n, m: " / ".join(pct(a) for a in m["cross_view_accuracy"])),
+        ("confound\ntransfer", lambda n, m: pct(m["confound_transfer_accuracy"])),
+        ("view acc.\nL->R / R->L", lambda n, m: " / ".join(pct(a) for a in m["cross_task_view_accuracy"])),
     ]
 
 

@@ -1,0 +1,129 @@
+"""The suite probe of the encoder against the size of its source (issue: "an encoder that transfers").
+
+For each size ``n`` in ``--sizes``: the source collection of the default params plus the paper's
+MimicGen part — ``n`` episodes of each of the suite's tasks other than the protocol's
+(``collect.source.suite_tasks``), every episode seen by ``--azimuths`` cameras around the whole
+circle — then ``dill augment``, ``dill pretrain-encoder`` and ``dill probe --repr task --on
+suite`` on the study's own probe collection. Every step is the real CLI stage; the collection is
+made once at the largest size and each smaller source is its prefix (the same episodes, by seed,
+that a collection of that size holds: ``episode_seed`` depends on the episode index only). Writes
+``<out>/scaling.json`` (per size: source episodes and frames, encoder steps and seconds, and the
+probe's numbers of the three latents) and ``<out>/scaling.png``.
+
+    python benchmarks/encoder_scaling.py --sizes 3 6 12 --steps 600 --work data/encoder_scaling
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+SUITE_TASKS = "[1,2,3,5,6,7,8,9]"  # the spatial suite's tasks other than the protocol's (0 and 4)
+
+
+def dill(*args: str) -> float:
+    """Run one real ``dill`` stage; its wall time in seconds (exits on failure)."""
+    t0 = time.perf_counter()
+    r = subprocess.run([sys.executable, "-m", "dill_cli.cli", *args], cwd=REPO)
+    if r.returncode:
+        sys.exit(f"failed ({r.returncode}): dill {' '.join(args)}")
+    return time.perf_counter() - t0
+
+
+def prefix_store(full: Path, out: Path, base_tasks: int, base_episodes: int, n: int) -> int:
+    """Write the source ``out`` holding, of ``full``, every non-suite episode and the first ``n`` of
+    each suite task (jobs are task-major); returns the episode count."""
+    from dill_cli.data.store import EpisodeStore, EpisodeWriter
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with EpisodeStore(full) as store:
+        meta = dict(store.meta)
+        meta["collect"] = json.loads(json.dumps(meta.get("collect", {})))
+        meta["collect"].setdefault("source", {})["suite_episodes_per_task"] = n
+        head = base_tasks * base_episodes
+        keep = list(range(head)) + [i for i in range(head, len(store)) if int(store.infos[i].extra["episode"]) < n]
+        with EpisodeWriter(out, meta) as w:
+            for i in keep:
+                w.append(store.episode(i))
+    return len(keep)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[3, 6, 12])
+    ap.add_argument("--steps", type=int, default=600)
+    ap.add_argument("--azimuths", default="[0,45,90,135,180,225,270,315]")
+    ap.add_argument("--work", type=Path, default=Path("data/encoder_scaling"))
+    ap.add_argument("--out", type=Path, default=Path("reports/encoder_scaling"))
+    ap.add_argument("--probe-data", type=Path, default=Path("data"), help="the folder of suite_probe.h5")
+    ap.add_argument("--threads", type=int, default=2, help="pretrain_encoder.threads")
+    args = ap.parse_args()
+    from dill_cli.config import load_section
+
+    base = load_section("collect", "params.yaml")
+    sizes = sorted(args.sizes)
+    src = [f"collect.source.suite_tasks={SUITE_TASKS}", f"collect.source.azimuths={args.azimuths}"]
+    full = args.work / f"n{sizes[-1]}"
+    results = []
+    if not (full / "source.h5").exists():
+        dill("collect", "--split", "source", "--set", f"collect.out_dir={full}", *sum(
+            (["--set", s] for s in src + [f"collect.source.suite_episodes_per_task={sizes[-1]}"]), []))
+    for n in sizes:
+        d = args.work / f"n{n}"
+        if n != sizes[-1] and not (d / "source.h5").exists():
+            prefix_store(full / "source.h5", d / "source.h5", len(base.source.tasks), base.source.episodes_per_task, n)
+        rep = args.out / f"n{n}"
+        enc = d / "encoder" / "encoder.pt"
+        row: dict = {"suite_episodes_per_task": n}
+        if not enc.exists():
+            row["augment_s"] = dill("augment", "--set", f"augment.data_dir={d}", "--set", "augment.views.per_episode=0")
+            row["encoder_s"] = dill("pretrain-encoder", "--set", f"pretrain_encoder.data_dir={d}",
+                                    "--set", f"pretrain_encoder.out_dir={d / 'encoder'}",
+                                    "--set", f"pretrain_encoder.reports_dir={rep / 'encoder'}",
+                                    "--set", f"pretrain_encoder.steps={args.steps}",
+                                    "--set", f"pretrain_encoder.threads={args.threads}")
+        dill("probe", "--repr", "task", "--on", "suite", "--encoder", str(enc), "--run", f"n{n}",
+             "--set", f"probe.data_dir={args.probe_data}", "--set", f"probe.reports_dir={rep}")
+        from dill_cli.data.store import EpisodeStore
+
+        with EpisodeStore(d / "source.h5") as s:
+            row["source_episodes"] = len(s)
+            row["source_frames"] = int(sum(i.num_steps * len(i.cameras) for i in s.infos))
+        row["steps"] = args.steps
+        row["probe"] = json.loads((rep / f"suite_n{n}.json").read_text())["latents"]
+        results.append(row)
+        print(json.dumps({k: v for k, v in row.items() if k != "probe"}), flush=True)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "scaling.json").write_text(json.dumps({"azimuths": args.azimuths, "suite_tasks": SUITE_TASKS,
+                                                       "sizes": results}, indent=2) + "\n")
+    plot(results, args.out / "scaling.png")
+
+
+def plot(results: list[dict], path: Path) -> None:
+    """Gap and cross-view task accuracy of each latent against the source's suite episodes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    x = [r["suite_episodes_per_task"] * 8 for r in results]
+    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.4))
+    for name in ("task_future", "task_current", "domain"):
+        a.plot(x, [r["probe"][name]["gap"] for r in results], "o-", label=name)
+        b.plot(x, [min(r["probe"][name]["cross_view_accuracy"]) for r in results], "o-", label=name)
+    a.axhline(0, color="k", lw=0.8)
+    b.axhline(0.8, color="k", lw=0.8, ls="--")
+    a.set(xlabel="suite episodes in the source", ylabel="gap (same task, other view - same view, other task)")
+    b.set(xlabel="suite episodes in the source", ylabel="cross-view task accuracy (worse way)", ylim=(0, 1.05))
+    a.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+if __name__ == "__main__":
+    main()
