@@ -112,8 +112,9 @@ def verify_checkpoint(path: str | Path) -> None:
 def load_checkpoint(path: str | Path, expect: str | None = None) -> dict[str, Any]:
     """Load a checkpoint written by :func:`save_checkpoint`, its checksums verified first.
 
-    ``expect`` (a ``*_KIND`` name) also checks its kind. A missing, damaged, foreign or
-    other-kind file is a one-line DataError that says what was expected and what was found."""
+    It must be one of dill's kinds; ``expect`` (a ``*_KIND`` name) names the one wanted. A
+    missing, damaged, foreign or other-kind file is a one-line DataError that says what was
+    expected and what was found."""
     path = Path(path)
     wanted = f" (expected {_DESCRIPTIONS[expect]})" if expect else ""
     if not path.exists():
@@ -127,6 +128,6 @@ def load_checkpoint(path: str | Path, expect: str | None = None) -> dict[str, An
         raise DataError(f"{path}: not a readable checkpoint ({type(e).__name__}){wanted}") from None
     if expect is not None and checkpoint_kind(ck) != expect:
         raise DataError(f"{path}: not {_DESCRIPTIONS[expect]}: it is {_found(ck)}")
-    if not isinstance(ck, dict):
+    if checkpoint_kind(ck) is None:  # every caller reads dill's own kinds: a foreign file stops here, in words
         raise DataError(f"{path}: not a dill checkpoint: it is {_found(ck)}")
     return ck

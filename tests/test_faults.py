@@ -519,3 +519,17 @@ def test_yaml_syntax_error_keeps_its_line_and_column(tmp_path):
     params.write_text("collect:\n  seed: 1\n\tresolution: 32\n")
     r = run_dill("collect", "--params", str(params), cwd=tmp_path, timeout=120)
     _one_line_error(r, 2, f"{params}:3:1: not valid YAML", "cannot start any token")
+
+
+def test_finetune_given_a_foreign_torch_file_as_its_encoder(tmp_path):
+    """A torch.save dict of another program as finetune.encoder (before: a 59-line traceback)."""
+    data = tmp_path / "data"
+    data.mkdir()
+    (data / "confounded.h5").touch()  # the split only has to exist: the encoder is read first
+    foreign = tmp_path / "foreign.pt"
+    torch.save(_payloads()["foreign dict"], foreign)
+    r = run_dill("finetune", "--variant", "dill", "--split", "confounded", "--params", str(SMOKE),
+                 "--set", f"finetune.data_dir={data}", "--set", f"finetune.encoder={foreign}",
+                 "--set", f"finetune.out_dir={tmp_path / 'policy'}", cwd=tmp_path, timeout=120)
+    _one_line_error(r, 1, str(foreign), "not a dill checkpoint", "a dict of epoch, state_dict")
+    assert not (tmp_path / "policy").exists()
