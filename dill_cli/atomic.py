@@ -164,8 +164,8 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> None:
 
 # --- one writer per output -------------------------------------------------------------------
 
-# held locks of this process: resolved target -> [fd, depth]
-_HELD: dict[str, list[int]] = {}
+# held locks of this process: resolved target -> [fd, depth, directories the lock had to create]
+_HELD: dict[str, list] = {}
 
 
 def lock_path_for(target: str | os.PathLike) -> Path:
@@ -200,14 +200,25 @@ def acquire(target: str | os.PathLike) -> None:
         _HELD[key][1] += 1
         return
     lp = lock_path_for(target)
+    # the directories made for the lock file are removed again at release if still empty: a run
+    # that fails (or is refused) leaves no empty output folders behind
+    missing, d = [], lp.parent
+    while not d.exists() and d != d.parent:
+        missing.append(d)
+        d = d.parent
+    created: list[Path] = []
     try:
-        lp.parent.mkdir(parents=True, exist_ok=True)
+        for d in reversed(missing):
+            d.mkdir(exist_ok=True)
+            created.append(d)
     except OSError as e:
+        _remove_empty(created)
         raise disk_error(lp.parent, e, "cannot create the output directory") from None
     while True:
         try:
             fd = os.open(lp, os.O_RDWR | os.O_CREAT, 0o644)
         except OSError as e:
+            _remove_empty(created)
             raise disk_error(lp, e, "cannot create the lock file") from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -222,7 +233,7 @@ def acquire(target: str | os.PathLike) -> None:
                 os.unlink(lp)
             warn(f"{lp}: cannot lock on this file system ({e.strerror or e}); a second writer of {target} "
                  f"will not be stopped", once_key=str(lp.parent))
-            _HELD[key] = [-1, 1]
+            _HELD[key] = [-1, 1, created]
             return
         # the file may have been unlinked by its releasing holder between our open and our flock:
         # then we locked an orphan inode, and must lock the file that is now at lp instead
@@ -247,7 +258,7 @@ def acquire(target: str | os.PathLike) -> None:
         os.pwrite(fd, json.dumps(record).encode(), 0)
     except OSError:  # a full disk: the lock itself still holds; only the holder's description is lost
         pass
-    _HELD[key] = [fd, 1]
+    _HELD[key] = [fd, 1, created]
     remove_stale_temps(target)  # under the lock: no live writer of this target can own them
 
 
@@ -261,12 +272,21 @@ def release(target: str | os.PathLike) -> None:
     if held[1] > 0:
         return
     del _HELD[key]
-    if held[0] < 0:  # taken unguarded (no flock on this file system): no lock file to remove
-        return
-    # unlink first, then unlock: a waiting opener of the old inode sees it is gone (acquire's check)
-    with contextlib.suppress(OSError):
-        os.unlink(lock_path_for(target))
-    os.close(held[0])
+    if held[0] >= 0:  # (< 0: taken unguarded, no flock on this file system: no lock file to remove)
+        # unlink first, then unlock: a waiting opener of the old inode sees it is gone (acquire's check)
+        with contextlib.suppress(OSError):
+            os.unlink(lock_path_for(target))
+        os.close(held[0])
+    _remove_empty(held[2])
+
+
+def _remove_empty(created: list[Path]) -> None:
+    """Remove the directories ``created`` (parents first in the list) that are still empty, deepest first."""
+    for d in reversed(created):
+        try:
+            d.rmdir()
+        except OSError:  # not empty: the output (or another writer's) is in it, keep it and its parents
+            return
 
 
 @contextlib.contextmanager

@@ -7,6 +7,7 @@ red line and a non-zero exit code (2 for configuration errors), never a tracebac
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import time
@@ -89,6 +90,12 @@ DeviceOpt = typer.Option("auto", "--device", help="auto (cuda if available, else
                                                   "Under torchrun each process takes the GPU of its LOCAL_RANK.")
 
 
+def _run_lock(out_dir: Path):
+    """One training run per output directory (its ``last.pt`` and checkpoints), held by rank 0 only:
+    the other torchrun ranks of the same run write nothing there."""
+    return output_lock(out_dir) if _main_rank() else contextlib.nullcontext()
+
+
 def progress_bar() -> Progress | LineProgress:
     """A live bar on a terminal, progress lines elsewhere (nothing on non-zero torchrun ranks)."""
     if not _main_rank():
@@ -143,6 +150,7 @@ def augment(params: Path = ParamsOpt, overrides: Optional[List[str]] = SetOpt) -
     from dill_cli.transforms.augment import run_augment
 
     cfg = load_section("augment", params, overrides)
+    check_writable(cfg.data_dir)  # a full or read-only disk fails now, not after the textures and views
     t0 = time.perf_counter()
     with progress_bar() as progress:
         s = run_augment(cfg, progress)
@@ -181,7 +189,7 @@ def pretrain_encoder(
     out_dir, _ = output_dirs(cfg, objective)
     check_writable(out_dir)  # a full or read-only disk fails now, not at the first checkpoint
     t0 = time.perf_counter()
-    with progress_bar() as progress:
+    with _run_lock(out_dir), progress_bar() as progress:
         task = progress.add_task("encoder", total=cfg.steps)
 
         def on_step(step: int, row: dict) -> None:
@@ -228,7 +236,7 @@ def _train_policy(section: str, variant: str, split: str | None, resume: bool, p
     check_writable(run_dir(cfg, variant, split))  # a full or read-only disk: now, not at the first checkpoint
     name = "pretrain" if split is None else split
     t0 = time.perf_counter()
-    with progress_bar() as progress:
+    with _run_lock(run_dir(cfg, variant, split)), progress_bar() as progress:
         tasks: dict[str, int] = {}
 
         def on_progress(what: str, done: int, total: int) -> None:

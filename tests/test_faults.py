@@ -498,10 +498,25 @@ def test_collect_locks_every_split_of_its_run_before_it_starts(tmp_path):
 
 STAGE_OUTPUTS = {
     "collect": ("collect", "--split", "source", "--set", "collect.out_dir={fs}/data"),
+    "augment": ("augment", "--set", "augment.data_dir={fs}/data"),
     "pretrain-encoder": ("pretrain-encoder", "--set", "pretrain_encoder.out_dir={fs}/encoder"),
     "finetune": ("finetune", "--variant", "base", "--split", "confounded", "--set", "finetune.out_dir={fs}/policy"),
     "evaluate": ("evaluate", "--protocol", "shortcut", "--policy", "expert", "--set", "evaluate.reports_dir={fs}/eval"),
 }
+
+
+def test_second_training_run_into_one_run_directory_stops_at_once(tmp_path):
+    """Two `dill finetune` of one variant and split would overwrite each other's last.pt."""
+    run = tmp_path / "policy" / "base" / "confounded"
+    first = subprocess.Popen([sys.executable, "-c", _HOLDER, str(run)], stdout=subprocess.PIPE, text=True, cwd=REPO)
+    try:
+        assert first.stdout.readline().strip() == "ready"
+        r = run_dill("finetune", "--variant", "base", "--split", "confounded", "--params", str(SMOKE),
+                     "--set", f"finetune.out_dir={tmp_path / 'policy'}", cwd=tmp_path, timeout=120)
+        _one_line_error(r, 3, str(run), f"pid {first.pid}")
+    finally:
+        first.kill()
+        first.wait()
 
 
 @pytest.mark.parametrize("stage", sorted(STAGE_OUTPUTS))
