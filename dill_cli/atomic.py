@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import fcntl
 import json
 import os
@@ -117,7 +118,7 @@ def check_writable(directory: str | os.PathLike, min_free: int = MIN_FREE_BYTES)
             probe.unlink()
     free = shutil.disk_usage(probe_dir).free
     if free < min_free:
-        raise DiskError(f"{d}: {DISK_ERRNOS[28]} ({free} bytes free, at least {min_free} needed to start)")
+        raise DiskError(f"{d}: {DISK_ERRNOS[errno.ENOSPC]} ({free} bytes free, at least {min_free} needed to start)")
     return d
 
 
