@@ -665,7 +665,6 @@ stages:
       - reports/eval
       - reports/policy_seeds
       - reports/eval_seeds
-      - docs/study_log.md
       - dill_cli/__init__.py
       - dill_cli/atomic.py
       - dill_cli/cli.py
@@ -674,6 +673,8 @@ stages:
       - dill_cli/names.py
       - dill_cli/eval/__init__.py
       - dill_cli/eval/stats.py
+      - dill_cli/probe/__init__.py
+      - dill_cli/probe/suite_table.py
       - dill_cli/report
       - dill_cli/train/__init__.py
       - dill_cli/train/variants.py

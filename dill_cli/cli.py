@@ -358,7 +358,8 @@ def probe(
 
 def _probe_suite(cfg, kind: str, path: str, run: str | None) -> None:
     """``dill probe --on suite``: run it and print the task-or-view table."""
-    from dill_cli.probe.suite import run_probe_suite, suite_columns
+    from dill_cli.probe.suite import run_probe_suite
+    from dill_cli.probe.suite_table import suite_columns
 
     run = run or Path(path).resolve().parent.name
     with progress_bar() as progress:

@@ -546,5 +546,20 @@ def test_finetune_given_a_foreign_torch_file_as_its_encoder(tmp_path):
     r = run_dill("finetune", "--variant", "dill", "--split", "confounded", "--params", str(SMOKE),
                  "--set", f"finetune.data_dir={data}", "--set", f"finetune.encoder={foreign}",
                  "--set", f"finetune.out_dir={tmp_path / 'policy'}", cwd=tmp_path, timeout=120)
-    _one_line_error(r, 1, str(foreign), "not a dill checkpoint", "a dict of epoch, state_dict")
+    _one_line_error(r, 1, str(foreign), "not a dill encoder checkpoint", "a dict of epoch, state_dict")
     assert not (tmp_path / "policy").exists()
+
+
+def test_finetune_given_a_policy_as_its_encoder(tmp_path):
+    """A policy.pt as finetune.encoder names both kinds (before: "no such pair manifest (run dill augment)")."""
+    from conftest import save_tiny_policy
+
+    data = tmp_path / "data"
+    data.mkdir()
+    (data / "confounded.h5").touch()
+    policy = save_tiny_policy(tmp_path / "policy.pt")
+    r = run_dill("finetune", "--variant", "dill", "--split", "confounded", "--params", str(SMOKE),
+                 "--set", f"finetune.data_dir={data}", "--set", f"finetune.encoder={policy}",
+                 "--set", f"finetune.out_dir={tmp_path / 'out'}", cwd=tmp_path, timeout=120)
+    _one_line_error(r, 1, str(policy), "not a dill encoder checkpoint", "policy")
+    assert not (tmp_path / "out").exists()

@@ -34,7 +34,7 @@ import dataclasses
 import json
 import time
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Sequence
 
 import numpy as np
 
@@ -187,24 +187,6 @@ def policy_suite_latents(policy, store, data: SuiteSamples, batch: int = 64, pro
         if out.get(name) is None:
             raise DataError(f"the policy has no {name} head to probe")
     return out
-
-
-# --- the table and the figure -----------------------------------------------------------------------------
-def suite_columns() -> list[tuple[str, Callable[[str, dict], str]]]:
-    """The suite probe's table, one row per latent: (column, cell of (latent name, metrics))."""
-    def pct(x: float) -> str:
-        return f"{100 * x:.0f}%"
-
-    c = lambda key: (lambda n, m: f"{m['cells'][key]:.2f}")  # noqa: E731
-    return [
-        ("latent", lambda n, m: n),
-        ("same task,\nother view", c("same_task_other_view")),
-        ("same view,\nother task", c("other_task_same_view")),
-        ("gap", lambda n, m: f"{m['gap']:+.2f}"),
-        ("cross-view task\nacc. L->R / R->L", lambda n, m: " / ".join(pct(a) for a in m["cross_view_accuracy"])),
-        ("confound\ntransfer", lambda n, m: pct(m["confound_transfer_accuracy"])),
-        ("view acc.\nL->R / R->L", lambda n, m: " / ".join(pct(a) for a in m["cross_task_view_accuracy"])),
-    ]
 
 
 # --- the figure -------------------------------------------------------------------------------------------

@@ -551,7 +551,7 @@ def target_probe_table(inputs: Inputs, policy_variants: Sequence[str], data: dic
     """"Do the frozen latents follow the task or the view?": the suite probe (``probe/suite_<run>.json``) of
     the encoders' latents and of the tuned policies' z_look and z_curr; ``data["target_probe"]`` gets one
     entry per probed source (results.json)."""
-    from dill_cli.probe.suite import suite_columns
+    from dill_cli.probe.suite_table import suite_columns
 
     columns = suite_columns()
     rows, recorded = [], {}

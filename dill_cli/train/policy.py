@@ -36,7 +36,7 @@ from typing import Callable
 import numpy as np
 import torch
 
-from dill_cli.checkpoints import load_checkpoint, save_checkpoint
+from dill_cli.checkpoints import ENCODER_KIND, load_checkpoint, save_checkpoint
 from dill_cli.config import FinetuneConfig, PolicyConfig, TrainPolicyConfig
 from dill_cli.data.action_stats import ActionStats
 from dill_cli.train.policy_data import Augment, PolicySamples, load_or_compute_targets, make_batch, \
@@ -77,7 +77,7 @@ class PolicyData:
 
 def _chunk_geometry(encoder_path: str) -> tuple[int, int]:
     """(T_v, frame stride) the encoder was trained on, so that targets are clips it knows."""
-    ck = load_checkpoint(encoder_path)
+    ck = load_checkpoint(encoder_path, expect=ENCODER_KIND)  # a policy.pt here: one line naming both kinds
     if "chunk_len" in ck:
         return int(ck["chunk_len"]), int(ck["frame_stride"])
     from dill_cli.transforms.pairs import Manifest
