@@ -306,8 +306,9 @@ def finetune(variant: str = VariantOpt,
 
 @app.command()
 def probe(
-    repr_: str = typer.Option("task", "--repr", help="Which latent: task or domain (encoder branches), or final "
-                                                     "(a policy's action-conditioning latent)."),
+    repr_: str = typer.Option("task", "--repr", help="Which latent: task or domain (encoder branches), final "
+                                                     "(a policy's action-conditioning latent) or state (with --on "
+                                                     "suite: dill_oracle's privileged target, chunked as --encoder)."),
     on: Optional[str] = typer.Option(None, "--on", help="What to probe on: pairs (held-out source clips, the default "
                                                         "of task / domain), scenes (held-out suite scenes, the default "
                                                         "of final) or suite (the suite probe collection: does the "
@@ -326,21 +327,21 @@ def probe(
     from dill_cli.config import load_section
     from dill_cli.probe.similarity import run_probe_encoder
 
-    if repr_ not in ("task", "domain", "final"):
-        raise ConfigError(f"unknown representation '{repr_}' (known: task, domain, final)")
-    on = on or ("scenes" if repr_ == "final" else "pairs")
-    allowed = ("scenes", "suite") if repr_ == "final" else ("pairs", "suite")
+    if repr_ not in ("task", "domain", "final", "state"):
+        raise ConfigError(f"unknown representation '{repr_}' (known: task, domain, final, state)")
+    on = on or ("scenes" if repr_ == "final" else "suite" if repr_ == "state" else "pairs")
+    allowed = ("scenes", "suite") if repr_ == "final" else ("suite",) if repr_ == "state" else ("pairs", "suite")
     if on not in allowed:
         raise ConfigError(f"--repr {repr_} probes on {' or '.join(allowed)}, not {on!r}")
     if repr_ != "final" and policy is not None:
         raise ConfigError("--policy applies to --repr final only")
     if encoder is not None and not (repr_ != "final" and on == "suite"):
-        raise ConfigError("--encoder applies to --on suite with --repr task or domain only")
+        raise ConfigError("--encoder applies to --on suite with --repr task, domain or state only")
     if on == "pairs" and run is not None:
         raise ConfigError("--run applies to --repr final and --on suite only")
     cfg = load_section("probe", params, overrides)
     if on == "suite":
-        _probe_suite(cfg, "policy" if repr_ == "final" else "encoder",
+        _probe_suite(cfg, {"final": "policy", "state": "state"}.get(repr_, "encoder"),
                      (policy or cfg.policy) if repr_ == "final" else (encoder or cfg.encoder), run)
         return
     if repr_ == "final":
@@ -361,7 +362,7 @@ def _probe_suite(cfg, kind: str, path: str, run: str | None) -> None:
     from dill_cli.probe.suite import run_probe_suite
     from dill_cli.probe.suite_table import suite_columns
 
-    run = run or Path(path).resolve().parent.name
+    run = run or ("oracle_state" if kind == "state" else Path(path).resolve().parent.name)
     with progress_bar() as progress:
         r = run_probe_suite(cfg, kind, path, run, progress)
     t = Table(title=f"dill probe --on suite — {run} ({kind}): {r['samples']} samples of {r['episodes']} episodes, "

@@ -40,7 +40,7 @@ _TYPE_CHECKING = {"TYPE_CHECKING", "typing.TYPE_CHECKING"}
 #: stage's argument list (True: the stage reaches the helper)
 BRANCHES = {
     "_probe_final": lambda args: _option(args, "--repr") == "final" and _option(args, "--on") != "suite",
-    "_probe_suite": lambda args: _option(args, "--on") == "suite",
+    "_probe_suite": lambda args: _option(args, "--on") == "suite" or _option(args, "--repr") == "state",
 }
 _MODULE_STRING = re.compile(rf"^{PACKAGE}(\.[A-Za-z_][A-Za-z0-9_]*)+$")
 

@@ -80,6 +80,7 @@ def test_one_task_is_refused():
     (["--repr", "task", "--on", "scenes"], "probes on pairs or suite"),
     (["--repr", "final", "--on", "pairs"], "probes on scenes or suite"),
     (["--repr", "final", "--encoder", "x.pt", "--on", "suite"], "--encoder applies"),
+    (["--repr", "state", "--on", "pairs"], "probes on suite"),
     (["--repr", "task", "--on", "suite", "--encoder", "missing.pt"], "not found"),
 ])
 def test_bad_suite_probe_options_are_one_line(args, message, tmp_path):
@@ -102,6 +103,12 @@ def test_suite_probe_of_an_encoder_and_a_policy(smoke_encoders, tmp_path):
         assert len(m["cross_view_accuracy"]) == 2 and 0 <= m["confound_transfer_accuracy"] <= 1
         assert np.isfinite(m["gap"])
     assert set(enc["views"]) == {"left", "right"} and (reports / "suite_encoder.png").stat().st_size > 0
+    r = run_dill("probe", "--repr", "state", "--on", "suite", "--encoder", str(out / "encoder" / "encoder.pt"),
+                 *common, cwd=out)
+    assert r.returncode == 0, r.stderr[-3000:]
+    state = json.loads((reports / "suite_oracle_state.json").read_text())["latents"]["oracle_state"]
+    assert state["gap"] > 0 and state["cross_view_accuracy"] == [1.0, 1.0]  # view-invariant by construction
+    assert state["confound_transfer_accuracy"] == 1.0
     policy = save_tiny_policy(tmp_path / "policy.pt")
     r = run_dill("probe", "--repr", "final", "--on", "suite", "--policy", str(policy), "--run", "tiny",
                  *common, cwd=out)

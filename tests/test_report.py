@@ -210,6 +210,7 @@ def build_tree(root: Path, study: StudyConfig) -> Path:
     for run, names in (("encoder", ("task_future", "task_current", "domain")),
                        ("encoder_entangled", ("task_future", "task_current", "domain"))):
         _write(root / "probe" / f"suite_{run}.json", _suite_probe(run, "encoder", names, follows_view=True))
+    _write(root / "probe" / "suite_oracle_state.json", _suite_probe("oracle_state", "state", ("oracle_state",), False))
     for v in study.probe_variants:
         _write(root / "probe" / f"suite_{v}.json", _suite_probe(v, "policy", ("z_look", "z_curr"), follows_view=v == "base"))
     _write(root / "costs.json", {"split": "confounded", "steps": None, "chunk": 8, "reps": 400, "latency_threads": 1,

@@ -9,7 +9,9 @@ views, from initial states no training split uses, never trained on. Each sample
 ``(episode, camera, t)``, indexed and chunked exactly as :func:`~dill_cli.train.policy_data.
 cache_targets` makes the lookahead targets (every ``probe.suite.every``-th step).
 
-Latents probed: for an encoder, ``task_future`` = E_task(o+_t) (the lookahead target),
+Latents probed: ``oracle_state``, the privileged target of ``dill_oracle`` (the future chunk's
+simulator states through a fixed random projection; a check that the probe scores a target that
+sees only the task as such); for an encoder, ``task_future`` = E_task(o+_t) (the lookahead target),
 ``task_current`` = E_task of the current chunk and ``domain`` = E_dom(o+_t); for a tuned
 policy, ``z_look`` and ``z_curr`` of the current frame and instruction. Per latent
 (:func:`suite_metrics`):
@@ -45,6 +47,7 @@ from dill_cli.probe.linear import DEFAULT_CS, probe_accuracy
 VIEWS = ("left", "right")  # the probe collection's cameras, in this order
 ENCODER_LATENTS = ("task_future", "task_current", "domain")
 POLICY_LATENTS = ("z_look", "z_curr")
+STATE_DIM = 128  # the oracle target's projection width (= the policy's d_z; cosines do not depend on it much)
 CELL_KEYS = ("same_task_same_view", "same_task_other_view", "other_task_same_view", "other_task_other_view")
 
 
@@ -220,8 +223,8 @@ def plot_cell_matrices(latents: dict[str, dict], title: str, path: Path) -> None
 
 # --- the stage --------------------------------------------------------------------------------------------
 def run_probe_suite(cfg: ProbeConfig, kind: str, path: str | Path, run: str, progress=None) -> dict:
-    """Probe the encoder (``kind="encoder"``) or policy (``"policy"``) at ``path`` on the suite probe
-    collection; writes ``<reports_dir>/suite_<run>.json`` and ``suite_<run>.png``."""
+    """Probe the encoder (``kind="encoder"``), policy (``"policy"``) or the oracle's state target
+    (``"state"``, chunked as the encoder at ``path``) on the suite probe collection; writes ``<reports_dir>/suite_<run>.json`` and ``suite_<run>.png``."""
     import torch
 
     from dill_cli.atomic import write_text_atomic
@@ -242,6 +245,12 @@ def run_probe_suite(cfg: ProbeConfig, kind: str, path: str | Path, run: str, pro
         model, _ = load_encoder(path)
         chunk_len, stride = _chunk_geometry(str(path))
         source = {"kind": "encoder", "path": str(path)}
+    elif kind == "state":  # dill_oracle's privileged target, chunked as the encoder at ``path`` chunks it
+        from dill_cli.train.policy import _chunk_geometry
+
+        model = None
+        chunk_len, stride = _chunk_geometry(str(path))
+        source = {"kind": "state", "path": str(path), "privileged": True}
     elif kind == "policy":
         from dill_cli.probe.final import load_probe_policy
 
@@ -255,6 +264,10 @@ def run_probe_suite(cfg: ProbeConfig, kind: str, path: str | Path, run: str, pro
         data = load_suite_samples(store, chunk_len, stride, cfg.suite.every, _training_seeds(Path(cfg.data_dir)))
         if kind == "encoder":
             latents = encoder_latents(model, store, data, cfg.suite.batch)
+        elif kind == "state":
+            from dill_cli.train.policy_data import state_targets
+
+            latents = {"oracle_state": state_targets(store, data.samples, STATE_DIM)[:, 0]}
         else:
             if model.resolution != store.frames(0, VIEWS[0], 0, 1)[0].shape[1]:
                 raise DataError(f"{path}: the policy was trained at {model.resolution} px, the probe collection "

@@ -543,6 +543,9 @@ def latent_table(inputs: Inputs, final_variants: Sequence[str], split: str,
 #: the suite probe's encoder sources: run name -> what it is
 SUITE_PROBE_ENCODERS: dict[str, str] = {"encoder": "the study's Task-Domain Encoder",
                                         "encoder_entangled": "the entangled encoder (entangled_la's target)"}
+#: the oracle's target (``dill probe --repr state --on suite``): run name and title
+SUITE_PROBE_STATE = ("oracle_state", "`oracle_state`: dill_oracle's lookahead target, the future simulator state "
+                                     "(privileged)")
 #: the numbers of one latent that results.json's ``target_probe`` keeps
 TARGET_PROBE_KEYS = ("gap", "cross_view_accuracy", "confound_transfer_accuracy", "cross_task_view_accuracy", "cells")
 
@@ -559,6 +562,7 @@ def target_probe_table(inputs: Inputs, policy_variants: Sequence[str], data: dic
         sources = [(run, f"`{run}`: {what}", f"run `dill probe --repr task --on suite --encoder data/{run}/encoder.pt "
                                               f"--run {run}` (DVC stage probe-suite@{run})")
                    for run, what in SUITE_PROBE_ENCODERS.items()]
+        sources.append((*SUITE_PROBE_STATE, "run `dill probe --repr state --on suite` (DVC stage probe-suite-state)"))
         sources += [(v, f"`{v}`: {label(v)}, tuned on the confounded split",
                      f"run `dill probe --repr final --on suite --policy data/policy/{v}/confounded/policy.pt --run {v}` "
                      f"(DVC stage probe-suite-policy@{v})") for v in policy_variants]
