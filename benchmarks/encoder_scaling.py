@@ -62,6 +62,9 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("reports/encoder_scaling"))
     ap.add_argument("--probe-data", type=Path, default=Path("data"), help="the folder of suite_probe.h5")
     ap.add_argument("--threads", type=int, default=2, help="pretrain_encoder.threads")
+    ap.add_argument("--extra-views", type=int, default=0,
+                    help="augment.views.per_episode: cameras re-rendered per episode anywhere on the circle (a "
+                         "robosuite scene records at most 8)")
     args = ap.parse_args()
     from dill_cli.config import load_section
 
@@ -81,7 +84,9 @@ def main() -> None:
         enc = d / "encoder" / "encoder.pt"
         row: dict = {"suite_episodes_per_task": n}
         if not enc.exists():
-            row["augment_s"] = dill("augment", "--set", f"augment.data_dir={d}", "--set", "augment.views.per_episode=0")
+            row["augment_s"] = dill("augment", "--set", f"augment.data_dir={d}",
+                                    "--set", f"augment.views.per_episode={args.extra_views}",
+                                    "--set", "augment.views.azimuth_range=[-180,180]")
             row["encoder_s"] = dill("pretrain-encoder", "--set", f"pretrain_encoder.data_dir={d}",
                                     "--set", f"pretrain_encoder.out_dir={d / 'encoder'}",
                                     "--set", f"pretrain_encoder.reports_dir={rep / 'encoder'}",
@@ -94,7 +99,7 @@ def main() -> None:
         with EpisodeStore(d / "source.h5") as s:
             row["source_episodes"] = len(s)
             row["source_frames"] = int(sum(i.num_steps * len(i.cameras) for i in s.infos))
-        row["steps"] = args.steps
+        row["steps"], row["extra_views"] = args.steps, args.extra_views
         row["probe"] = json.loads((rep / f"suite_n{n}.json").read_text())["latents"]
         results.append(row)
         print(json.dumps({k: v for k, v in row.items() if k != "probe"}), flush=True)
@@ -118,7 +123,7 @@ def plot(results: list[dict], path: Path) -> None:
         b.plot(x, [min(r["probe"][name]["cross_view_accuracy"]) for r in results], "o-", label=name)
     a.axhline(0, color="k", lw=0.8)
     b.axhline(0.8, color="k", lw=0.8, ls="--")
-    a.set(xlabel="suite episodes in the source", ylabel="gap (same task, other view - same view, other task)")
+    a.set(xlabel="suite episodes in the source", ylabel="task-centric gap (> 0: follows the task)")
     b.set(xlabel="suite episodes in the source", ylabel="cross-view task accuracy (worse way)", ylim=(0, 1.05))
     a.legend(fontsize=8)
     fig.tight_layout()

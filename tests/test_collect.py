@@ -136,6 +136,9 @@ def test_source_suite_part_never_holds_the_protocols_tasks():
     assert len({j.task_pos for j in suite}) == 8  # every task its own seeds
     with pytest.raises(ConfigError, match="protocol's tasks"):
         load_section("collect", "params.yaml", ["collect.source.suite_tasks=[0,1]"])
+    many = load_section("collect", "params.yaml", ["collect.source.azimuths=[0,20,40,60,80,100,120,140,160]"])
+    with pytest.raises(ConfigError, match="at most 8"):  # before any simulator starts (it was a traceback)
+        plan_jobs(many, "source")
     named = load_section("collect", "params.yaml", ["collect.source.tasks=[spatial/yellow_behind]"])
     with pytest.raises(ConfigError, match="yellow_behind"):
         plan_jobs(named, "source")

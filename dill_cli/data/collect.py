@@ -113,6 +113,12 @@ def plan_jobs(cfg: CollectConfig, split: str) -> list[Job]:
             for e in range(cfg.source.episodes_per_task):
                 jobs.append(Job(split, src, t, e, az, names, cfg.source.elevation, **common))
         jobs += _plan_suite_source(cfg, az, names, common)
+        from dill_cli.sim.robosuite_adapter import NUM_CAMERA_SLOTS  # MuJoCo scenes' offscreen camera slots
+
+        mujoco = sorted({j.source for j in jobs if not j.source.startswith("maniskill/")})
+        if mujoco and len(az) > NUM_CAMERA_SLOTS:
+            raise ConfigError(f"collect.source.azimuths: {len(az)} cameras, but a robosuite scene ({mujoco[0]}) "
+                              f"renders at most {NUM_CAMERA_SLOTS}; re-render more views with augment.views")
         return jobs
     from dill_cli.sim.suites import get_suite  # the task list and groups are the protocol's, kept in one place
 
