@@ -163,7 +163,7 @@ pretrain_policy:          # L_policy on the multi-view source collection
   tau: 0.1
   sigreg_directions: 64    # M random directions per step (resampled every step)
   sigreg_sigma: 1.0
-  dis_estimator: sigreg   # L_dis: sigreg (the paper's) | cross_correlation (direct, beyond the paper; study log)
+  dis_estimator: cross_correlation  # L_dis: sigreg (the paper's) | cross_correlation (direct; chosen by the suite probe of z_curr, study log)
   sa_conditions: 3        # SA: augmented versions of every sample, besides the plain one
   sa_max_parts: 2
   sa_transforms: null     # null: every transform type
@@ -197,7 +197,7 @@ finetune:                 # the same objective on a downstream split, from the v
   tau: 0.1
   sigreg_directions: 64    # M random directions per step (resampled every step)
   sigreg_sigma: 1.0
-  dis_estimator: sigreg   # L_dis: sigreg (the paper's) | cross_correlation (direct, beyond the paper; study log)
+  dis_estimator: cross_correlation  # L_dis: sigreg (the paper's) | cross_correlation (direct; chosen by the suite probe of z_curr, study log)
   replan_every: 4
   shift: 0                # random-shift augmentation of o_t, pixels (4 cost the 1 px grasp at the fixed camera: study log, rung 10)
   l_ground: 0.0           # grounding auxiliary weight (needs policy.keypoints; the colour suite used 2.0)
