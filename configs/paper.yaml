@@ -47,6 +47,8 @@ collect:
     episodes_per_task: 50
     left_range: [10, 25]
     right_range: [55, 70]
+  suite_probe:            # dill probe --on suite: every protocol task at both training views, never trained on
+    episodes_per_task: 20
 augment:
   seed: 0
   workers: 16
@@ -126,6 +128,10 @@ probe:
     lights: [nominal, dim, bright_warm, side_cool]
     noises: [clean, sensor_noise, gaussian_blur, motion_blur]
     probe_cs: [0.01, 0.1, 1, 10, 100]
+  suite:                  # --on suite: task or view? (collect's suite_probe split)
+    every: 3
+    batch: 64
+    probe_cs: [0.01, 0.1, 1, 10, 100]
 policy:
   backbone: qwen2_5_vl    # Qwen2.5-VL with LoRA on its language model; the vision tower stays frozen
   d_model: 64             # small backbone only (unused here)
@@ -171,6 +177,7 @@ pretrain_policy:
   tau: 0.1
   sigreg_directions: 256
   sigreg_sigma: 1.0
+  dis_estimator: sigreg   # the paper's L_dis (the CPU study uses cross_correlation: study log)
   sa_conditions: 3
   sa_max_parts: 2
   sa_transforms: null
@@ -204,6 +211,7 @@ finetune:
   tau: 0.1
   sigreg_directions: 256
   sigreg_sigma: 1.0
+  dis_estimator: sigreg   # the paper's L_dis (the CPU study uses cross_correlation: study log)
   replan_every: 25
   shift: 0                # random shift: off at paper scale
   l_ground: 0.0           # the grounding auxiliary is for the from-scratch small backbone
