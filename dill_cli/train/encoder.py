@@ -38,7 +38,6 @@ from dill_cli.config import EncoderConfig, PretrainEncoderConfig
 from dill_cli.errors import ConfigError, DataError
 from dill_cli.losses import info_nce, sigreg
 from dill_cli.models.encoders import TaskDomainEncoder, build_encoder
-from dill_cli.checkpoints import load_checkpoint, save_checkpoint
 from dill_cli.train.distributed import Dist, distributed
 from dill_cli.train.loop import Step, recorded_config, train
 from dill_cli.train.plots import plot_history
@@ -247,7 +246,7 @@ def _train(cfg: PretrainEncoderConfig, resume: bool, on_step: Callable[[int, dic
         "world_size": dist.world_size, "device": dist.device.type,
     }
     if dist.is_main:
-        save_checkpoint(out / ENCODER_FILE, {"kind": "task_domain_encoder", "model": model.state_dict(),
+        save_checkpoint(out / ENCODER_FILE, {"kind": ENCODER_KIND, "model": model.state_dict(),
                                              "encoder_config": dataclasses.asdict(cfg.model),
                                              "config": identity["config"], "metrics": metrics, "objective": objective,
                                              # the clip geometry the encoder was trained on: policy targets match it
