@@ -176,7 +176,7 @@ class EpisodeWriter:
         self._tmp = temp_path_for(self.path)
         self._raw: _GuardedFile | None = None
         self._f: h5py.File | None = None
-        try:
+        with self._discarding():
             self._raw = _GuardedFile(self._tmp)
             self._f = h5py.File(self._raw, "w", track_order=True, libver=_LIBVER)
             self._f.attrs["format"] = FORMAT_NAME
@@ -186,12 +186,6 @@ class EpisodeWriter:
             self._f.attrs["meta"] = json.dumps(meta or {}, sort_keys=True)
             self._episodes = self._f.create_group("episodes")
             self._check_disk()
-        except OSError as e:
-            self._discard()
-            raise disk_error(self.path, e) from None
-        except BaseException:
-            self._discard()
-            raise
         self.count = 0
         self.bytes_raw = 0
 
@@ -231,7 +225,7 @@ class EpisodeWriter:
         """Finish the file and move it into place (a write failure: DiskError, nothing replaced)."""
         if self._f is None:
             raise DataError(f"{self.path}: the writer was already closed or gave up")
-        try:
+        with self._discarding():
             self._f.attrs["num_episodes"] = self.count
             self._f.attrs["complete"] = True
             self._f.attrs[_DIGEST_ATTR] = _attrs_digest(self._f)
@@ -242,12 +236,6 @@ class EpisodeWriter:
             self._raw.close()
             self._check_disk()
             os.replace(self._tmp, self.path)
-        except OSError as e:
-            self._discard()
-            raise disk_error(self.path, e) from None
-        except BaseException:
-            self._discard()
-            raise
         self._raw = None
         self._unlock()
 
@@ -255,6 +243,18 @@ class EpisodeWriter:
         if getattr(self, "_locked", False):
             self._locked = False
             release(self.path)
+
+    @contextmanager
+    def _discarding(self) -> Iterator[None]:
+        """On any failure inside: the temporary file is discarded; a disk fault is one DiskError line."""
+        try:
+            yield
+        except OSError as e:
+            self._discard()
+            raise disk_error(self.path, e) from None
+        except BaseException:
+            self._discard()
+            raise
 
     def _discard(self) -> None:
         """Close everything, delete the temporary file and release the lock (the target is left as it was)."""
