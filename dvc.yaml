@@ -653,6 +653,202 @@ stages:
     metrics:
       - reports/eval_seeds/${item.variant}_s${item.seed}/shortcut.json:
           cache: false
+  # The paper's pipeline (study.pipeline_variants; rows <variant>_pretrained): the same tuning as the rows above,
+  # but from the variant's pretrained policy (pretrain-policy: the source collection with the variant's augmentation,
+  # L_policy), over finetune.seed (the one run) and study.seeds; files under <variant>_pretrained/.
+  finetune-pipeline:      # the paper's pipeline rows (study.pipeline_variants): tuned on the confounded split from the pretrained policy
+    foreach: ${study.pipeline_variants}
+    do:
+      cmd: dill finetune --variant ${item} --split confounded --run ${item}_pretrained --set finetune.init=pretrain
+      deps:
+        - data/confounded.h5
+        - data/policy/${item}/pretrain/policy.pt
+        - data/encoder/encoder.pt
+        - data/encoder_entangled/encoder.pt
+        - dill_cli/__init__.py
+        - dill_cli/atomic.py
+        - dill_cli/checkpoints.py
+        - dill_cli/cli.py
+        - dill_cli/config.py
+        - dill_cli/devices.py
+        - dill_cli/digest.py
+        - dill_cli/errors.py
+        - dill_cli/inference.py
+        - dill_cli/interface.py
+        - dill_cli/losses.py
+        - dill_cli/names.py
+        - dill_cli/data/__init__.py
+        - dill_cli/data/action_stats.py
+        - dill_cli/data/store.py
+        - dill_cli/models
+        - dill_cli/sim/__init__.py
+        - dill_cli/sim/base.py
+        - dill_cli/sim/recording.py
+        - dill_cli/train
+        - dill_cli/transforms/__init__.py
+        - dill_cli/transforms/_common.py
+        - dill_cli/transforms/appearance.py
+        - dill_cli/transforms/camera.py
+        - dill_cli/transforms/chunk.py
+        - dill_cli/transforms/degradation.py
+        - dill_cli/transforms/eta.py
+        - dill_cli/transforms/pairs.py
+        - dill_cli/transforms/registry.py
+        - dill_cli/transforms/textures.py
+        - dill_cli/transforms/viewpoint.py
+      params:
+        - policy
+        - finetune
+      outs:
+        - data/policy/${item}_pretrained/confounded/policy.pt
+      metrics:
+        - reports/policy/${item}_pretrained/confounded.json:
+            cache: false
+      plots:
+        - reports/policy/${item}_pretrained/confounded_loss.png:
+            cache: false
+  finetune-pipeline-seeds:
+    matrix:
+      variant: ${study.pipeline_variants}
+      seed: ${study.seeds}
+    cmd: dill finetune --variant ${item.variant} --split confounded --run ${item.variant}_pretrained
+      --set finetune.init=pretrain --set finetune.seed=${item.seed}
+      --set finetune.out_dir=data/policy_seeds/s${item.seed}
+      --set finetune.reports_dir=reports/policy_seeds/s${item.seed}
+      --set finetune.start_dir=data/policy
+    deps:
+      - data/confounded.h5
+      - data/policy/${item.variant}/pretrain/policy.pt
+      - data/encoder/encoder.pt
+      - data/encoder_entangled/encoder.pt
+      - dill_cli/__init__.py
+      - dill_cli/atomic.py
+      - dill_cli/checkpoints.py
+      - dill_cli/cli.py
+      - dill_cli/config.py
+      - dill_cli/devices.py
+      - dill_cli/digest.py
+      - dill_cli/errors.py
+      - dill_cli/inference.py
+      - dill_cli/interface.py
+      - dill_cli/losses.py
+      - dill_cli/names.py
+      - dill_cli/data/__init__.py
+      - dill_cli/data/action_stats.py
+      - dill_cli/data/store.py
+      - dill_cli/models
+      - dill_cli/sim/__init__.py
+      - dill_cli/sim/base.py
+      - dill_cli/sim/recording.py
+      - dill_cli/train
+      - dill_cli/transforms/__init__.py
+      - dill_cli/transforms/_common.py
+      - dill_cli/transforms/appearance.py
+      - dill_cli/transforms/camera.py
+      - dill_cli/transforms/chunk.py
+      - dill_cli/transforms/degradation.py
+      - dill_cli/transforms/eta.py
+      - dill_cli/transforms/pairs.py
+      - dill_cli/transforms/registry.py
+      - dill_cli/transforms/textures.py
+      - dill_cli/transforms/viewpoint.py
+    params:
+      - policy
+      - finetune
+    outs:
+      - data/policy_seeds/s${item.seed}/${item.variant}_pretrained/confounded/policy.pt
+    metrics:
+      - reports/policy_seeds/s${item.seed}/${item.variant}_pretrained/confounded.json:
+          cache: false
+    plots:
+      - reports/policy_seeds/s${item.seed}/${item.variant}_pretrained/confounded_loss.png:
+          cache: false
+  evaluate-pipeline:      # the shortcut diagnostic of the pipeline rows
+    foreach: ${study.pipeline_variants}
+    do:
+      cmd: dill evaluate --protocol shortcut --policy data/policy/${item}_pretrained/confounded/policy.pt --run ${item}_pretrained
+      deps:
+        - data/policy/${item}_pretrained/confounded/policy.pt
+        - dill_cli/__init__.py
+        - dill_cli/atomic.py
+        - dill_cli/checkpoints.py
+        - dill_cli/cli.py
+        - dill_cli/config.py
+        - dill_cli/devices.py
+        - dill_cli/errors.py
+        - dill_cli/inference.py
+        - dill_cli/interface.py
+        - dill_cli/losses.py
+        - dill_cli/names.py
+        - dill_cli/parallel.py
+        - dill_cli/data/__init__.py
+        - dill_cli/data/action_stats.py
+        - dill_cli/eval
+        - dill_cli/models
+        - dill_cli/remote
+        - dill_cli/sim
+        - dill_cli/transforms/__init__.py
+        - dill_cli/transforms/_common.py
+        - dill_cli/transforms/appearance.py
+        - dill_cli/transforms/camera.py
+        - dill_cli/transforms/chunk.py
+        - dill_cli/transforms/degradation.py
+        - dill_cli/transforms/eta.py
+        - dill_cli/transforms/registry.py
+        - dill_cli/transforms/textures.py
+        - dill_cli/transforms/viewpoint.py
+      params:
+        - evaluate.seed
+        - evaluate.suite
+        - evaluate.max_steps
+        - evaluate.shortcut
+      metrics:
+        - reports/eval/${item}_pretrained/shortcut.json:
+            cache: false
+  evaluate-pipeline-seeds:
+    matrix:
+      variant: ${study.pipeline_variants}
+      seed: ${study.seeds}
+    cmd: dill evaluate --protocol shortcut --policy data/policy_seeds/s${item.seed}/${item.variant}_pretrained/confounded/policy.pt
+      --run ${item.variant}_pretrained_s${item.seed} --set evaluate.reports_dir=reports/eval_seeds
+    deps:
+      - data/policy_seeds/s${item.seed}/${item.variant}_pretrained/confounded/policy.pt
+      - dill_cli/__init__.py
+      - dill_cli/atomic.py
+      - dill_cli/checkpoints.py
+      - dill_cli/cli.py
+      - dill_cli/config.py
+      - dill_cli/devices.py
+      - dill_cli/errors.py
+      - dill_cli/inference.py
+      - dill_cli/interface.py
+      - dill_cli/losses.py
+      - dill_cli/names.py
+      - dill_cli/parallel.py
+      - dill_cli/data/__init__.py
+      - dill_cli/data/action_stats.py
+      - dill_cli/eval
+      - dill_cli/models
+      - dill_cli/remote
+      - dill_cli/sim
+      - dill_cli/transforms/__init__.py
+      - dill_cli/transforms/_common.py
+      - dill_cli/transforms/appearance.py
+      - dill_cli/transforms/camera.py
+      - dill_cli/transforms/chunk.py
+      - dill_cli/transforms/degradation.py
+      - dill_cli/transforms/eta.py
+      - dill_cli/transforms/registry.py
+      - dill_cli/transforms/textures.py
+      - dill_cli/transforms/viewpoint.py
+    params:
+      - evaluate.seed
+      - evaluate.suite
+      - evaluate.max_steps
+      - evaluate.shortcut
+    metrics:
+      - reports/eval_seeds/${item.variant}_pretrained_s${item.seed}/shortcut.json:
+          cache: false
   report:                 # reports/results.md, results.json and figures: every table beside the paper's numbers
     cmd: dill report
     deps:                 # the other stages' metrics, by directory (whatever variants the study runs)

@@ -221,6 +221,11 @@ study:                    # what dvc repro trains and evaluates
   # The one run (finetune.seed 0) is the first seed of the comparison, so these two make three.
   seeds: [1, 2]
   seed_variants: [base, dill]                 # a subset of variants
+  # the paper's pipeline (rows <variant>_pretrained, issue 36): pretrained on the source collection with the
+  # variant's augmentation (pretrain-policy), then tuned on the confounded split (finetune.init pretrain), over
+  # finetune.seed and study.seeds (DVC stages *-pipeline*; files under <variant>_pretrained/). base_sa is the
+  # data-matched control: the same pretraining data and steps, the action loss only
+  pipeline_variants: [base_sa, dill]
 evaluate:                 # closed-loop rollouts in the benchmark suite (dill evaluate)
   seed: 0                 # initial states and perturbations derive from it, never from the policy
   suite: spatial          # = collect.suite: spatial (LIBERO-Spatial-style) | colour (LIBERO-Goal-style)

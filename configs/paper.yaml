@@ -228,6 +228,7 @@ study:
   pretrain_variants: [base, base_sa, entangled_la, dill_wo_ch, dill_wo_la, dill, dill_current]
   seeds: [1, 2]
   seed_variants: [base, dill]
+  pipeline_variants: [base_sa, dill_wo_ch, dill_wo_la, dill]
 evaluate:
   seed: 0
   suite: spatial

@@ -106,6 +106,7 @@ study:
   pretrain_variants: [base, base_sa, dill, dill_current]
   seeds: [1]
   seed_variants: [base, dill]
+  pipeline_variants: [base_sa, dill]
 evaluate:
   seed: 0
   suite: spatial

@@ -112,6 +112,7 @@ study:
   robustness_variants: [dill]
   probe_variants: [dill]
   colour_view_variants: [dill]
+  pipeline_variants: []
 report:
   reports_dir: reports
   out: reports/results.md

@@ -222,7 +222,7 @@ ResumeOpt = typer.Option(False, "--resume", help="Continue from the last checkpo
 
 
 def _train_policy(section: str, variant: str, split: str | None, resume: bool, params: Path,
-                  overrides: list[str] | None, device: str = "auto") -> None:
+                  overrides: list[str] | None, device: str = "auto", run: str | None = None) -> None:
     """The shared body of ``pretrain-policy`` and ``finetune``: progress, run, summary."""
     from dill_cli.config import load_section
     from dill_cli.train.variants import get_variant
@@ -232,11 +232,15 @@ def _train_policy(section: str, variant: str, split: str | None, resume: bool, p
     if split is not None:  # finetune.per_split applied once: the bar, the run and the summary see the same steps and paths
         cfg = cfg.for_split(split)
     model_cfg = load_section("policy", params, overrides)
+    from dill_cli.names import is_run_name
     from dill_cli.train.policy import run_dir, run_finetune, run_pretrain_policy
-    check_writable(run_dir(cfg, variant, split))  # a full or read-only disk: now, not at the first checkpoint
+    if run is not None and not is_run_name(run):
+        raise ConfigError(f"bad run name {run!r}: it names one folder under {section}.out_dir and reports_dir")
+    folder = run or variant
+    check_writable(run_dir(cfg, folder, split))  # a full or read-only disk: now, not at the first checkpoint
     name = "pretrain" if split is None else split
     t0 = time.perf_counter()
-    with _run_lock(run_dir(cfg, variant, split)), progress_bar() as progress:
+    with _run_lock(run_dir(cfg, folder, split)), progress_bar() as progress:
         tasks: dict[str, int] = {}
 
         def on_progress(what: str, done: int, total: int) -> None:
@@ -257,12 +261,13 @@ def _train_policy(section: str, variant: str, split: str | None, resume: bool, p
         if split is None:
             m = run_pretrain_policy(cfg, model_cfg, variant, resume, on_step, on_progress, device)
         else:
-            m = run_finetune(cfg, model_cfg, variant, split, resume, on_step, on_progress, device)
+            m = run_finetune(cfg, model_cfg, variant, split, resume, on_step, on_progress, device, run)
     if not _main_rank():
         return
-    out = run_dir(cfg, variant, split)
+    out = run_dir(cfg, folder, split)
     table = Table(title=f"dill {'pretrain-policy' if split is None else 'finetune'} --variant {variant}"
-                        f"{'' if split is None else ' --split ' + split} — {time.perf_counter() - t0:.0f} s, "
+                        f"{'' if split is None else ' --split ' + split}{'' if run is None else ' --run ' + run} — "
+                        f"{time.perf_counter() - t0:.0f} s, "
                         f"policy in {out}/policy.pt")
     for col in ("term", "first step", "final (last 20 steps)"):
         table.add_column(col, justify="left" if col == "term" else "right")
@@ -292,6 +297,9 @@ def finetune(variant: str = VariantOpt,
              split: str = typer.Option("confounded", "--split", help="confounded (shortcut diagnostic), original "
                                                                       "(visual robustness) or colour_view (colour-view "
                                                                       "protocol)."),
+             run: Optional[str] = typer.Option(None, "--run", help="Run folder under finetune.out_dir and "
+                                                                   "reports_dir (default: the variant's name), e.g. "
+                                                                   "dill_pretrained for the paper's pipeline row."),
              resume: bool = ResumeOpt, device: str = DeviceOpt, params: Path = ParamsOpt,
              overrides: Optional[List[str]] = SetOpt) -> None:
     """Tune a pretrained policy variant on a downstream split of the benchmark suite.
@@ -301,7 +309,7 @@ def finetune(variant: str = VariantOpt,
 
     if split not in SPLITS:
         raise ConfigError(f"unknown split '{split}' (known: {', '.join(SPLITS)})")
-    _train_policy("finetune", variant, split, resume, params, overrides, device)
+    _train_policy("finetune", variant, split, resume, params, overrides, device, run)
 
 
 @app.command()

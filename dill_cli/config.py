@@ -816,14 +816,20 @@ class StudyConfig:
     #: every variant gets, which the report counts as the seed it records (finetune.seed, 0 by default):
     #: seeds [1, 2] make three seeds of the comparison
     seeds: list[int] = field(default_factory=lambda: [1, 2])
+    #: the variants also run as the paper's pipeline (rows ``<variant>_pretrained``): tuned on the confounded
+    #: split from their pretrained policy (finetune.init pretrain, the source collection with the variant's
+    #: augmentation) rather than as finetune.init says, over finetune.seed and every seed of ``seeds``
+    pipeline_variants: list[str] = field(default_factory=list)
     #: the variants run once per seed of ``seeds`` (a subset of ``variants``)
     seed_variants: list[str] = field(default_factory=lambda: ["base", "dill"])
 
     def validate(self) -> None:
         for v in self.variants + self.robustness_variants + self.probe_variants + self.colour_view_variants:
             check_variant(v)
-        for v in self.seed_variants:
+        for v in self.seed_variants + self.pipeline_variants:
             check_variant(v)
+        _require(len(set(self.pipeline_variants)) == len(self.pipeline_variants), "study.pipeline_variants",
+                 "lists a variant twice")
         outside = [v for v in self.seed_variants if v not in self.variants]
         _require(not outside, "study.seed_variants", f"must be among study.variants (not: {', '.join(outside)})")
         _require(len(set(self.seed_variants)) == len(self.seed_variants), "study.seed_variants", "lists a variant twice")
@@ -842,7 +848,8 @@ class StudyConfig:
     def tuned_variants(self) -> list[str]:
         """Every variant some tuning stage needs, in first-listed order."""
         out: list[str] = []
-        for v in self.variants + self.robustness_variants + self.probe_variants + self.colour_view_variants:
+        for v in (self.variants + self.robustness_variants + self.probe_variants + self.colour_view_variants
+                  + self.pipeline_variants):
             if v not in out:
                 out.append(v)
         return out

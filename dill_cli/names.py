@@ -51,3 +51,20 @@ PROBE_NOISES: tuple[str, ...] = ("clean", "sensor_noise", "gaussian_blur", "moti
 
 #: L_dis's estimators (dill_cli.losses): the paper's SIGReg, and the direct cross-correlation beyond it
 DIS_ESTIMATORS: tuple[str, ...] = ("sigreg", "cross_correlation")
+
+
+def is_run_name(run: str) -> bool:
+    """Whether ``run`` (``--run`` of evaluate, finetune, probe) names one folder: not empty, no separator."""
+    import os
+
+    return bool(run) and run not in (".", "..") and "/" not in run and os.sep not in run
+
+
+#: the suffix of a pipeline row's run name (``study.pipeline_variants``: ``dill`` -> ``dill_pretrained``),
+#: the folder its tuning and evaluation write (DVC stages ``*-pipeline*``)
+PIPELINE_SUFFIX = "_pretrained"
+
+
+def pipeline_base(run: str) -> str | None:
+    """The variant a pipeline row's run name (``<variant>_pretrained``) was tuned from; None for any other name."""
+    return run[: -len(PIPELINE_SUFFIX)] if run.endswith(PIPELINE_SUFFIX) and run[: -len(PIPELINE_SUFFIX)] else None

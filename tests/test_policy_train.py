@@ -173,8 +173,17 @@ def test_cli_end_to_end_and_errors(smoke_encoders, tmp_path):
     r = run_dill("finetune", "--variant", "dill", "--split", "original", "--params", str(SMOKE), *sets, *seeded,
                  cwd=tmp_path)  # no start_dir: the start is looked for under its own out_dir, where there is none
     assert r.returncode == 1 and "pretrain-policy --variant dill" in r.stderr, r.stderr[-2000:]
+    # --run: a second tuning of one variant in its own folder (the paper's pipeline row, dill_pretrained)
+    r = run_dill("finetune", "--variant", "dill", "--split", "original", "--run", "dill_pretrained", "--params",
+                 str(SMOKE), *sets, "--set", "finetune.per_split={original: {steps: 1}}", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    m = json.loads((tmp_path / "reports" / "dill_pretrained" / "original.json").read_text())
+    assert (m["variant"], m["run"], m["steps"]) == ("dill", "dill_pretrained", 1)
+    assert m["init"] == str(tmp_path / "policy" / "dill" / "pretrain" / "policy.pt")
+    assert (tmp_path / "policy" / "dill_pretrained" / "original" / "policy.pt").exists()
     before = (tmp_path / "policy" / "dill" / "original" / "policy.pt").read_bytes()
     for args, code, words in (
+        (("finetune", "--variant", "dill", "--run", "../x"), 2, "bad run name"),
         (("pretrain-policy", "--variant", "nope"), 2, "unknown variant"),
         (("finetune", "--variant", "dill", "--split", "nope"), 2, "unknown split"),
         (("finetune", "--variant", "base"), 1, "pretrain-policy --variant base"),

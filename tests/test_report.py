@@ -46,6 +46,10 @@ TUNE = {"base": 40.0, "dill": 52.0}
 SEEDED = {"base": [((7, 2, 0), 7), ((5, 1, 0), 9), ((9, 3, 0), 5)],
           "dill": [((7, 6, 6), 1), ((6, 4, 4), 2), ((8, 8, 5), 0)]}
 
+# the pipeline rows (study.pipeline_variants -> <variant>_pretrained), per training seed 0, 1, 2, as SEEDED
+PIPELINE = {"base_sa": [((8, 2, 0), 8), ((7, 1, 0), 7), ((9, 2, 1), 6)],
+            "dill": [((8, 6, 5), 1), ((7, 5, 6), 0), ((8, 7, 4), 2)]}
+
 
 def _eval_cfg(tmp_path):
     return load_section("evaluate", SMOKE, [f"evaluate.reports_dir={tmp_path}",
@@ -173,6 +177,16 @@ def build_tree(root: Path, study: StudyConfig) -> Path:
                    _eval_file(cfg, "shortcut", f"{v}_s{seed}", shortcut_metrics(res), len(res)))
             _write(root / "policy_seeds" / f"s{seed}" / v / "confounded.json",
                    _policy_file(v, "confounded", 30.0 + seed, 5.0, seed))
+    for v in study.pipeline_variants:  # the *-pipeline* stages' files: <variant>_pretrained, the one run and each seed
+        run = f"{v}_pretrained"
+        for seed in [0] + list(study.seeds):
+            successes, shortcuts = PIPELINE.get(v, [((5, 5, 5), 0)] * 3)[seed % 3]
+            res = shortcut_results(cfg, successes, shortcuts)
+            name = run if seed == 0 else f"{run}_s{seed}"
+            _write(root / ("eval" if seed == 0 else "eval_seeds") / name / "shortcut.json",
+                   _eval_file(cfg, "shortcut", name, shortcut_metrics(res), len(res)))
+            _write(root / ("policy" if seed == 0 else f"policy_seeds/s{seed}") / run / "confounded.json",
+                   _policy_file(v, "confounded", 70.0 + seed, 5.0, seed))
     for v in study.robustness_variants:
         res = robustness_results(cfg, ROBUST.get(v, (5, 5, 5, 5, 5)))
         _write(root / "eval" / v / "robustness.json",
@@ -818,3 +832,49 @@ def test_target_probe_table_and_its_json(full):
     for entry in tp["encoder"].values():
         assert len(entry["cross_view_accuracy"]) == 2 and 0 <= entry["confound_transfer_accuracy"] <= 1
         assert set(entry["cells"]) >= {"same_task_other_view", "other_task_same_view"}
+
+
+def test_pipeline_rows_and_the_verdict(tmp_path):
+    """study.pipeline_variants adds rows <variant>_pretrained over every seed (one run + study.seeds),
+    beside the from-scratch rows, and the verdict checks the paper's two claims on each pair."""
+    study = StudyConfig(variants=["base", "dill"], robustness_variants=["dill"], probe_variants=["base", "dill"],
+                        colour_view_variants=[], seed_variants=["base", "dill"], pipeline_variants=["base_sa", "dill"])
+    reports = build_tree(tmp_path / "reports", study)
+    r = run_report(_cfg(tmp_path, reports), study)
+    md, doc = r["markdown"], r["results"]
+    assert r["warnings"] == []
+    # results.json: shortcut.<variant>_pretrained with per_seed, beside the from-scratch rows
+    row = doc["shortcut"]["dill_pretrained"]
+    assert row["seeds"] == [0, 1, 2] and row["seeds_found"] == [0, 1, 2] and "dill" in doc["shortcut"]
+    assert [row["per_seed"][str(s)]["counter_ood"]["k"] for s in (0, 1, 2)] == [5, 6, 4]
+    assert abs(doc["shortcut"]["base_sa_pretrained"]["row"]["shortcut_degree"]["rate"] - 0.7) < 1e-12
+    assert doc["study"]["pipeline_variants"] == ["base_sa", "dill"]
+    # the ablation lists each pipeline row after its variant's own row
+    abl = md.split("## Ablation", 1)[1].split("\n## ", 1)[0]
+    assert abl.index("| DILL |") < abl.index("| DILL, pretrained → tuned |")
+    # the verdict: pipeline dill 0.1 strict vs the control's 0.7 (holds, clearly); counter 50 % vs 3 %
+    v = doc["verdict"]["dill_pretrained"]
+    assert v["control"] == "base_sa_pretrained"
+    assert v["shortcut_degree"]["holds"] is True and abs(v["shortcut_degree"]["bar"] - 0.35) < 1e-12
+    assert v["counter_ood"]["holds"] is True and v["counter_ood"]["clearly"] is True
+    # from scratch: dill 0.1 against base 0.7, the same way
+    assert doc["verdict"]["dill"]["control"] == "base" and doc["verdict"]["dill"]["shortcut_degree"]["holds"] is True
+    # links: the synthetic encoder's target follows the view; dill_pretrained's z_curr was not probed
+    assert v["links"]["target_sees_task"] is False and v["links"]["z_curr_view_free"] is None
+    section = md.split("## Does DILL cut the shortcut?", 1)[1].split("\n## ", 1)[0]
+    assert md.index("## Shortcut diagnostic") < md.index("## Does DILL cut the shortcut?") < md.index("## Ablation")
+    claim = _cells(_row(section, "DILL, pretrained → tuned vs Base VLA + SA, pretrained → tuned"))
+    assert claim[4:] == ["yes", "yes"]
+    assert "dill probe --repr final --on suite --policy data/policy/dill_pretrained" in section
+    # the wall-time table lists the pipeline rows' tuning, one run and per seed
+    assert doc["wall_time"]["per_variant"]["dill_pretrained"]["finetune (confounded)"] == 75.0
+    assert doc["wall_time"]["per_seed"]["dill_pretrained"]["2"]["finetune (confounded)"] == 77.0
+
+
+def test_no_pipeline_no_verdict(full):
+    """Without pipeline rows the verdict still checks the from-scratch pair; with neither pair, no section."""
+    _, r = full
+    assert "## Does DILL cut the shortcut?" in r["markdown"] and list(r["results"]["verdict"]) == ["dill"]
+    from dill_cli.report.verdict import verdict_table
+
+    assert verdict_table({}) == ""

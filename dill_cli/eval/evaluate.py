@@ -30,6 +30,7 @@ import numpy as np
 from dill_cli.atomic import write_text_atomic
 from dill_cli.config import EvaluateConfig, to_dict
 from dill_cli.errors import ConfigError
+from dill_cli.names import is_run_name
 from dill_cli.eval.metrics import (colour_view_metrics, condition_metrics, robustness_metrics, shortcut_metrics,
                                    task_name)
 from dill_cli.eval.policies import resolve_policy
@@ -47,7 +48,7 @@ def max_steps_for(cfg: EvaluateConfig, task: int, suite: str | None = None) -> i
 
 
 def _check_run_name(run: str) -> str:
-    if not run or run in (".", "..") or "/" in run or os.sep in run:
+    if not is_run_name(run):
         raise ConfigError(f"bad run name {run!r}: it names one folder under the reports directory")
     return run
 

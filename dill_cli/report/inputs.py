@@ -14,6 +14,7 @@ Layout under ``report.reports_dir`` (the stages' defaults):
 | ``eval/<variant>_colour_view/colour_view.json`` | ``dill evaluate --protocol colour_view ... --run <variant>_colour_view`` (DVC; also the default run name); ``eval/<variant>/colour_view.json`` is accepted too |
 | ``policy_seeds/s<seed>/<variant>/confounded.json`` | ``dill finetune --split confounded`` with ``--set finetune.seed=<seed>`` (DVC stage ``finetune-confounded-seeds@<variant>-<seed>``) |
 | ``eval_seeds/<variant>_s<seed>/shortcut.json`` | ``dill evaluate --protocol shortcut ... --run <variant>_s<seed>`` with ``--set evaluate.reports_dir=reports/eval_seeds`` (DVC stage ``evaluate-shortcut-seeds@<variant>-<seed>``) |
+| ``policy/<variant>_pretrained/confounded.json``, ``eval/<variant>_pretrained/shortcut.json`` and their ``_seeds`` twins | the pipeline rows of ``study.pipeline_variants``: ``dill finetune ... --run <variant>_pretrained --set finetune.init=pretrain`` and its evaluation (DVC stages ``*-pipeline*``) |
 | ``costs.json`` | ``python benchmarks/bench_policy_cost.py --json reports/costs.json`` |
 
 A missing or unreadable file is not an error: the report shows "—" in its cells, names the
@@ -26,6 +27,8 @@ import contextlib
 import json
 from pathlib import Path
 from typing import Any, Iterator
+
+from dill_cli.names import pipeline_base
 
 #: protocol -> the split its policies are tuned on
 PROTOCOL_SPLIT = {"shortcut": "confounded", "robustness": "original", "colour_view": "colour_view"}
@@ -151,8 +154,12 @@ class Inputs:
         return sorted(p.stem[len("suite_"):] for p in d.glob("suite_*.json")) if d.is_dir() else []
 
     def policy(self, variant: str, name: str) -> dict | None:
+        base = pipeline_base(variant)
         if name == "pretrain":
             hint = f"run `dill pretrain-policy --variant {variant}` (DVC stage pretrain-policy@{variant})"
+        elif base is not None:
+            hint = (f"run `dill finetune --variant {base} --split {name} --run {variant} --set finetune.init=pretrain` "
+                    f"(DVC stage finetune-pipeline@{base})")
         else:
             hint = (f"run `dill finetune --variant {variant} --split {name}` "
                     f"(DVC stage finetune-{name.replace('_', '-')}@{variant})")
@@ -164,25 +171,32 @@ class Inputs:
             return self.first([f"eval/{variant}_{split}/{protocol}.json", f"eval/{variant}/{protocol}.json"],
                               f"run `dill evaluate --protocol {protocol} --policy data/policy/{variant}/{split}/"
                               f"policy.pt --run {variant}_{split}` (DVC stage evaluate-colour-view@{variant})")
+        base = pipeline_base(variant)
+        stage = f"evaluate-pipeline@{base}" if base is not None else f"evaluate-{protocol}@{variant}"
         return self.first([f"eval/{variant}/{protocol}.json", f"eval/{variant}_{split}/{protocol}.json"],
                           f"run `dill evaluate --protocol {protocol} --policy data/policy/{variant}/{split}/policy.pt "
-                          f"--run {variant}` (DVC stage evaluate-{protocol}@{variant})")
+                          f"--run {variant}` (DVC stage {stage})")
 
     # --- the runs over training seeds (study.seeds x study.seed_variants) -------------------------
     def seeded_policy(self, variant: str, seed: int) -> dict | None:
         """``policy_seeds/s<seed>/<variant>/confounded.json``: the confounded tuning of one training seed."""
+        base = pipeline_base(variant)
+        how = (f"--variant {base} --run {variant} --set finetune.init=pretrain" if base is not None
+               else f"--variant {variant}")
+        stage = f"finetune-pipeline-seeds@{base}-{seed}" if base is not None else f"finetune-confounded-seeds@{variant}-{seed}"
         return self.read(f"policy_seeds/s{seed}/{variant}/confounded.json",
-                         f"run `dill finetune --split confounded --variant {variant} --set finetune.seed={seed} --set "
+                         f"run `dill finetune --split confounded {how} --set finetune.seed={seed} --set "
                          f"finetune.out_dir=data/policy_seeds/s{seed} --set finetune.reports_dir=reports/policy_seeds/"
-                         f"s{seed} --set finetune.start_dir=data/policy` "
-                         f"(DVC stage finetune-confounded-seeds@{variant}-{seed})")
+                         f"s{seed} --set finetune.start_dir=data/policy` (DVC stage {stage})")
 
     def seeded_evaluation(self, variant: str, seed: int) -> dict | None:
         """``eval_seeds/<variant>_s<seed>/shortcut.json``: the shortcut protocol of one training seed."""
+        base = pipeline_base(variant)
+        stage = f"evaluate-pipeline-seeds@{base}-{seed}" if base is not None else f"evaluate-shortcut-seeds@{variant}-{seed}"
         return self.read(f"eval_seeds/{variant}_s{seed}/shortcut.json",
                          f"run `dill evaluate --protocol shortcut --policy data/policy_seeds/s{seed}/{variant}/"
                          f"confounded/policy.pt --run {variant}_s{seed} --set evaluate.reports_dir=reports/eval_seeds` "
-                         f"(DVC stage evaluate-shortcut-seeds@{variant}-{seed})")
+                         f"(DVC stage {stage})")
 
     def costs(self) -> dict | None:
         return self.read("costs.json", "run `python benchmarks/bench_policy_cost.py --json "

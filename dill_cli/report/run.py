@@ -21,11 +21,13 @@ from typing import Any
 from dill_cli.atomic import write_text_atomic
 from dill_cli.config import ReportConfig, StudyConfig
 from dill_cli.errors import DillError, DiskError
-from dill_cli.report import figures, paper, tables
+from dill_cli.report import figures, paper, tables, verdict
 from dill_cli.report.inputs import Inputs
 
 #: version of results.json's layout (docs/results-json.md): bumped when a key changes meaning or moves
 SCHEMA_VERSION = 1
+#: where :func:`render` puts the verdict, which it writes only once the target probe's links are read
+VERDICT_SLOT = "<verdict>"
 
 
 def _rel(target: Path, start: Path) -> str:
@@ -108,7 +110,8 @@ def render(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, figs: list[tup
         "this run. Our rates are `rate [95% Wilson interval]` in percent. \"—\": no number (the notes say which "
         "stage to run).",
         "",
-        f"Study: shortcut variants {_names(study.variants)}; robustness variants "
+        f"Study: shortcut variants {_names(study.variants)}; the paper's pipeline (pretrained, then tuned) for "
+        f"{_names(study.pipeline_variants)}; robustness variants "
         f"{_names(study.robustness_variants)}; colour-view variants "
         f"{_names(colour_view)}; final-latent probes of {_names(finals)} tuned on the {split} split. "
         + (f"Training seeds `{', '.join(map(str, training_seeds(entries, study)))}` for `{', '.join(seeded)}` on the shortcut protocol "
@@ -116,13 +119,18 @@ def render(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, figs: list[tup
            if seeded else "Every row is one training run."),
         "",
         tables.shortcut_figure_table(entries),
+        VERDICT_SLOT,
         tables.ablation_table(entries, data),
         tables.verb_outcome_table(inputs, study.variants, data),
         tables.robustness_tables(inputs, study.robustness_variants, data),
         tables.colour_view_table(inputs, colour_view, data),
     ]
     latent, hists = tables.latent_table(inputs, finals, split, data)
-    parts += [tables.target_probe_table(inputs, finals, data),
+    target_probe = tables.target_probe_table(inputs, finals, data)
+    # the verdict reads the target probe's links, and is what a reader looks for first: right after the figure
+    slot, text = parts.index(VERDICT_SLOT), verdict.verdict_table(entries, data)
+    parts[slot:slot + 1] = [text] if text else []
+    parts += [target_probe,
               latent,
               tables.linear_probe_table(inputs, finals, split, data),
               tables.cost_table(inputs, data),
@@ -176,6 +184,7 @@ def results_document(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, data
                   "colour_view_variants": list(getattr(study, "colour_view_variants", [])),
                   "final_probe_variants": final_probe_variants(cfg, study), "final_probe_split": cfg.final_probe_split,
                   "seeds": training_seeds(entries, study), "seed_variants": [v for v in study.variants if v in study.seed_variants],
+                  "pipeline_variants": list(study.pipeline_variants),
                   "seed_interval": tables.SEED_INTERVAL},
         **data,
         "missing_inputs": inputs.warnings,
@@ -199,7 +208,8 @@ def run_report(cfg: ReportConfig, study: StudyConfig | None = None) -> dict:
     inputs = Inputs(cfg.reports_dir)
     out_json = json_path(cfg)
     try:
-        entries = tables.shortcut_entries(inputs, study.variants, study.seeds, study.seed_variants)
+        entries = tables.shortcut_entries(inputs, study.variants, study.seeds, study.seed_variants,
+                                          study.pipeline_variants)
         figs = _figures(cfg, study, inputs, entries)
         data: dict[str, Any] = {}
         text = render(cfg, study, inputs, figs, entries, data)

@@ -18,6 +18,7 @@ from dill_cli.eval.stats import mean_t_interval
 from dill_cli.eval.stats import rate as wilson_rate
 from dill_cli.report import paper
 from dill_cli.report.inputs import Inputs, dig, number
+from dill_cli.names import PIPELINE_SUFFIX, pipeline_base
 from dill_cli.train.variants import VARIANTS
 
 DASH = "—"
@@ -29,6 +30,10 @@ SHORTCUT_CONDITIONS: tuple[tuple[str, str], ...] = (("in_dist", "In-dist"), ("ce
 
 # --- cells ----------------------------------------------------------------------------------------
 def label(variant: str) -> str:
+    """A variant's label; a pipeline row (``<variant>_pretrained``) says it was pretrained, then tuned."""
+    base = pipeline_base(variant)
+    if variant not in VARIANTS and base in VARIANTS:
+        return f"{VARIANTS[base].label}, pretrained → tuned"
     v = VARIANTS.get(variant)
     return v.label if v else variant
 
@@ -101,9 +106,11 @@ def section(title: str, intro: str, table: str, notes: Sequence[str]) -> str:
 
 
 def ordered_variants(*groups: Iterable[str]) -> list[str]:
-    """The union of ``groups``: the variants in :data:`VARIANTS` order, then any others."""
+    """The union of ``groups``: the variants in :data:`VARIANTS` order (a pipeline row after its
+    variant's own row), then any others."""
     seen = {v for g in groups for v in g}
-    return [v for v in VARIANTS if v in seen] + sorted(seen - set(VARIANTS))
+    known = [x for v in VARIANTS for x in (v, v + PIPELINE_SUFFIX) if x in seen]
+    return known + sorted(seen - set(known))
 
 
 # --- the shortcut diagnostic ----------------------------------------------------------------------
@@ -211,9 +218,12 @@ def shortcut_entry(inputs: Inputs, variant: str, seeds: Sequence[int] | None) ->
 
 
 def shortcut_entries(inputs: Inputs, study_variants: Sequence[str], seeds: Sequence[int],
-                     seed_variants: Sequence[str]) -> dict[str, ShortcutEntry]:
-    """:func:`shortcut_entry` of every study variant, over ``seeds`` for those of ``seed_variants``."""
-    return {v: shortcut_entry(inputs, v, seeds if v in seed_variants else None) for v in study_variants}
+                     seed_variants: Sequence[str], pipeline_variants: Sequence[str] = ()) -> dict[str, ShortcutEntry]:
+    """:func:`shortcut_entry` of every study variant, over ``seeds`` for those of ``seed_variants``, and of
+    every pipeline row (``<variant>_pretrained`` of ``pipeline_variants``), always over ``seeds``."""
+    out = {v: shortcut_entry(inputs, v, seeds if v in seed_variants else None) for v in study_variants}
+    out.update({v + PIPELINE_SUFFIX: shortcut_entry(inputs, v + PIPELINE_SUFFIX, seeds) for v in pipeline_variants})
+    return out
 
 
 def _merge(notes: list[str], more: Iterable[str]) -> None:

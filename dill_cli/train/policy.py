@@ -252,12 +252,12 @@ class _Forward(torch.nn.Module):
 
 def _run(cfg: TrainPolicyConfig, model_cfg: PolicyConfig, variant_name: str, split: str | None,
          resume: bool, on_step: Callable[[int, dict], None] | None, progress: Progress | None,
-         device: str = "auto") -> dict:
+         device: str = "auto", run: str | None = None) -> dict:
     variant = get_variant(variant_name)
     if split is not None and split not in SPLITS:
         raise ConfigError(f"unknown split '{split}' (known: {', '.join(SPLITS)})")
     with distributed(device) as dist:
-        return _train(cfg, model_cfg, variant, split, resume, on_step, progress, dist)
+        return _train(cfg, model_cfg, variant, split, resume, on_step, progress, dist, run)
 
 
 @dataclass
@@ -308,13 +308,15 @@ def setup(cfg: TrainPolicyConfig, model_cfg: PolicyConfig, variant: Variant, spl
 
 
 def _train(cfg: TrainPolicyConfig, model_cfg: PolicyConfig, variant: Variant, split: str | None,
-           resume: bool, on_step: Callable[[int, dict], None] | None, progress: Progress | None, dist: Dist) -> dict:
+           resume: bool, on_step: Callable[[int, dict], None] | None, progress: Progress | None, dist: Dist,
+           run_name: str | None = None) -> dict:
     from dill_cli.atomic import write_text_atomic
 
     stage = "pretrain" if split is None else "finetune"
     dist.check_divisible(cfg.batch, f"{'pretrain_policy' if split is None else 'finetune'}.batch")
     torch.set_num_threads(cfg.threads)
-    out = run_dir(cfg, variant.name, split)
+    folder = run_name or variant.name  # the run's folder: one variant may be tuned several ways (study.pipeline_variants)
+    out = run_dir(cfg, folder, split)
     run_setup = setup(cfg, model_cfg, variant, split, dist, progress)
     data, model, tok, init = run_setup.data, run_setup.model, run_setup.tokenizer, run_setup.init
     identity = {"config": recorded_config(cfg), "model_config": dataclasses.asdict(model.cfg), "variant": variant.name,
@@ -322,7 +324,7 @@ def _train(cfg: TrainPolicyConfig, model_cfg: PolicyConfig, variant: Variant, sp
     run = train(cfg, dist, model, run_setup.step, out / LAST_FILE, identity, resume, on_step)
 
     metrics = {
-        "variant": variant.name, "stage": stage, "split": split, "seed": cfg.seed, "steps": cfg.steps,
+        "variant": variant.name, "run": folder, "stage": stage, "split": split, "seed": cfg.seed, "steps": cfg.steps,
         "resumed_from": run.start,
         "samples": len(data.samples), "episodes": len(data.samples.episodes),
         "augmented_versions": 1 + (data.augment.conditions if data.augment else 0),
@@ -340,7 +342,7 @@ def _train(cfg: TrainPolicyConfig, model_cfg: PolicyConfig, variant: Variant, sp
         save_policy(out / POLICY_FILE, model, tok, data.stats, variant=variant.name, stage=stage, split=split,
                     resolution=data.resolution, replan_every=cfg.replan_every, extra={"metrics": metrics, **identity})
         name = stage if split is None else split
-        reports = Path(cfg.reports_dir) / variant.name
+        reports = Path(cfg.reports_dir) / folder
         write_text_atomic(reports / f"{name}.json", json.dumps(metrics, indent=2) + "\n")
         plot_history(run.history, reports / f"{name}_loss.png",
                      {"act": "L_act (CE)" if model.cfg.action_bins else "L_act (L1)", "look": "L_look (InfoNCE)",
@@ -362,10 +364,12 @@ def run_pretrain_policy(cfg: TrainPolicyConfig, model_cfg: PolicyConfig, variant
 
 def run_finetune(cfg: TrainPolicyConfig, model_cfg: PolicyConfig, variant: str, split: str,
                  resume: bool = False, on_step: Callable[[int, dict], None] | None = None,
-                 progress: Progress | None = None, device: str = "auto") -> dict:
+                 progress: Progress | None = None, device: str = "auto", run: str | None = None) -> dict:
     """Tune ``variant`` on downstream ``split`` (``confounded`` or ``original``); see
-    :func:`run_pretrain_policy` for ``device`` and DDP. ``finetune.per_split[split]`` applies first."""
+    :func:`run_pretrain_policy` for ``device`` and DDP. ``finetune.per_split[split]`` applies first.
+    ``run``: the folder under out_dir and reports_dir (default the variant's name), so one variant
+    can be tuned from two starts (``dill_pretrained`` beside ``dill``)."""
     if isinstance(cfg, FinetuneConfig):
         cfg = cfg.for_split(split)
-    return _run(cfg, model_cfg, variant, split, resume, on_step, progress, device)
+    return _run(cfg, model_cfg, variant, split, resume, on_step, progress, device, run)
 
