@@ -246,7 +246,8 @@ evaluate:                 # closed-loop rollouts in the benchmark suite (dill ev
     tasks: [0, 4]         # commanded task ids, cycled (null: all ten); = collect.confounded.tasks
     conditions: [in_dist, center_ood, counter_ood]   # the conditions run (a subset skips the others)
   robustness:             # paper Sec. 4.2 / App. B.3, LIBERO-Plus style; Noise reuses the SA transforms (not zero-shot)
-    episodes_per_condition: 10        # x(1 + 4 categories x 3 severities) = 130 episodes
+    episodes_per_condition: 10        # x 4 categories x 3 severities = 120 episodes, + Original's 30 below
+    original_episodes: 30  # Original alone (null: episodes_per_condition): 30 for the robustness baseline (issue 36)
     nominal_azimuth: 40   # collect.original.azimuth
     tasks: [0, 4]         # commanded task ids, cycled (null: all ten); = collect.original.tasks
     severities: [0.33, 0.67, 1.0]

@@ -250,6 +250,7 @@ evaluate:
     conditions: [in_dist, center_ood, counter_ood]
   robustness:
     episodes_per_condition: 50
+    original_episodes: null
     nominal_azimuth: 40
     tasks: null
     severities: [0.33, 0.67, 1.0]

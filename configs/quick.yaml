@@ -128,6 +128,7 @@ evaluate:
     conditions: [in_dist, center_ood, counter_ood]
   robustness:
     episodes_per_condition: 1
+    original_episodes: null
     nominal_azimuth: 40
     severities: [1.0]
     camera: {azimuth: 75, elevation: 10, distance_scale: 2.0, roll: 10}

@@ -486,7 +486,10 @@ class NoiseShiftConfig:
 class RobustnessEvalConfig:
     """The visual robustness protocol (paper Sec. 4.2, App. B.3): Original plus four categories."""
 
-    episodes_per_condition: int = 20  # per category and severity, and for Original
+    episodes_per_condition: int = 20  # per category and severity, and for Original unless original_episodes
+    #: Original's own episode count (None: episodes_per_condition); the first episodes_per_condition are the same
+    #: episodes either way, so raising it only adds Original episodes (the robustness pair's baseline)
+    original_episodes: int | None = field(default=None, metadata=ADDED_LATER)
     nominal_azimuth: float = 40.0  # the original split's view (collect.original.azimuth)
     severities: list[float] = field(default_factory=lambda: [0.33, 0.67, 1.0])  # in (0, 1], 1 = the largest
     camera: CameraShiftConfig = field(default_factory=CameraShiftConfig)
@@ -531,6 +534,8 @@ class EvaluateConfig:
         sc, rb = self.shortcut, self.robustness
         _require(sc.episodes_per_condition >= 1, "evaluate.shortcut.episodes_per_condition", "must be >= 1")
         _require(rb.episodes_per_condition >= 1, "evaluate.robustness.episodes_per_condition", "must be >= 1")
+        _require(rb.original_episodes is None or (isinstance(rb.original_episodes, int) and rb.original_episodes >= 1),
+                 "evaluate.robustness.original_episodes", "must be null or an integer >= 1")
         for key in ("left_range", "right_range"):
             r = getattr(sc, key)
             _require(len(r) == 2 and r[0] <= r[1], f"evaluate.shortcut.{key}", "must be [low, high] with low <= high")

@@ -12,6 +12,7 @@ import pytest
 
 from conftest import SMOKE, run_dill
 from dill_cli.config import load_section
+from dill_cli.errors import ConfigError
 from dill_cli.eval import perturbations as pt
 from dill_cli.eval.calibration import ViewFollower, paired_task
 from dill_cli.eval.protocols import GROUPS, plan_episodes, view_group
@@ -101,6 +102,19 @@ def test_robustness_plan_on_a_task_subset(tmp_path):
     assert len({(p.task, p.seed) for p in original}) == 10
     noise = [p for p in plans if p.condition == "noise_1"]
     assert all(len({p.perturbation.noise.parts[0].type for p in noise if p.task == k}) >= 2 for k in (0, 4))
+
+
+def test_robustness_original_episodes_adds_original_episodes_only(tmp_path):
+    """evaluate.robustness.original_episodes: Original gets its own count; its first episodes and every
+    perturbed condition are the plans of episodes_per_condition alone."""
+    base = plan_episodes("robustness", _cfg(tmp_path, "evaluate.robustness.episodes_per_condition=3"))
+    more = plan_episodes("robustness", _cfg(tmp_path, "evaluate.robustness.episodes_per_condition=3",
+                                            "evaluate.robustness.original_episodes=7"))
+    original = [p for p in more if p.condition == "original"]
+    assert len(original) == 7 and original[:3] == [p for p in base if p.condition == "original"]
+    assert [p for p in more if p.condition != "original"] == [p for p in base if p.condition != "original"]
+    with pytest.raises(ConfigError, match="original_episodes"):
+        _cfg(tmp_path, "evaluate.robustness.original_episodes=0")
 
 
 def test_robustness_plan_severities_and_categories(tmp_path):

@@ -173,7 +173,8 @@ def plan_robustness(cfg: EvaluateConfig) -> list[EpisodePlan]:
     tasks = _commanded_tasks(rb.tasks, suite)
     plans = []
     for name, cat, level, s in robustness_conditions(cfg):
-        for e in range(rb.episodes_per_condition):
+        count = rb.original_episodes if cat is None and rb.original_episodes is not None else rb.episodes_per_condition
+        for e in range(count):
             rng = condition_rng(cfg.seed, "robustness", name, e)
             camera, perturbation = nominal, pt.Perturbation()
             if cat == "camera":
