@@ -135,7 +135,7 @@ def render(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, figs: list[tup
               tables.linear_probe_table(inputs, finals, split, data),
               tables.cost_table(inputs, data),
               tables.stage_tables(inputs, study.variants, study.robustness_variants, finals, split, colour_view,
-                                  study.seeds, study.seed_variants, data)[0]]
+                                  study.seeds, study.seed_variants, data, study.pipeline_variants)[0]]
     parts += ["## Figures", ""]
     for caption, path in figs:
         parts += [f"![{caption}]({_rel(path, here)})", "", f"*{caption}.*", ""]

@@ -750,10 +750,13 @@ def _encoder_seconds(m: dict | None) -> float | None:
 def stage_tables(inputs: Inputs, study_variants: Sequence[str], robustness_variants: Sequence[str],
                  final_variants: Sequence[str], split: str, colour_view_variants: Sequence[str] = (),
                  seeds: Sequence[int] = (), seed_variants: Sequence[str] = (),
-                 data: dict | None = None) -> tuple[str, float]:
+                 data: dict | None = None, pipeline_variants: Sequence[str] = ()) -> tuple[str, float]:
     """The wall-time tables and the sum of every recorded stage time (seconds); ``data["wall_time"]``
-    gets every time shown (results.json)."""
+    gets every time shown (results.json). A pipeline row (``<variant>_pretrained``) is tuned and
+    evaluated like a shortcut variant, over every seed, from its variant's pretraining."""
     total = 0.0
+    pipeline = [v + PIPELINE_SUFFIX for v in pipeline_variants]
+    shortcut_runs = set(study_variants) | set(pipeline)
     rows = []
     shared_times: dict[str, float | None] = {}
     variant_times: dict[str, dict[str, float | None]] = {}
@@ -798,13 +801,13 @@ def stage_tables(inputs: Inputs, study_variants: Sequence[str], robustness_varia
     if colour_view_variants:
         columns += ["finetune (colour_view)", "evaluate colour_view"]
     with inputs.track() as vnotes:
-        for v in ordered_variants(study_variants, robustness_variants, final_variants, colour_view_variants):
+        for v in ordered_variants(study_variants, robustness_variants, final_variants, colour_view_variants, pipeline):
             cells: list[tuple[bool, Any]] = [  # (part of the study for v, a getter of the seconds)
                 (v in set(study_variants) | set(robustness_variants) | set(colour_view_variants),
                  lambda: _tuning_seconds(inputs.policy(v, "pretrain"))),
-                (v in study_variants, lambda: _tuning_seconds(inputs.policy(v, "confounded"))),
+                (v in shortcut_runs, lambda: _tuning_seconds(inputs.policy(v, "confounded"))),
                 (v in robustness_variants, lambda: _tuning_seconds(inputs.policy(v, "original"))),
-                (v in study_variants, lambda: number(dig(inputs.evaluation(v, "shortcut"), "seconds"))),
+                (v in shortcut_runs, lambda: number(dig(inputs.evaluation(v, "shortcut"), "seconds"))),
                 (v in robustness_variants, lambda: number(dig(inputs.evaluation(v, "robustness"), "seconds"))),
                 (v in final_variants, lambda: number(dig(inputs.final_probe(v, split), "seconds", "total")))]
             if colour_view_variants:  # the colour-view protocol's tuning and evaluation
@@ -825,7 +828,7 @@ def stage_tables(inputs: Inputs, study_variants: Sequence[str], robustness_varia
     srow = []
     seed_columns = ["finetune (confounded)", "evaluate shortcut"]  # a seed starts from the one run's pretraining
     with inputs.track() as snotes:
-        for v in (v for v in study_variants if v in seed_variants):
+        for v in [v for v in study_variants if v in seed_variants] + pipeline:
             seed_times[v] = {}
             for s in seeds:
                 times = [_tuning_seconds(inputs.seeded_policy(v, s)),
@@ -835,8 +838,8 @@ def stage_tables(inputs: Inputs, study_variants: Sequence[str], robustness_varia
                 srow.append([f"{label(v)} (seed {s})"] + [fmt_seconds(t) for t in times])
     body = shared + "\n\nPer variant (one run each):\n\n" + per_variant
     if srow:
-        body += ("\n\nPer training seed besides the one run (`study.seeds` x `study.seed_variants`, the `*-seeds` "
-                 "stages):\n\n"
+        body += ("\n\nPer training seed besides the one run (`study.seeds` x `study.seed_variants` and the pipeline "
+                 "rows, the `*-seeds` stages):\n\n"
                  + md_table(["Run"] + seed_columns, srow))
     all_notes = []
     missing = set(notes) | set(vnotes) | set(snotes)
