@@ -45,6 +45,8 @@ stages:
       - dill_cli/names.py
       - dill_cli/parallel.py
       - dill_cli/data/__init__.py
+      - dill_cli/data/augment.py
+      - dill_cli/data/pairs.py
       - dill_cli/data/store.py
       - dill_cli/sim
       - dill_cli/transforms
@@ -81,6 +83,7 @@ stages:
       - dill_cli/losses.py
       - dill_cli/names.py
       - dill_cli/data/__init__.py
+      - dill_cli/data/pairs.py
       - dill_cli/data/store.py
       - dill_cli/models
       - dill_cli/sim/__init__.py
@@ -131,6 +134,7 @@ stages:
         - dill_cli/losses.py
         - dill_cli/names.py
         - dill_cli/data/__init__.py
+        - dill_cli/data/pairs.py
         - dill_cli/data/store.py
         - dill_cli/models
         - dill_cli/probe/__init__.py
@@ -183,6 +187,7 @@ stages:
       - dill_cli/losses.py
       - dill_cli/names.py
       - dill_cli/data/__init__.py
+      - dill_cli/data/pairs.py
       - dill_cli/data/store.py
       - dill_cli/models
       - dill_cli/sim/__init__.py
@@ -239,6 +244,7 @@ stages:
         - dill_cli/names.py
         - dill_cli/data/__init__.py
         - dill_cli/data/action_stats.py
+        - dill_cli/data/pairs.py
         - dill_cli/data/store.py
         - dill_cli/models
         - dill_cli/sim/__init__.py
@@ -290,6 +296,7 @@ stages:
         - dill_cli/names.py
         - dill_cli/data/__init__.py
         - dill_cli/data/action_stats.py
+        - dill_cli/data/pairs.py
         - dill_cli/data/store.py
         - dill_cli/models
         - dill_cli/sim/__init__.py
@@ -341,6 +348,7 @@ stages:
         - dill_cli/names.py
         - dill_cli/data/__init__.py
         - dill_cli/data/action_stats.py
+        - dill_cli/data/pairs.py
         - dill_cli/data/store.py
         - dill_cli/models
         - dill_cli/sim/__init__.py
@@ -392,6 +400,7 @@ stages:
         - dill_cli/names.py
         - dill_cli/data/__init__.py
         - dill_cli/data/action_stats.py
+        - dill_cli/data/pairs.py
         - dill_cli/data/store.py
         - dill_cli/models
         - dill_cli/sim/__init__.py
@@ -581,6 +590,7 @@ stages:
       - dill_cli/names.py
       - dill_cli/data/__init__.py
       - dill_cli/data/action_stats.py
+      - dill_cli/data/pairs.py
       - dill_cli/data/store.py
       - dill_cli/models
       - dill_cli/sim/__init__.py
@@ -679,6 +689,7 @@ stages:
         - dill_cli/names.py
         - dill_cli/data/__init__.py
         - dill_cli/data/action_stats.py
+        - dill_cli/data/pairs.py
         - dill_cli/data/store.py
         - dill_cli/models
         - dill_cli/sim/__init__.py
@@ -735,6 +746,7 @@ stages:
       - dill_cli/names.py
       - dill_cli/data/__init__.py
       - dill_cli/data/action_stats.py
+      - dill_cli/data/pairs.py
       - dill_cli/data/store.py
       - dill_cli/models
       - dill_cli/sim/__init__.py
@@ -909,6 +921,7 @@ stages:
         - dill_cli/names.py
         - dill_cli/data/__init__.py
         - dill_cli/data/action_stats.py
+        - dill_cli/data/pairs.py
         - dill_cli/data/store.py
         - dill_cli/eval/__init__.py
         - dill_cli/eval/perturbations.py
@@ -956,6 +969,7 @@ stages:
         - dill_cli/config.py
         - dill_cli/data/__init__.py
         - dill_cli/data/action_stats.py
+        - dill_cli/data/pairs.py
         - dill_cli/data/store.py
         - dill_cli/devices.py
         - dill_cli/digest.py
@@ -1000,6 +1014,7 @@ stages:
       - dill_cli/config.py
       - dill_cli/data/__init__.py
       - dill_cli/data/action_stats.py
+      - dill_cli/data/pairs.py
       - dill_cli/data/store.py
       - dill_cli/devices.py
       - dill_cli/digest.py
@@ -1046,6 +1061,7 @@ stages:
         - dill_cli/config.py
         - dill_cli/data/__init__.py
         - dill_cli/data/action_stats.py
+        - dill_cli/data/pairs.py
         - dill_cli/data/store.py
         - dill_cli/devices.py
         - dill_cli/digest.py

@@ -147,7 +147,7 @@ def collect(
 def augment(params: Path = ParamsOpt, overrides: Optional[List[str]] = SetOpt) -> None:
     """Build the texture pool, re-render extra source views, mine positive pairs, write a preview."""
     from dill_cli.config import load_section
-    from dill_cli.transforms.augment import run_augment
+    from dill_cli.data.augment import run_augment
 
     cfg = load_section("augment", params, overrides)
     check_writable(cfg.data_dir)  # a full or read-only disk fails now, not after the textures and views

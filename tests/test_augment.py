@@ -4,7 +4,7 @@ import numpy as np
 from conftest import SMOKE, run_dill
 
 from dill_cli.data.store import EpisodeStore
-from dill_cli.transforms.pairs import Manifest
+from dill_cli.data.pairs import Manifest
 
 
 def _augment(out, *extra):
@@ -41,7 +41,7 @@ def test_augment_outputs(smoke_collect):
 
 def test_views_are_kept_only_for_the_same_source_and_view_params(tmp_path, record_factory):
     from dill_cli.config import load_section
-    from dill_cli.transforms.augment import _views_up_to_date, views_key
+    from dill_cli.data.augment import _views_up_to_date, views_key
     from dill_cli.data.store import EpisodeWriter
 
     cfg = load_section("augment", SMOKE, [])

@@ -5,8 +5,8 @@ import pytest
 
 from dill_cli.data.store import EpisodeStore, EpisodeWriter
 from dill_cli.transforms import TRANSFORM_TYPES
-from dill_cli.transforms.pairs import (FrameBank, Manifest, PairDataset, batch_indices, collate_pairs, mine_pairs,
-                                       split_holdout, window_span)
+from dill_cli.data.pairs import FrameBank, Manifest, PairDataset, mine_pairs
+from dill_cli.transforms.pairs import batch_indices, collate_pairs, split_holdout, window_span
 
 CAMS = ("az000", "az045")
 

@@ -10,7 +10,7 @@ import torch
 
 from dill_cli.checkpoints import save_checkpoint
 from dill_cli.data.action_stats import GRIPPER_DIM, ActionStats
-from dill_cli.transforms.pairs import FrameBank
+from dill_cli.data.pairs import FrameBank
 from dill_cli.train.policy_data import (Augment, PolicySamples, cache_targets,
                                         default_cache_path, key_cache_path, load_or_compute_targets, make_batch,
                                         sample_batch_indices, state_targets, target_fingerprint)

@@ -10,7 +10,7 @@ commands. This module imports nothing of the training-data pipeline, so the infe
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any, Mapping, Protocol, Sequence
 
 import numpy as np
 import torch
@@ -19,14 +19,27 @@ from torch import Tensor
 from dill_cli.errors import DataError
 from dill_cli.interface import ACTION_DIM
 
-if TYPE_CHECKING:
-    from dill_cli.train.policy_data import PolicySamples
-
-__all__ = ["GRIPPER_DIM", "ActionStats"]
+__all__ = ["GRIPPER_DIM", "ActionStats", "EpisodeActions"]
 
 #: index of the gripper command in the common action (interface.ACTION_DIM layout)
 GRIPPER_DIM = ACTION_DIM - 1
 _EPS = 1e-6
+
+
+class EpisodeActions(Protocol):
+    """What :meth:`ActionStats.from_samples` reads of a sample index: each episode's actions.
+    :class:`dill_cli.train.policy_data.PolicySamples` is one (named here only in words: the
+    training-data pipeline sits a layer above this module)."""
+
+    @property
+    def actions(self) -> Mapping[int, np.ndarray]:
+        """episode -> its (num_steps, 7) actions."""
+        ...
+
+    @property
+    def episodes(self) -> Sequence[int]:
+        """The episodes to take statistics over."""
+        ...
 
 
 @dataclass
@@ -65,7 +78,7 @@ class ActionStats:
         return cls(a.mean(0), a.std(0), a.min(0), a.max(0), mode)
 
     @classmethod
-    def from_samples(cls, samples: "PolicySamples", mode: str = "meanstd") -> "ActionStats":
+    def from_samples(cls, samples: EpisodeActions, mode: str = "meanstd") -> "ActionStats":
         """Statistics over every step of the episodes in ``samples`` (each step once,
         whatever the number of cameras: the actions do not depend on the camera)."""
         return cls.from_actions(np.concatenate([samples.actions[e] for e in samples.episodes]), mode)

@@ -118,7 +118,8 @@ def render_views(cfg: AugmentConfig, source_path: Path, out_path: Path, progress
 def run_augment(cfg: AugmentConfig, progress=None, reports_dir: str | Path = "reports/augment") -> dict:
     """Build every augment output; returns the summary (also written as JSON)."""
     from dill_cli.atomic import write_text_atomic
-    from dill_cli.transforms.pairs import FrameBank, Manifest, PairDataset, mine_pairs, split_holdout
+    from dill_cli.data.pairs import FrameBank, Manifest, PairDataset, mine_pairs
+    from dill_cli.transforms.pairs import split_holdout
     from dill_cli.transforms import TRANSFORM_TYPES
     from dill_cli.transforms.textures import TexturePool
 

@@ -37,7 +37,7 @@ class ProbeClips:
 
 def build_probe_clips(cfg: ProbeConfig, progress=None) -> ProbeClips:
     """Clips of the held-out source episodes under ``cfg.conditions`` unseen domain conditions."""
-    from dill_cli.transforms.pairs import FrameBank, Manifest
+    from dill_cli.data.pairs import FrameBank, Manifest
     from dill_cli.data.store import EpisodeStore
     from dill_cli.transforms import apply, sample_condition
     from dill_cli.transforms.textures import TexturePool

@@ -113,7 +113,7 @@ def tdd_loss(model: TaskDomainEncoder, task: torch.Tensor, domain: torch.Tensor,
 
 def _open_data(cfg: PretrainEncoderConfig):
     """Manifest, frame bank and texture pool of ``dill augment``'s outputs."""
-    from dill_cli.transforms.pairs import FrameBank, Manifest, PairDataset
+    from dill_cli.data.pairs import FrameBank, Manifest, PairDataset
     from dill_cli.data.store import EpisodeStore
     from dill_cli.transforms.textures import TexturePool
 

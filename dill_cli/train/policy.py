@@ -80,7 +80,7 @@ def _chunk_geometry(encoder_path: str) -> tuple[int, int]:
     ck = load_checkpoint(encoder_path, expect=ENCODER_KIND)  # a policy.pt here: one line naming both kinds
     if "chunk_len" in ck:
         return int(ck["chunk_len"]), int(ck["frame_stride"])
-    from dill_cli.transforms.pairs import Manifest
+    from dill_cli.data.pairs import Manifest
 
     meta = Manifest.load(Path(ck["config"]["data_dir"]) / "pairs.npz").meta  # checkpoints before the field
     return int(meta["chunk_len"]), int(meta["frame_stride"])
@@ -122,7 +122,7 @@ def prepare_data(cfg: TrainPolicyConfig, variant: Variant, split: str | None, d_
                  progress: Progress | None = None, device: torch.device | None = None) -> PolicyData:
     """Index the stage's dataset and load (or compute and cache) the variant's targets
     (with the frozen encoder on ``device``; default: the CPU)."""
-    from dill_cli.transforms.pairs import FrameBank
+    from dill_cli.data.pairs import FrameBank
     from dill_cli.data.store import EpisodeStore
 
     data = Path(cfg.data_dir)

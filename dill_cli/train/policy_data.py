@@ -45,7 +45,8 @@ from dill_cli.data.store import EpisodeStore
 from dill_cli.digest import file_sha256
 from dill_cli.errors import DataError
 from dill_cli.interface import ACTION_DIM
-from dill_cli.transforms.pairs import FrameBank, batch_indices
+from dill_cli.data.pairs import FrameBank
+from dill_cli.transforms.pairs import batch_indices
 
 __all__ = [
     "PolicySamples", "Augment", "PolicyBatch", "FrameSource",

@@ -5,9 +5,12 @@ their sampled parameters and seeds; :func:`apply` renders a :class:`Chunk` under
 identically on every frame. Four families: viewpoint, environment appearance, camera
 heterogeneity and visual degradation (see :data:`FAMILIES`).
 
-Their users in this package (not imported here): the ``dill augment`` stage
-(:mod:`~dill_cli.transforms.augment`), the positive pairs it mines and materialises
-(:mod:`~dill_cli.transforms.pairs`) and its preview (:mod:`~dill_cli.transforms.preview`).
+This package is a leaf library: it imports only the bottom modules of ``dill_cli`` (errors,
+atomic, ...) and itself, never the episode store, the simulators or the params. Beside the
+transforms it holds the pure pieces of pair mining (:mod:`~dill_cli.transforms.pairs`: windows,
+the held-out split, batching) and the augment preview (:mod:`~dill_cli.transforms.preview`).
+Their users (not imported here): the ``dill augment`` stage (:mod:`dill_cli.data.augment`) and
+the pair manifest it mines and materialises from the episode stores (:mod:`dill_cli.data.pairs`).
 """
 
 from dill_cli.transforms.chunk import Chunk

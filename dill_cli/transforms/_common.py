@@ -4,16 +4,13 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Callable, Mapping
+from typing import Any, Callable, Mapping, Protocol
 
 import cv2
 import numpy as np
 
+from dill_cli.transforms.chunk import Chunk
 from dill_cli.transforms.eta import TransformSpec
-
-if TYPE_CHECKING:  # pragma: no cover
-    from dill_cli.transforms.chunk import Chunk
-    from dill_cli.transforms.textures import TexturePool
 
 # (cv2's thread count is left to the application: at 64x64 it made no measurable difference.)
 
@@ -26,12 +23,21 @@ class SampleContext:
     texture_counts: Mapping[str, int] = field(default_factory=dict)
 
 
+class Textures(Protocol):
+    """What applying reads of a texture pool (:class:`dill_cli.transforms.textures.TexturePool` is
+    one; named here only in words, as textures.py imports this module for its noise)."""
+
+    def get_resized(self, region: str, texture_id: int, h: int, w: int) -> np.ndarray:
+        """Texture ``texture_id`` of ``region`` as an (h, w, 3) image."""
+        ...
+
+
 @dataclass(frozen=True)
 class ApplyContext:
     """What applying may read besides the frames: the chunk's other views and the texture pool."""
 
-    chunk: "Chunk"
-    pool: "TexturePool | None"
+    chunk: Chunk
+    pool: Textures | None
     need_seg: bool = True  # False once no later part reads the masks: geometric parts skip warping them
 
 
