@@ -8,7 +8,7 @@ stages:
         - dill_cli/__init__.py
         - dill_cli/atomic.py
         - dill_cli/cli.py
-        - dill_cli/config.py
+        - dill_cli/config
         - dill_cli/errors.py
         - dill_cli/interface.py
         - dill_cli/names.py
@@ -38,7 +38,7 @@ stages:
       - dill_cli/__init__.py
       - dill_cli/atomic.py
       - dill_cli/cli.py
-      - dill_cli/config.py
+      - dill_cli/config
       - dill_cli/digest.py
       - dill_cli/errors.py
       - dill_cli/interface.py
@@ -76,7 +76,7 @@ stages:
       - dill_cli/atomic.py
       - dill_cli/checkpoints.py
       - dill_cli/cli.py
-      - dill_cli/config.py
+      - dill_cli/config
       - dill_cli/devices.py
       - dill_cli/errors.py
       - dill_cli/interface.py
@@ -127,7 +127,7 @@ stages:
         - dill_cli/atomic.py
         - dill_cli/checkpoints.py
         - dill_cli/cli.py
-        - dill_cli/config.py
+        - dill_cli/config
         - dill_cli/devices.py
         - dill_cli/errors.py
         - dill_cli/interface.py
@@ -180,7 +180,7 @@ stages:
       - dill_cli/atomic.py
       - dill_cli/checkpoints.py
       - dill_cli/cli.py
-      - dill_cli/config.py
+      - dill_cli/config
       - dill_cli/devices.py
       - dill_cli/errors.py
       - dill_cli/interface.py
@@ -234,7 +234,7 @@ stages:
         - dill_cli/atomic.py
         - dill_cli/checkpoints.py
         - dill_cli/cli.py
-        - dill_cli/config.py
+        - dill_cli/config
         - dill_cli/devices.py
         - dill_cli/digest.py
         - dill_cli/errors.py
@@ -286,7 +286,7 @@ stages:
         - dill_cli/atomic.py
         - dill_cli/checkpoints.py
         - dill_cli/cli.py
-        - dill_cli/config.py
+        - dill_cli/config
         - dill_cli/devices.py
         - dill_cli/digest.py
         - dill_cli/errors.py
@@ -338,7 +338,7 @@ stages:
         - dill_cli/atomic.py
         - dill_cli/checkpoints.py
         - dill_cli/cli.py
-        - dill_cli/config.py
+        - dill_cli/config
         - dill_cli/devices.py
         - dill_cli/digest.py
         - dill_cli/errors.py
@@ -390,7 +390,7 @@ stages:
         - dill_cli/atomic.py
         - dill_cli/checkpoints.py
         - dill_cli/cli.py
-        - dill_cli/config.py
+        - dill_cli/config
         - dill_cli/devices.py
         - dill_cli/digest.py
         - dill_cli/errors.py
@@ -439,7 +439,7 @@ stages:
         - dill_cli/atomic.py
         - dill_cli/checkpoints.py
         - dill_cli/cli.py
-        - dill_cli/config.py
+        - dill_cli/config
         - dill_cli/devices.py
         - dill_cli/errors.py
         - dill_cli/inference.py
@@ -481,7 +481,7 @@ stages:
         - dill_cli/atomic.py
         - dill_cli/checkpoints.py
         - dill_cli/cli.py
-        - dill_cli/config.py
+        - dill_cli/config
         - dill_cli/devices.py
         - dill_cli/errors.py
         - dill_cli/inference.py
@@ -523,7 +523,7 @@ stages:
         - dill_cli/atomic.py
         - dill_cli/checkpoints.py
         - dill_cli/cli.py
-        - dill_cli/config.py
+        - dill_cli/config
         - dill_cli/devices.py
         - dill_cli/errors.py
         - dill_cli/inference.py
@@ -580,7 +580,7 @@ stages:
       - dill_cli/atomic.py
       - dill_cli/checkpoints.py
       - dill_cli/cli.py
-      - dill_cli/config.py
+      - dill_cli/config
       - dill_cli/devices.py
       - dill_cli/digest.py
       - dill_cli/errors.py
@@ -631,7 +631,7 @@ stages:
       - dill_cli/atomic.py
       - dill_cli/checkpoints.py
       - dill_cli/cli.py
-      - dill_cli/config.py
+      - dill_cli/config
       - dill_cli/devices.py
       - dill_cli/errors.py
       - dill_cli/inference.py
@@ -679,7 +679,7 @@ stages:
         - dill_cli/atomic.py
         - dill_cli/checkpoints.py
         - dill_cli/cli.py
-        - dill_cli/config.py
+        - dill_cli/config
         - dill_cli/devices.py
         - dill_cli/digest.py
         - dill_cli/errors.py
@@ -736,7 +736,7 @@ stages:
       - dill_cli/atomic.py
       - dill_cli/checkpoints.py
       - dill_cli/cli.py
-      - dill_cli/config.py
+      - dill_cli/config
       - dill_cli/devices.py
       - dill_cli/digest.py
       - dill_cli/errors.py
@@ -785,7 +785,7 @@ stages:
         - dill_cli/atomic.py
         - dill_cli/checkpoints.py
         - dill_cli/cli.py
-        - dill_cli/config.py
+        - dill_cli/config
         - dill_cli/devices.py
         - dill_cli/errors.py
         - dill_cli/inference.py
@@ -829,7 +829,7 @@ stages:
       - dill_cli/atomic.py
       - dill_cli/checkpoints.py
       - dill_cli/cli.py
-      - dill_cli/config.py
+      - dill_cli/config
       - dill_cli/devices.py
       - dill_cli/errors.py
       - dill_cli/inference.py
@@ -876,7 +876,7 @@ stages:
       - dill_cli/__init__.py
       - dill_cli/atomic.py
       - dill_cli/cli.py
-      - dill_cli/config.py
+      - dill_cli/config
       - dill_cli/errors.py
       - dill_cli/names.py
       - dill_cli/eval/__init__.py
@@ -912,7 +912,7 @@ stages:
         - dill_cli/atomic.py
         - dill_cli/checkpoints.py
         - dill_cli/cli.py
-        - dill_cli/config.py
+        - dill_cli/config
         - dill_cli/devices.py
         - dill_cli/errors.py
         - dill_cli/inference.py
@@ -966,7 +966,7 @@ stages:
         - dill_cli/atomic.py
         - dill_cli/checkpoints.py
         - dill_cli/cli.py
-        - dill_cli/config.py
+        - dill_cli/config
         - dill_cli/data/__init__.py
         - dill_cli/data/action_stats.py
         - dill_cli/data/pairs.py
@@ -1011,7 +1011,7 @@ stages:
       - dill_cli/atomic.py
       - dill_cli/checkpoints.py
       - dill_cli/cli.py
-      - dill_cli/config.py
+      - dill_cli/config
       - dill_cli/data/__init__.py
       - dill_cli/data/action_stats.py
       - dill_cli/data/pairs.py
@@ -1058,7 +1058,7 @@ stages:
         - dill_cli/atomic.py
         - dill_cli/checkpoints.py
         - dill_cli/cli.py
-        - dill_cli/config.py
+        - dill_cli/config
         - dill_cli/data/__init__.py
         - dill_cli/data/action_stats.py
         - dill_cli/data/pairs.py

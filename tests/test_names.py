@@ -42,14 +42,15 @@ def test_probe_and_robustness_names_are_the_owners():
 
 
 def test_config_and_names_import_nothing_above_them():
-    """config.py imports only the bottom modules (no function-level imports either); names.py imports nothing."""
-    for module, allowed in (("config", {"dill_cli", "dill_cli.errors"}), ("names", set())):
-        tree = ast.parse((REPO / "dill_cli" / f"{module}.py").read_text())
+    """config/ imports only the bottom modules and itself (no function-level imports either); names.py imports nothing."""
+    config = sorted((REPO / "dill_cli" / "config").glob("*.py"))
+    inside = {f"dill_cli.config.{p.stem}" for p in config}
+    for path, allowed in [(p, {"dill_cli", "dill_cli.errors"} | inside) for p in config] + [(REPO / "dill_cli" / "names.py", set())]:
+        tree = ast.parse(path.read_text())
         got = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module and n.module.startswith("dill_cli")}
         got |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names if a.name.startswith("dill_cli")}
-        assert got <= allowed, f"dill_cli/{module}.py imports {sorted(got - allowed)}"
-        if module == "config":
-            assert "from dill_cli import names" in (REPO / "dill_cli" / "config.py").read_text()
+        assert got <= allowed, f"{path.relative_to(REPO)} imports {sorted(got - allowed)}"
+    assert "from dill_cli import names" in (REPO / "dill_cli" / "config" / "loader.py").read_text()
 
 
 def test_suite_names_are_the_suites():
