@@ -91,12 +91,12 @@ policy: {backbone: small, d_model: 32, channels: 16, backbone_layers: 1, backbon
   action_range: 3.0, chunk: 8}
 pretrain_policy: {seed: 0, data_dir: data, encoder: data/encoder/encoder.pt, entangled_encoder: data/encoder_entangled/encoder.pt,
   out_dir: data/policy, reports_dir: reports/policy, steps: 20, batch: 16, lr: 0.0003, weight_decay: 0.01, warmup_steps: 2,
-  l_act: 1.0, l_look: 0.5, l_dis: 0.5, tau: 0.1, sigreg_directions: 16, sigreg_sigma: 1.0, sa_conditions: 3, sa_max_parts: 2,
+  l_act: 1.0, l_look: 0.5, l_dis: 0.5, tau: 0.1, sigreg_directions: 16, sigreg_sigma: 1.0, dis_estimator: sigreg, sa_conditions: 3, sa_max_parts: 2,
   sa_transforms: null, replan_every: 4, shift: 4, l_ground: 2.0, ground_target: instructed, checkpoint_every: 10,
   threads: 2, grad_clip: 0.0, ema: 0.0}
 finetune: {seed: 0, data_dir: data, encoder: data/encoder/encoder.pt, entangled_encoder: data/encoder_entangled/encoder.pt,
   out_dir: data/policy, reports_dir: reports/policy, init: pretrain, steps: 20, batch: 16, lr: 0.0003, weight_decay: 0.01,
-  warmup_steps: 2, l_act: 1.0, l_look: 0.5, l_dis: 0.5, tau: 0.1, sigreg_directions: 16, sigreg_sigma: 1.0, replan_every: 4,
+  warmup_steps: 2, l_act: 1.0, l_look: 0.5, l_dis: 0.5, tau: 0.1, sigreg_directions: 16, sigreg_sigma: 1.0, dis_estimator: sigreg, replan_every: 4,
   shift: 4, l_ground: 2.0, ground_target: instructed, checkpoint_every: 10, threads: 2, grad_clip: 0.0, ema: 0.0}
 study:
   variants: [base, dill]

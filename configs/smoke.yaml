@@ -98,6 +98,7 @@ pretrain_policy:
     tau: 0.1
     sigreg_directions: 16
     sigreg_sigma: 1.0
+    dis_estimator: sigreg  # the loss weights' default before it became params.yaml's cross_correlation
     replan_every: 2
     shift: 2
     l_ground: 1.0

@@ -179,3 +179,19 @@ def test_model_sections_are_built_as_the_models_configs():
     assert type(encoder) is EncoderConfig and encoder.local_files_only  # the section's default, as before
     with pytest.raises(dataclasses.FrozenInstanceError):
         policy.d_z = 8  # type: ignore[misc]
+
+
+def test_loss_weights_are_defined_once():
+    """L_policy's weights are one dataclass: the policy training sections' own fields, the class that
+    dill_cli.models.policy re-exports and policy_loss takes; its defaults are params.yaml's values."""
+    from dill_cli.config import FinetuneConfig, LossWeights, PretrainPolicyConfig
+    from dill_cli.models import policy
+
+    assert policy.LossWeights is LossWeights
+    names = [f.name for f in dataclasses.fields(LossWeights)]
+    for cls, section in ((PretrainPolicyConfig, "pretrain_policy"), (FinetuneConfig, "finetune")):
+        assert issubclass(cls, LossWeights)
+        assert {f.name: f.default for f in dataclasses.fields(cls) if f.name in names} == \
+               {f.name: f.default for f in dataclasses.fields(LossWeights)}
+        weights = LossWeights.of(load_section(section, REPO / "params.yaml"))
+        assert type(weights) is LossWeights and weights == LossWeights()  # the trainers' weights, as the defaults

@@ -8,7 +8,8 @@ is checked against the section's dataclass (unknown keys and values of the wrong
 The package: :mod:`~dill_cli.config.loader` reads, overrides and builds (it knows no section);
 one module per stage holds that stage's section dataclasses and their checks (``collect``,
 ``augment``, ``encoder`` (pretrain_encoder), ``probe``, ``evaluate``, ``policy``, ``train_policy``
-(pretrain_policy and finetune), ``study``, ``report``). Every name is re-exported here:
+(pretrain_policy, finetune and :class:`LossWeights`, the weights of L_policy that
+``dill_cli.models.policy`` takes), ``study``, ``report``). Every name is re-exported here:
 ``from dill_cli.config import X``. Like the module it replaced, the package
 imports only the bottom modules ``dill_cli.names`` and ``dill_cli.errors``.
 
@@ -22,9 +23,9 @@ from __future__ import annotations
 
 # the loader first; then the sections, imported in the params.yaml order that SECTIONS keeps (each module
 # registers its section when imported)
-from dill_cli.config.loader import (ADDED_LATER, AGREEING_KEYS, SECTIONS, apply_overrides, check_agreement,
-                                    check_transform_types, check_variant, load_section, params_section, read_params,
-                                    recorded_dict, to_dict)
+from dill_cli.config.loader import (ADDED_LATER, AGREEING_KEYS, SECTIONS, added_later, apply_overrides,
+                                    check_agreement, check_transform_types, check_variant, load_section,
+                                    params_section, read_params, recorded_dict, to_dict)
 from dill_cli.config.collect import (CollectConfig, ColourViewSplitConfig, ConfoundedSplitConfig, OriginalSplitConfig,
                                      SourceCollectConfig, SuiteProbeSplitConfig)
 from dill_cli.config.augment import AugmentConfig, PairsConfig, TextureConfig, ViewsConfig
@@ -34,14 +35,14 @@ from dill_cli.config.evaluate import (BackgroundShiftConfig, CameraShiftConfig, 
                                       EvaluateConfig, ExternalPolicyConfig, LightShiftConfig, NoiseShiftConfig,
                                       RobustnessEvalConfig, ShortcutEvalConfig)
 from dill_cli.config.policy import PolicyConfig
-from dill_cli.config.train_policy import FinetuneConfig, PretrainPolicyConfig, TrainPolicyConfig
+from dill_cli.config.train_policy import FinetuneConfig, LossWeights, PretrainPolicyConfig, TrainPolicyConfig
 from dill_cli.config.study import StudyConfig
 from dill_cli.config.report import ReportConfig
 
 __all__ = [
     # the loader
-    "ADDED_LATER", "AGREEING_KEYS", "SECTIONS", "apply_overrides", "check_agreement", "check_transform_types",
-    "check_variant", "load_section", "params_section", "read_params", "recorded_dict", "to_dict",
+    "ADDED_LATER", "AGREEING_KEYS", "SECTIONS", "added_later", "apply_overrides", "check_agreement",
+    "check_transform_types", "check_variant", "load_section", "params_section", "read_params", "recorded_dict", "to_dict",
     # the sections
     "CollectConfig", "ColourViewSplitConfig", "ConfoundedSplitConfig", "OriginalSplitConfig", "SourceCollectConfig",
     "SuiteProbeSplitConfig",
@@ -51,7 +52,7 @@ __all__ = [
     "BackgroundShiftConfig", "CameraShiftConfig", "ColourViewEvalConfig", "EvalStepsConfig", "EvaluateConfig",
     "ExternalPolicyConfig", "LightShiftConfig", "NoiseShiftConfig", "RobustnessEvalConfig", "ShortcutEvalConfig",
     "PolicyConfig",
-    "FinetuneConfig", "PretrainPolicyConfig", "TrainPolicyConfig",
+    "FinetuneConfig", "LossWeights", "PretrainPolicyConfig", "TrainPolicyConfig",
     "StudyConfig",
     "ReportConfig",
 ]

@@ -33,6 +33,13 @@ T = TypeVar("T")
 ADDED_LATER: dict[str, Any] = {"added_later": True}
 
 
+def added_later(recorded_absent: Any) -> dict[str, Any]:
+    """:data:`ADDED_LATER` for a key whose default is no longer the value that the runs recorded before
+    it existed had: :func:`recorded_dict` leaves it out while it holds ``recorded_absent`` (what those
+    runs did), whatever its default, so that their checkpoints still resume."""
+    return {**ADDED_LATER, "recorded_absent": recorded_absent}
+
+
 #: the sections of a params file, name -> dataclass, in the order the sections' modules register them
 #: (:func:`params_section`; ``dill_cli/config/__init__.py`` imports them in the params.yaml order)
 SECTIONS: dict[str, type] = {}
@@ -275,7 +282,8 @@ def to_dict(cfg: Any) -> dict:
 
 
 def recorded_dict(cfg: Any) -> dict:
-    """:func:`to_dict` less the fields marked :data:`ADDED_LATER` that hold their default, at any depth."""
+    """:func:`to_dict` less the fields marked :data:`ADDED_LATER` that hold their default (or the value
+    :func:`added_later` names), at any depth."""
     out = to_dict(cfg)
     _drop_added_later(cfg, out)
     return out
@@ -285,8 +293,11 @@ def _drop_added_later(cfg: Any, data: dict) -> None:
     for f in dataclasses.fields(cfg):
         value = getattr(cfg, f.name)
         if f.metadata.get("added_later"):
-            default = f.default_factory() if f.default is dataclasses.MISSING else f.default  # type: ignore[misc]
-            if value == default:
+            if "recorded_absent" in f.metadata:
+                absent = f.metadata["recorded_absent"]
+            else:
+                absent = f.default_factory() if f.default is dataclasses.MISSING else f.default  # type: ignore[misc]
+            if value == absent:
                 del data[f.name]
                 continue
         if dataclasses.is_dataclass(value):

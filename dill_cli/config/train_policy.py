@@ -1,11 +1,48 @@
-"""The policy training sections, ``pretrain_policy`` and ``finetune``."""
+"""The policy training sections, ``pretrain_policy`` and ``finetune``, and :class:`LossWeights`: the
+weights and hyper-parameters of L_policy, defined here once, that both sections hold and that
+``dill_cli.models.policy.policy_loss`` takes."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 from dill_cli import names
-from dill_cli.config.loader import ADDED_LATER, _build, _check_loop, _require, check_transform_types, params_section, to_dict
+from dill_cli.config.loader import (ADDED_LATER, _build, _check_loop, _require, added_later, check_transform_types,
+                                    params_section, to_dict)
+
+
+@dataclass
+class LossWeights:
+    """The weights and hyper-parameters of L_policy's terms (paper Eq. 8-10; a term with weight 0 is
+    not computed): ``dill_cli.models.policy.policy_loss`` takes them, and the policy training sections
+    (:class:`TrainPolicyConfig`) hold them as their keys of the same names. The defaults are
+    params.yaml's values.
+
+    Attributes:
+        l_act, l_look, l_dis: weights of the L1 action, lookahead InfoNCE and L_dis terms.
+        tau: InfoNCE temperature tau_look.
+        sigreg_directions, sigreg_sigma: SIGReg's M random directions (resampled every step) and sigma.
+        l_ground: weight of the small backbone's grounding auxiliary: keypoints -> objects' image
+            positions (0: off).
+        dis_estimator: L_dis's estimator of the dependence of z_curr on sg(E_dom(o+)): "sigreg" (the
+            paper's SIGReg on [z_curr; z_dom]) or "cross_correlation" (beyond the paper: their batch
+            cross-correlation, direct; ``dill_cli.losses``).
+    """
+
+    l_act: float = 1.0
+    l_look: float = 0.5
+    l_dis: float = 0.5
+    tau: float = 0.1
+    sigreg_directions: int = 64
+    sigreg_sigma: float = 1.0
+    l_ground: float = 0.0
+    #: a key the sections gained later: the runs recorded before it used sigreg (their checkpoints still resume)
+    dis_estimator: str = field(default="cross_correlation", metadata=added_later(recorded_absent="sigreg"))
+
+    @classmethod
+    def of(cls, cfg: LossWeights) -> LossWeights:
+        """The weights alone of a training config section (``pretrain_policy`` / ``finetune``)."""
+        return LossWeights(**{f.name: getattr(cfg, f.name) for f in fields(LossWeights)})
 
 
 @dataclass
@@ -24,16 +61,15 @@ class _PolicyTrainingHead:
     lr: float = 3e-4
     weight_decay: float = 0.01
     warmup_steps: int = 40
-    l_act: float = 1.0
-    l_look: float = 0.5
-    l_dis: float = 0.5
-    tau: float = 0.1
-    sigreg_directions: int = 128
-    sigreg_sigma: float = 1.0
 
 
 @dataclass
-class _SourceAugmentation(_PolicyTrainingHead):
+class _PolicyTrainingLosses(LossWeights, _PolicyTrainingHead):
+    """The head, then the loss weights (:class:`LossWeights`' fields, in its order)."""
+
+
+@dataclass
+class _SourceAugmentation(_PolicyTrainingLosses):
     """Source augmentation (SA) of the ``base_sa`` and DILL variants: pretraining only, since
     only the multi-view source collection is augmented (a finetune split never is)."""
 
@@ -48,23 +84,19 @@ class _PolicyTrainingTail:
 
     replan_every: int = 4  # actions of each predicted chunk executed before re-planning (inference)
     shift: int = 0  # random-shift augmentation of o_t, in pixels (0: off)
-    l_ground: float = 0.0  # grounding auxiliary weight: keypoints -> objects' image positions (0: off)
     ground_target: str = "instructed"  # "instructed": keypoint 0 -> the instructed object; "objects": keypoint j -> object j
     checkpoint_every: int = 50
     threads: int = 2
     grad_clip: float = 0.0  # max global gradient norm (0: no clipping)
     ema: float = 0.0  # decay of the weights' moving average that policy.pt holds (0: none, the last weights)
-    #: L_dis's estimator of the dependence of z_curr on sg(E_dom(o+)): "sigreg" (the paper's SIGReg on
-    #: [z_curr; z_dom]) or "cross_correlation" (beyond the paper: their batch cross-correlation, direct)
-    dis_estimator: str = field(default="sigreg", metadata=ADDED_LATER)
 
 
-# The fields come in three pieces so that pretrain_policy keeps its SA fields where they always were:
-# dataclass fields follow the reversed MRO, which is head, tail for finetune and (since the SA piece
-# derives from the head) head, SA, tail for pretrain_policy. The config recorded in pretrain_policy's
-# checkpoints (to_dict) stays the same, key order included.
+# The fields come in pieces so that pretrain_policy keeps its SA fields after the loss weights: dataclass
+# fields follow the reversed MRO, which is head, loss weights, tail for finetune and (since the SA piece
+# derives from the head and the weights) head, loss weights, SA, tail for pretrain_policy. (Before the
+# weights were one class, l_ground and dis_estimator came in the tail; nothing reads the keys' order.)
 @dataclass
-class TrainPolicyConfig(_PolicyTrainingTail, _PolicyTrainingHead):
+class TrainPolicyConfig(_PolicyTrainingTail, _PolicyTrainingLosses):
     """One policy training stage: ``pretrain_policy`` (source collection) or ``finetune``
     (a downstream split of the suite). The variant is chosen per run (``--variant``)."""
 

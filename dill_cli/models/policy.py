@@ -24,12 +24,12 @@ section of ``params.yaml`` itself.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, fields
 
 import torch
 from torch import Tensor, nn
 
-from dill_cli.config import PolicyConfig, TrainPolicyConfig  # PolicyConfig: the policy section, checked on construction
+from dill_cli.config import LossWeights, PolicyConfig  # PolicyConfig: the policy section, checked on construction
+# LossWeights: L_policy's weights, defined once in dill_cli.config (the training sections' fields), re-exported
 from dill_cli.errors import ConfigError
 from dill_cli.interface import ACTION_DIM
 from dill_cli.losses import cross_correlation, info_nce, sigreg
@@ -155,39 +155,12 @@ def action_ce(logits: Tensor, values: Tensor, target: Tensor, valid: Tensor | No
     return ((per_step * w).sum(1) / w.sum(1).clamp_min(1.0)).mean()
 
 
-@dataclass(frozen=True)
-class LossWeights:
-    """The weights and hyper-parameters of L_policy's terms (a term with weight 0 is not computed).
-
-    Attributes:
-        l_act, l_look, l_dis: weights of the L1 action, lookahead InfoNCE and SIGReg terms.
-        tau: InfoNCE temperature tau_look.
-        sigreg_directions, sigreg_sigma: SIGReg's M random directions and sigma.
-        dis_estimator: L_dis's estimator, ``sigreg`` (the paper's) or ``cross_correlation``.
-        l_ground: weight of the small backbone's grounding auxiliary (0: off).
-    """
-
-    l_act: float = 1.0
-    l_look: float = 1.0
-    l_dis: float = 1.0
-    tau: float = 0.1
-    sigreg_directions: int = 256
-    sigreg_sigma: float = 1.0
-    l_ground: float = 0.0
-    dis_estimator: str = "sigreg"  # or "cross_correlation" (beyond the paper, dill_cli.losses)
-
-    @classmethod
-    def of(cls, cfg: TrainPolicyConfig) -> LossWeights:
-        """The weights of a training config section (``pretrain_policy`` / ``finetune``), same field names."""
-        return cls(**{f.name: getattr(cfg, f.name) for f in fields(cls)})
-
-
 def policy_loss(
     out: dict[str, Tensor | None],
     target_actions: Tensor,
     target_task_latent: Tensor | None = None,
     target_domain_latent: Tensor | None = None,
-    weights: LossWeights = LossWeights(),
+    weights: LossWeights | None = None,
     *,
     action_valid: Tensor | None = None,
     target_ground: Tensor | None = None,
@@ -202,7 +175,8 @@ def policy_loss(
         target_actions: (B, K_a, 7) expert chunk.
         target_task_latent: E_task(o+) (B, d_z), precomputed; enables ``look``.
         target_domain_latent: E_dom(o+) (B, D), precomputed; enables ``dis``.
-        weights: the terms' weights and hyper-parameters (:class:`LossWeights`).
+        weights: the terms' weights and hyper-parameters (:class:`dill_cli.config.LossWeights`, the
+            policy training sections' own fields; None: its defaults, params.yaml's values).
         action_valid: optional (B, K_a) mask of real (not padded) action steps.
         target_ground, ground_valid: image positions (B, J, 2) in o_t of J objects and
             where they are known (B, J); ``ground`` is the mean L1 distance of keypoint j
@@ -222,6 +196,7 @@ def policy_loss(
         ValueError: a target is given with a positive weight but the policy has no head
             to align with it (a variant/config mismatch, never silently skipped).
     """
+    weights = weights if weights is not None else LossWeights()
     terms: dict[str, Tensor] = {}
     total = None
     g = gather if gather is not None else (lambda x: x)
