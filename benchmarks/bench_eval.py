@@ -10,7 +10,7 @@ change, which renders the camera (RGB and segmentation) at every control step, h
 observation to the controller and steps through robosuite's own ``env.step`` — and the **new**
 way, ``run_episode(job)``, which renders only where the controller re-plans and reads frames,
 without the segmentation pass, and steps through the bit-identical fast control step
-(:mod:`dill_cli.sim.robosuite_control`). It checks that both give the same executed task,
+(:mod:`dill_cli.sim.robosuite.control`). It checks that both give the same executed task,
 outcome, step count, chunk count and final simulator state (bit for bit) for every episode,
 then prints episodes/s of both and the new/old ratio (wall time and process CPU time), and
 where each one's time goes per control step: physics (the adapter's ``step``: control,

@@ -18,8 +18,8 @@ import time
 
 import numpy as np
 
-from dill_cli.sim.maniskill_adapter import EE_CONTROL_MODE, ManiSkillAdapter, make_env, sapien_camera_pose
-from dill_cli.sim.maniskill_tasks import make_source
+from dill_cli.sim.maniskill.adapter import EE_CONTROL_MODE, ManiSkillAdapter, make_env, sapien_camera_pose
+from dill_cli.sim.maniskill.tasks import make_source
 
 TASK = "PickCube-v1"
 WARMUP = 3

@@ -11,8 +11,8 @@ import pytest
 pytest.importorskip("mani_skill")
 
 from dill_cli.sim.base import FIRST_OBJECT_LABEL, CameraPose  # noqa: E402
-from dill_cli.sim.maniskill_adapter import ManiSkillAdapter  # noqa: E402
-from dill_cli.sim.maniskill_tasks import SPECS, TASKS, make_source, tcp_actions  # noqa: E402
+from dill_cli.sim.maniskill.adapter import ManiSkillAdapter  # noqa: E402
+from dill_cli.sim.maniskill.tasks import SPECS, TASKS, make_source, tcp_actions  # noqa: E402
 from dill_cli.sim.registry import check_source  # noqa: E402
 
 RES = 64  # adapter tests: a 4 cm cube still covers a few pixels

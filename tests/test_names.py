@@ -24,7 +24,7 @@ def test_variants_are_the_variant_table():
 
 
 def test_texture_regions_are_the_simulators():
-    from dill_cli.sim.robosuite_adapter import TEXTURE_REGIONS
+    from dill_cli.sim.robosuite.adapter import TEXTURE_REGIONS
 
     assert tuple(TEXTURE_REGIONS) == names.TEXTURE_REGIONS
 

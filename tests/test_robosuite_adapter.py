@@ -9,8 +9,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np
 import pytest
 
-from dill_cli.sim import robosuite_tasks, suite
+from dill_cli.sim import suite
 from dill_cli.sim.base import FIRST_OBJECT_LABEL, SEMANTIC_LABELS
+from dill_cli.sim.robosuite import tasks as robosuite_tasks
 
 
 @pytest.fixture(scope="module")
@@ -139,7 +140,7 @@ def test_scene_build_is_reproducible_across_instances():
     np.testing.assert_array_equal(recs[0].cameras["a"].rgb, recs[1].cameras["a"].rgb)
 
 
-# --- the fast control step (dill_cli.sim.robosuite_control) ------------------------------------------
+# --- the fast control step (dill_cli.sim.robosuite.control) ------------------------------------------
 
 def _physics(env) -> bytes:
     """Every simulator quantity a step leaves behind that the next step or a reading depends on, as bytes

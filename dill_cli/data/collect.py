@@ -113,7 +113,7 @@ def plan_jobs(cfg: CollectConfig, split: str) -> list[Job]:
             for e in range(cfg.source.episodes_per_task):
                 jobs.append(Job(split, src, t, e, az, names, cfg.source.elevation, **common))
         jobs += _plan_suite_source(cfg, az, names, common)
-        from dill_cli.sim.robosuite_adapter import NUM_CAMERA_SLOTS  # MuJoCo scenes' offscreen camera slots
+        from dill_cli.sim.robosuite.adapter import NUM_CAMERA_SLOTS  # MuJoCo scenes' offscreen camera slots
 
         mujoco = sorted({j.source for j in jobs if not j.source.startswith("maniskill/")})
         if mujoco and len(az) > NUM_CAMERA_SLOTS:

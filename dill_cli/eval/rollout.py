@@ -14,7 +14,7 @@ replays its chunk for ``replan_every`` steps) and reads frames at all (the scrip
 read privileged state only), or when the episode is recorded (videos need every frame); it is
 rendered without the segmentation pass, which no policy reads. The noise perturbation of a
 frame depends only on its step index, so a skipped frame changes nothing. The physics runs
-through the adapter's fast control step (:mod:`dill_cli.sim.robosuite_control`, bit-identical
+through the adapter's fast control step (:mod:`dill_cli.sim.robosuite.control`, bit-identical
 to robosuite's ``env.step``). ``run_episode(job, reference=True)`` is the evaluator as it was —
 every step rendered with segmentation and handed to the controller, robosuite's own
 ``env.step`` — the same results, for tests and ``benchmarks/bench_eval.py``.

@@ -15,8 +15,8 @@ from dill_cli.sim.recording import EpisodeSource
 
 #: family -> module exposing ``TASKS: list[str]`` and ``make_source(task: str) -> EpisodeSource``
 FAMILIES = {
-    "maniskill": "dill_cli.sim.maniskill_tasks",
-    "robosuite": "dill_cli.sim.robosuite_tasks",
+    "maniskill": "dill_cli.sim.maniskill.tasks",
+    "robosuite": "dill_cli.sim.robosuite.tasks",
     "suite": "dill_cli.sim.suite",
     "spatial": "dill_cli.sim.spatial",
 }

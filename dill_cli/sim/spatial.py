@@ -301,7 +301,7 @@ def _scene_class():
     """robosuite environment class of the spatial scene (built lazily: importing robosuite is slow):
     table, Panda, two cubes placed by :func:`initial_state` of the env's ``task_index`` and
     ``layout_seed``, a plate and two landmark boxes fixed in the model."""
-    from dill_cli.sim.robosuite_adapter import import_robosuite, set_free_pose, tabletop_scene_class
+    from dill_cli.sim.robosuite.adapter import import_robosuite, set_free_pose, tabletop_scene_class
 
     import_robosuite()
     from robosuite.models.objects import BoxObject, CylinderObject
@@ -326,7 +326,7 @@ def _scene_class():
 
 
 def _adapter_class():
-    from dill_cli.sim.robosuite_adapter import RobosuiteAdapter, make_env
+    from dill_cli.sim.robosuite.adapter import RobosuiteAdapter, make_env
 
     class SpatialEnv(RobosuiteAdapter):
         """The spatial scene for one commanded task, with cameras and the detector.
@@ -378,7 +378,7 @@ def _adapter_class():
 
 
 def make_env(task: int | str = 0, resolution: int = 64, cameras: dict[str, CameraPose] | None = None):
-    """A live spatial scene (a :class:`~dill_cli.sim.robosuite_adapter.RobosuiteAdapter`)."""
+    """A live spatial scene (a :class:`~dill_cli.sim.robosuite.adapter.RobosuiteAdapter`)."""
     return _adapter_class()(task, resolution=resolution, cameras=cameras)
 
 

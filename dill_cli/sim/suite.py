@@ -20,8 +20,8 @@ import numpy as np
 from dill_cli.sim.base import CameraPose
 from dill_cli.sim.outcome import EpisodeOutcome
 from dill_cli.sim.recording import SuiteTaskSource
-from dill_cli.sim.robosuite_adapter import RobosuiteAdapter, import_robosuite, set_free_pose, tabletop_scene_class
-from dill_cli.sim.robosuite_adapter import make_env as _robosuite_env
+from dill_cli.sim.robosuite.adapter import RobosuiteAdapter, import_robosuite, set_free_pose, tabletop_scene_class
+from dill_cli.sim.robosuite.adapter import make_env as _robosuite_env
 
 COLOURS: dict[str, tuple[float, float, float, float]] = {
     "red": (0.85, 0.1, 0.1, 1.0),

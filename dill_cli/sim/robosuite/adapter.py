@@ -15,7 +15,7 @@ What this module does differently from a plain ``robosuite.make`` and why:
   recoloured in the Panda's white/dark-grey scheme; visual geoms have no contacts, so
   the physics is unchanged. ``robot_render="visual"`` restores the original look.
 * **Control without robosuite's per-substep plumbing.** :meth:`RobosuiteAdapter.step` runs
-  robosuite's OSC + gripper control step through :mod:`dill_cli.sim.robosuite_control`: the same
+  robosuite's OSC + gripper control step through :mod:`dill_cli.sim.robosuite.control`: the same
   expressions and compiled kernels, the same physics bit for bit, without the name lookups,
   repeated limit computations, observable updates and observation dict of ``env.step``: ~11
   instead of ~21 ms per 10 Hz step on the 2-core CPU; ``use_fast_control(False)`` goes back to
@@ -464,10 +464,10 @@ class RobosuiteAdapter(SimAdapter):
         return StepResult(success=self.success())
 
     def use_fast_control(self, on: bool = True) -> bool:
-        """Step through :class:`~dill_cli.sim.robosuite_control.FastControl` (on: the default, where the
+        """Step through :class:`~dill_cli.sim.robosuite.control.FastControl` (on: the default, where the
         environment's controllers are the configuration it reproduces) or through robosuite's own
         ``env.step`` (off); the same physics bit for bit, about half the CPU per step. Returns whether it is on."""
-        from dill_cli.sim.robosuite_control import fast_control_for
+        from dill_cli.sim.robosuite.control import fast_control_for
 
         self._fast_control = fast_control_for(self.env) if on else None
         return self._fast_control is not None

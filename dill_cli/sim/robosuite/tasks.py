@@ -1,7 +1,7 @@
 """robosuite source tasks (standard ``Lift`` and ``Stack``) as episode sources.
 
 The environments are robosuite's own, built with the fast settings of
-:mod:`dill_cli.sim.robosuite_adapter`; success is robosuite's ``_check_success``. The
+:mod:`dill_cli.sim.robosuite.adapter`; success is robosuite's ``_check_success``. The
 scripted expert is :class:`dill_cli.sim.experts.SuiteExpert`, which parses the
 instruction ("lift the red cube", "stack the red cube on the green cube"). Segmentation
 uses the shared labels, each task object with its own id from ``FIRST_OBJECT_LABEL``.
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dill_cli.sim.base import CameraPose
 from dill_cli.sim.recording import ExpertSource
-from dill_cli.sim.robosuite_adapter import RobosuiteAdapter, make_env
+from dill_cli.sim.robosuite.adapter import RobosuiteAdapter, make_env
 
 TASKS: list[str] = ["Lift", "Stack"]
 

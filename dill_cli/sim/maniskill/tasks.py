@@ -15,7 +15,7 @@ Actions are recomputed between *stored* steps in the common convention:
 ``p`` and rotation ``R`` in the world frame, and the gripper command = the negated
 ManiSkill command (ManiSkill 1 = open) of the last control step in that interval. The
 final action has zero motion and repeats the last gripper command. Replaying them in
-:class:`~dill_cli.sim.maniskill_adapter.ManiSkillAdapter` with ``substeps=k`` spreads
+:class:`~dill_cli.sim.maniskill.adapter.ManiSkillAdapter` with ``substeps=k`` spreads
 each over the k control steps it came from (``attrs["subsample"]``).
 
 The planners are deterministic (screw motions, no sampling) and ManiSkill seeds each
@@ -29,7 +29,7 @@ import io
 from dataclasses import dataclass
 from typing import Callable
 
-from dill_cli.sim.maniskill_adapter import ManiSkillAdapter  # first: it silences ManiSkill's warnings
+from dill_cli.sim.maniskill.adapter import ManiSkillAdapter  # first: it silences ManiSkill's warnings
 
 import gymnasium as gym
 import numpy as np
