@@ -11,7 +11,7 @@ import torch
 import yaml
 from conftest import REPO, SMOKE, run_dill
 
-from dill_cli.config import SECTIONS, load_section
+from dill_cli.config import SECTIONS, load_section, read_params, to_dict
 from dill_cli.errors import ConfigError, DataError
 
 PAPER = REPO / "configs" / "paper.yaml"
@@ -37,15 +37,20 @@ def _keys(node, prefix=""):
 
 
 def test_paper_profile_validates_every_section_with_the_params_keys():
-    for section in SECTIONS:
-        load_section(section, PAPER)  # strict: unknown keys and bad values raise
-    paper, default = yaml.safe_load(PAPER.read_text()), yaml.safe_load((REPO / "params.yaml").read_text())
-    missing = _keys(default) - _keys(paper)  # the paper profile may set more (qwen_*, entangled_*: defaults there)
-    assert not missing, f"configs/paper.yaml must set every key of params.yaml; missing {sorted(missing)}"
+    """configs/paper.yaml is an overlay of params.yaml: resolved, it has every key of params.yaml."""
+    resolved = {section: to_dict(load_section(section, PAPER)) for section in SECTIONS}  # strict: unknown keys raise
+    default = yaml.safe_load((REPO / "params.yaml").read_text())
+    for paper in (read_params(PAPER), resolved):  # the merged file, and the sections built from it
+        missing = _keys(default) - _keys(paper)  # the paper profile may set more (qwen_*, entangled_*: defaults there)
+        assert not missing, f"configs/paper.yaml must resolve every key of params.yaml; missing {sorted(missing)}"
     enc, pol = load_section("pretrain_encoder", PAPER).model, load_section("policy", PAPER)
     assert (enc.backbone, enc.d_z, enc.num_queries, enc.num_heads) == ("vjepa2", 4096, 8, 16)
     assert (pol.backbone, pol.d_z, pol.num_queries, pol.num_heads) == ("qwen2_5_vl", 4096, 8, 16)
     assert (pol.action_hidden, pol.action_blocks, pol.chunk, pol.head_layers) == (2048, 2, 50, 2)
+    tex = load_section("augment", PAPER).textures
+    assert (tex.table, tex.floor, tex.wall) == (92, 163, 604)  # the paper's pool sizes
+    fin = load_section("finetune", PAPER)  # per_split merged key by key over params.yaml's: every split alike
+    assert [fin.for_split(s).steps for s in ("confounded", "original", "colour_view")] == [20000] * 3
 
 
 def _tiny_tokenizer(path, words=WORDS):

@@ -1,10 +1,20 @@
-"""The params loader: reading a params file, ``--set`` overrides, building a section's dataclass
-from the raw YAML with strict checks, and the section as plain data.
+"""The params loader: reading a params file (and the profile overlays it names), ``--set`` overrides,
+building a section's dataclass from the raw YAML with strict checks, and the section as plain data.
 
-A stage reads its section with :func:`load_section`; ``--set a.b.c=value`` overrides are applied
-to the raw YAML first (the value parsed as YAML, so ``--set collect.workers=1`` is an int), then
-the result is checked against the section's dataclass: unknown keys and values of the wrong type
-raise :class:`ConfigError` naming the key.
+A stage reads its section with :func:`load_section`. The file is read by :func:`read_params`; a
+*profile overlay* names its base params file on its first key and holds only its differences::
+
+    base: ../params.yaml      # relative to the directory of the file that names it
+    collect:
+      resolution: 32          # why the profile differs, next to the value
+
+The base is read first (it may be an overlay itself: a chain, which must not loop) and the overlay
+is deep-merged over it: mappings merge key by key, lists and scalars replace. A mapping tagged
+``!replace`` replaces the base's mapping whole instead (``per_split: !replace {}`` drops the base's
+per-split keys). ``--set a.b.c=value`` overrides are applied to the merged YAML next (the value
+parsed as YAML, so ``--set collect.workers=1`` is an int; an override replaces, it never merges),
+then the result is checked against the section's dataclass: unknown keys and values of the wrong
+type raise :class:`ConfigError` naming the key.
 
 The sections themselves live in the modules beside this one (one per stage, ``dill_cli.config``'s
 ``__init__`` imports them all), each registered under its params.yaml name by :func:`params_section`;
@@ -14,6 +24,7 @@ this module knows none of them. It imports only the bottom modules ``names`` and
 from __future__ import annotations
 
 import dataclasses
+import os
 import types
 import typing
 from collections.abc import Callable
@@ -144,14 +155,37 @@ def check_agreement(configs: dict[str, Any]) -> None:
             raise ConfigError(f"'{a}' ({shown[0]}) and '{b}' ({shown[1]}) disagree: they must be equal")
 
 
-# --- reading a params file -------------------------------------------------------------------------
+# --- reading a params file and its overlays ------------------------------------------------------------
 
-def read_params(path: str | Path) -> dict:
-    path = Path(path)
-    if not path.exists():
-        raise ConfigError(f"params file not found: {path}")
+#: the first key of a profile overlay: the path of its base params file, relative to the overlay's directory
+BASE_KEY = "base"
+
+
+class _Replace:
+    """A mapping tagged ``!replace`` in an overlay: it replaces the base's mapping instead of merging into it."""
+
+    def __init__(self, value: dict) -> None:
+        self.value = value
+
+
+class _ParamsLoader(yaml.SafeLoader):
+    """YAML's safe loader plus the overlays' ``!replace`` tag."""
+
+
+def _construct_replace(loader: yaml.SafeLoader, node: yaml.Node) -> _Replace:
+    if not isinstance(node, yaml.MappingNode):
+        raise yaml.constructor.ConstructorError(None, None, "!replace marks a mapping (lists and scalars replace "
+                                                "anyway)", node.start_mark)
+    return _Replace(loader.construct_mapping(node, deep=True))
+
+
+_ParamsLoader.add_constructor("!replace", _construct_replace)
+
+
+def _read_yaml(path: Path) -> dict:
+    """One params file as YAML (a mapping of sections), ``!replace`` marks kept; errors as one line."""
     try:
-        data = yaml.safe_load(path.read_text()) or {}
+        data = yaml.load(path.read_text(), Loader=_ParamsLoader) or {}  # noqa: S506 - a SafeLoader subclass
     except yaml.MarkedYAMLError as e:  # where the parser gave up, as file:line:column (editors jump there)
         mark = e.problem_mark or e.context_mark
         where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark is not None else str(path)
@@ -162,6 +196,57 @@ def read_params(path: str | Path) -> dict:
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: the top level must be a mapping of sections")
     return data
+
+
+def _plain(value: Any) -> Any:
+    """``value`` with every ``!replace`` mark taken off (the marked mappings as they are)."""
+    if isinstance(value, _Replace):
+        value = value.value
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_plain(v) for v in value]
+    return value
+
+
+def merge_params(base: dict, overlay: dict) -> dict:
+    """``overlay`` deep-merged over ``base`` (neither is changed): mappings merge key by key, lists and
+    scalars replace, and a mapping marked ``!replace`` replaces the base's whole."""
+    out = dict(base)
+    for key, value in overlay.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = merge_params(out[key], value)
+        else:
+            out[key] = _plain(value)
+    return out
+
+
+def read_params(path: str | Path) -> dict:
+    """The params file at ``path`` as a mapping of sections: its profile overlays resolved
+    (its ``base:``, that one's ``base:``, ...; see the module's docstring)."""
+    return _read_params(Path(path), ())
+
+
+def _read_params(path: Path, chain: tuple[Path, ...]) -> dict:
+    if not path.exists():
+        if chain:
+            raise ConfigError(f"{chain[-1]}: base file not found: {path}")
+        raise ConfigError(f"params file not found: {path}")
+    here = path.resolve()
+    if here in (p.resolve() for p in chain):
+        loop = " -> ".join(str(p) for p in (*chain, path))
+        raise ConfigError(f"{chain[-1]}: the base chain loops back to {path} ({loop})")
+    data = _read_yaml(path)
+    if BASE_KEY not in data:
+        return _plain(data)
+    if next(iter(data)) != BASE_KEY:
+        raise ConfigError(f"{path}: '{BASE_KEY}' must be the first key of a profile overlay")
+    base = data.pop(BASE_KEY)
+    if not isinstance(base, str) or not base.strip():
+        raise ConfigError(f"{path}: '{BASE_KEY}' must be the path of the params file this profile overlays "
+                          f"(relative to {path.parent}), got {base!r}")
+    base_path = Path(os.path.normpath(path.parent / base))
+    return merge_params(_read_params(base_path, (*chain, path)), data)
 
 
 def apply_overrides(data: dict, overrides: list[str]) -> dict:
@@ -254,12 +339,12 @@ def _build(cls: type[T], data: dict, prefix: str) -> T:
 
 
 def load_section(section: str, params: str | Path = "params.yaml", overrides: list[str] | None = None) -> Any:
-    """The validated config of ``section`` from ``params`` with ``overrides`` applied.
+    """The validated config of ``section`` from ``params`` (its overlays resolved) with ``overrides`` applied.
 
     Overrides name keys from the top of the file (``collect.resolution=32``); an override
     of another section is checked against that section too, so typos never pass silently.
-    Every section in the file is built (the model sections, :class:`EncoderConfig` and
-    :class:`PolicyConfig`, check their values as they are), and values that two of them
+    Every section in the file is built (the model sections, ``EncoderConfig`` and
+    ``PolicyConfig``, check their values as they are), and values that two of them
     must share (:data:`AGREEING_KEYS`) are checked against each other.
     """
     if section not in SECTIONS:
