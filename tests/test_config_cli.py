@@ -195,3 +195,31 @@ def test_loss_weights_are_defined_once():
                {f.name: f.default for f in dataclasses.fields(LossWeights)}
         weights = LossWeights.of(load_section(section, REPO / "params.yaml"))
         assert type(weights) is LossWeights and weights == LossWeights()  # the trainers' weights, as the defaults
+
+
+# --- an explicit --set wins over finetune.per_split -------------------------------------------------
+
+def test_explicit_set_wins_over_per_split():
+    """params.yaml tunes the original split for per_split.original.steps (3000): an explicit
+    --set finetune.steps=10 is what `dill finetune --split original` trains, not silently 3000."""
+    params = REPO / "params.yaml"
+    plain = load_section("finetune", params)
+    assert plain.per_split["original"]["steps"] == 3000 != plain.steps
+    assert plain.for_split("original").steps == 3000  # no --set: the split's own key, as before
+    cfg = load_section("finetune", params, ["finetune.steps=10"])
+    tuned = cfg.for_split("original")
+    assert tuned.steps == 10 and tuned.init == "pretrain"  # --set wins; the split's other keys still apply
+    assert tuned.for_split("original").steps == 10  # the trainer applies the split again: the same config
+    assert cfg.for_split("confounded").steps == 10  # a split without per_split keys: as before
+    # a per_split value given on the command line is itself explicit, and more specific
+    assert load_section("finetune", params, ["finetune.steps=10", "finetune.per_split.original.steps=7"]) \
+        .for_split("original").steps == 7
+    assert load_section("finetune", params, ["finetune.per_split={original: {steps: 5}}"]).for_split("original").steps == 5
+    assert load_section("finetune", params, ["finetune.init=scratch"]).for_split("original").init == "scratch"
+    # the --set keys are no part of the config's data: the recorded config is the same either way
+    from dill_cli.config import overridden, recorded_dict
+
+    assert overridden(cfg) == {"steps"} and overridden(plain) == frozenset()
+    assert recorded_dict(tuned) == recorded_dict(load_section("finetune", params, ["finetune.per_split={}",
+                                                                                   "finetune.steps=10",
+                                                                                   "finetune.init=pretrain"]))

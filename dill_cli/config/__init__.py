@@ -26,7 +26,8 @@ from __future__ import annotations
 # registers its section when imported)
 from dill_cli.config.loader import (ADDED_LATER, AGREEING_KEYS, BASE_KEY, SECTIONS, added_later, apply_overrides,
                                     check_agreement, check_transform_types, check_variant, load_section,
-                                    merge_params, params_section, read_params, recorded_dict, to_dict)
+                                    mark_overridden, merge_params, overridden, params_section, read_params,
+                                    recorded_dict, to_dict)
 from dill_cli.config.collect import (CollectConfig, ColourViewSplitConfig, ConfoundedSplitConfig, OriginalSplitConfig,
                                      SourceCollectConfig, SuiteProbeSplitConfig)
 from dill_cli.config.augment import AugmentConfig, PairsConfig, TextureConfig, ViewsConfig
@@ -43,8 +44,8 @@ from dill_cli.config.report import ReportConfig
 __all__ = [
     # the loader
     "ADDED_LATER", "AGREEING_KEYS", "BASE_KEY", "SECTIONS", "added_later", "apply_overrides", "check_agreement",
-    "check_transform_types", "check_variant", "load_section", "merge_params", "params_section", "read_params",
-    "recorded_dict", "to_dict",
+    "check_transform_types", "check_variant", "load_section", "mark_overridden", "merge_params", "overridden",
+    "params_section", "read_params", "recorded_dict", "to_dict",
     # the sections
     "CollectConfig", "ColourViewSplitConfig", "ConfoundedSplitConfig", "OriginalSplitConfig", "SourceCollectConfig",
     "SuiteProbeSplitConfig",

@@ -14,7 +14,9 @@ is deep-merged over it: mappings merge key by key, lists and scalars replace. A 
 per-split keys). ``--set a.b.c=value`` overrides are applied to the merged YAML next (the value
 parsed as YAML, so ``--set collect.workers=1`` is an int; an override replaces, it never merges),
 then the result is checked against the section's dataclass: unknown keys and values of the wrong
-type raise :class:`ConfigError` naming the key.
+type raise :class:`ConfigError` naming the key. The section keeps which of its keys ``--set`` gave
+(:func:`overridden`): an explicit override wins over a more specific key of the file
+(``finetune.per_split``).
 
 The sections themselves live in the modules beside this one (one per stage, ``dill_cli.config``'s
 ``__init__`` imports them all), each registered under its params.yaml name by :func:`params_section`;
@@ -272,6 +274,19 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
     return data
 
 
+def _overridden_keys(data: dict, overrides: list[str]) -> dict[str, frozenset[str]]:
+    """Section name -> the keys in it that ``overrides`` set, dotted from the section (``steps``,
+    ``per_split.original.steps``; a section set whole: each key of its top level)."""
+    out: dict[str, set[str]] = {}
+    for item in overrides:
+        section, *path = item.partition("=")[0].strip().split(".")
+        if path:
+            out.setdefault(section, set()).add(".".join(path))
+        elif isinstance(data.get(section), dict):
+            out.setdefault(section, set()).update(data[section])
+    return {k: frozenset(v) for k, v in out.items()}
+
+
 # --- building a section ---------------------------------------------------------------------------
 
 def _check_value(value: Any, tp: Any, key: str) -> Any:
@@ -345,20 +360,40 @@ def load_section(section: str, params: str | Path = "params.yaml", overrides: li
     of another section is checked against that section too, so typos never pass silently.
     Every section in the file is built (the model sections, ``EncoderConfig`` and
     ``PolicyConfig``, check their values as they are), and values that two of them
-    must share (:data:`AGREEING_KEYS`) are checked against each other.
+    must share (:data:`AGREEING_KEYS`) are checked against each other. The config returned
+    remembers the keys in it that ``overrides`` set (:func:`overridden`).
     """
     if section not in SECTIONS:
         raise ConfigError(f"unknown section '{section}'")
-    data = apply_overrides(read_params(params), list(overrides or []))
+    overrides = list(overrides or [])
+    data = apply_overrides(read_params(params), overrides)
     for key in data:
         if key not in SECTIONS:
             raise ConfigError(f"unknown parameter section '{key}' in {params} (known: {', '.join(SECTIONS)})")
     configs = {name: _build(cls, data.get(name) or {}, name) for name, cls in SECTIONS.items() if name in data or name == section}
     cfg = configs[section]
+    mark_overridden(cfg, _overridden_keys(data, overrides).get(section, frozenset()))
     if hasattr(cfg, "validate"):
         cfg.validate()
     check_agreement({name: c for name, c in configs.items() if name in data})
     return cfg
+
+
+#: the attribute (not a field: it is no part of the config's data) where a section keeps its ``--set`` keys
+_OVERRIDDEN = "_overridden"
+
+
+def mark_overridden(cfg: Any, keys: frozenset[str] | set[str]) -> None:
+    """Record on ``cfg`` the keys in it that ``--set`` gave (:func:`overridden` reads them). Not a field:
+    :func:`to_dict`, equality and the recorded config never see it."""
+    object.__setattr__(cfg, _OVERRIDDEN, frozenset(keys))  # frozen dataclasses too
+
+
+def overridden(cfg: Any) -> frozenset[str]:
+    """The keys in ``cfg`` that ``--set`` gave when :func:`load_section` built it, dotted from the section
+    (``steps``, ``per_split.original.steps``; none for a config built otherwise): an explicit override
+    wins over the file's more specific keys."""
+    return getattr(cfg, _OVERRIDDEN, frozenset())
 
 
 def to_dict(cfg: Any) -> dict:

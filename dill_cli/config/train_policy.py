@@ -8,7 +8,7 @@ from dataclasses import dataclass, field, fields
 
 from dill_cli import names
 from dill_cli.config.loader import (ADDED_LATER, _build, _check_loop, _require, added_later, check_transform_types,
-                                    params_section, to_dict)
+                                    mark_overridden, overridden, params_section, to_dict)
 
 
 @dataclass
@@ -151,9 +151,18 @@ class FinetuneConfig(TrainPolicyConfig):
 
     def for_split(self, split: str) -> "FinetuneConfig":
         """The config that tunes on ``split``: this section with ``per_split[split]`` applied (checked
-        as the section is), and no ``per_split`` left."""
-        over = self.per_split.get(split) or {}
+        as the section is), and no ``per_split`` left. A key that ``--set`` gave (``--set finetune.steps=10``,
+        :func:`dill_cli.config.overridden`) wins over the file's ``per_split[split]`` value of it; a
+        ``per_split`` value that ``--set`` gave itself (``--set finetune.per_split.original.steps=5``) applies."""
+        explicit = overridden(self)
+
+        def applies(key: str) -> bool:
+            given = ("per_split", f"per_split.{split}", f"per_split.{split}.{key}")
+            return key not in explicit or any(k in explicit for k in given)
+
+        over = {k: v for k, v in (self.per_split.get(split) or {}).items() if applies(k)}
         data = {**{k: v for k, v in to_dict(self).items() if k != "per_split"}, **over}
         cfg = _build(FinetuneConfig, data, f"finetune.per_split.{split}")
+        mark_overridden(cfg, {k for k in explicit if k.split(".")[0] != "per_split"})
         cfg.validate()
         return cfg
