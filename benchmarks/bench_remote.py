@@ -41,7 +41,7 @@ def _checkpoint(out: Path, params: str) -> Path:
     from dill_cli.inference import save_policy
     from dill_cli.models.policy import build_policy
     from dill_cli.models.tokenizer import Tokenizer
-    from dill_cli.sim.suite import SUITE_TASKS
+    from dill_cli.sim.suites.colour import SUITE_TASKS
 
     torch.manual_seed(0)
     model_cfg = load_section("policy", params)

@@ -4,7 +4,7 @@ Both functions build the suite scene with the same fast settings (soft resets, O
 10 Hz, collision-mesh robot, 64x64 single-sampled buffer, no shadows/reflections) and do
 exactly the same simulator work per step: one ``env.step`` of the same action and one
 RGB + segmentation render of one camera. ``raw_throughput`` drives robosuite and MuJoCo
-directly; ``adapter_throughput`` goes through :class:`dill_cli.sim.suite.SuiteEnv`
+directly; ``adapter_throughput`` goes through :class:`dill_cli.sim.suites.colour.SuiteEnv`
 (action checks, detector update, label mapping, Frame objects). Their ratio is the
 adapter's overhead.
 
@@ -25,7 +25,7 @@ _ACTION = np.array([0.01, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0])
 
 
 def _suite_env(resolution: int):
-    from dill_cli.sim.suite import SuiteEnv, suite_camera
+    from dill_cli.sim.suites.colour import SuiteEnv, suite_camera
 
     return SuiteEnv(0, resolution=resolution, cameras={"view": suite_camera(40.0)})
 

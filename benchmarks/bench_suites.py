@@ -21,10 +21,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np
 
 from dill_cli.interface import Observation, RecedingHorizon
-from dill_cli.sim import spatial
 from dill_cli.sim.experts import SuiteExpert
 from dill_cli.sim.robosuite import tasks as robosuite_tasks
-from dill_cli.sim.suites import get_suite
+from dill_cli.sim.suites import get_suite, spatial
 
 
 def run_expert_episode(env, expert, seed: int, max_steps: int) -> tuple[bool, int]:

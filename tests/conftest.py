@@ -129,7 +129,7 @@ def save_tiny_policy(path: Path, action_scale: float = 1.0, replan_every: int = 
     from dill_cli.inference import save_policy
     from dill_cli.models.policy import build_policy
     from dill_cli.models.tokenizer import Tokenizer
-    from dill_cli.sim.suite import SUITE_TASKS
+    from dill_cli.sim.suites.colour import SUITE_TASKS
 
     torch.manual_seed(0)
     model_cfg = load_section("policy", SMOKE)

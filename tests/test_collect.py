@@ -9,7 +9,7 @@ from conftest import SMOKE
 from dill_cli.config import load_section
 from dill_cli.data.collect import episode_seed, plan_jobs, run_job
 from dill_cli.data.store import EpisodeStore
-from dill_cli.sim import suite
+from dill_cli.sim.suites import colour as suite
 
 def test_plan_is_deterministic_and_confounded():
     cfg = load_section("collect", SMOKE, ["collect.confounded.episodes_per_task=3"])

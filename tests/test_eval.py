@@ -215,7 +215,7 @@ def test_videos_are_written_and_readable(calibration):
 
 @pytest.fixture(scope="module")
 def scene():
-    from dill_cli.sim.suite import SuiteEnv, suite_camera
+    from dill_cli.sim.suites.colour import SuiteEnv, suite_camera
 
     env = SuiteEnv(0, resolution=64, cameras={"main": suite_camera(40)})
     env.reset(3)

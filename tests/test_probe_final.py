@@ -14,7 +14,7 @@ from dill_cli.errors import ConfigError, DataError
 from dill_cli.probe.final import (LIGHTS, View, build_probe_sets, default_run, final_similarities, load_probe_policy,
                                   policy_latents, probe_scenes, similarity_conditions, training_seeds)
 from dill_cli.probe.linear import chance_accuracy, cross_task_probe, mean_probe, probe_accuracy
-from dill_cli.sim.suite import TASK_L, TASK_R
+from dill_cli.sim.suites.colour import TASK_L, TASK_R
 
 
 def _cfg(tmp_path, *overrides):

@@ -299,7 +299,7 @@ def test_evaluate_remote_records_failed_episodes_and_resumes(tmp_path):
         # the rates count the episodes that ran: in_dist has one (episode 0), counter_ood one (episode 1)
         assert m["conditions"]["in_dist"]["episodes"] == 1 and m["conditions"]["counter_ood"]["episodes"] == 1
         assert "center_ood" not in m["conditions"]
-        from dill_cli.sim.suite import SUITE_TASKS
+        from dill_cli.sim.suites.colour import SUITE_TASKS
 
         assert set(server.prompts) <= {t.instruction for t in SUITE_TASKS}  # the instruction rides as "prompt"
         # the server is fixed: --resume runs the four failed episodes only

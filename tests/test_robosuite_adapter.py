@@ -9,9 +9,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np
 import pytest
 
-from dill_cli.sim import suite
 from dill_cli.sim.base import FIRST_OBJECT_LABEL, SEMANTIC_LABELS
 from dill_cli.sim.robosuite import tasks as robosuite_tasks
+from dill_cli.sim.suites import colour as suite
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,7 @@ import pytest
 
 from dill_cli.eval.calibration import Hesitator, ViewFollower
 from dill_cli.interface import Observation, RecedingHorizon
-from dill_cli.sim import spatial
+from dill_cli.sim.suites import spatial
 from dill_cli.sim.suites import get_suite
 
 Z = spatial.TABLE_TOP_Z

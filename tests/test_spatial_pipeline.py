@@ -8,7 +8,7 @@ import pytest
 
 from conftest import SMOKE, run_dill
 from dill_cli.data.store import EpisodeStore
-from dill_cli.sim import spatial
+from dill_cli.sim.suites import spatial
 
 
 @pytest.fixture(scope="module")

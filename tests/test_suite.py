@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from dill_cli.interface import Observation, RecedingHorizon
-from dill_cli.sim import suite
+from dill_cli.sim.suites import colour as suite
 from dill_cli.sim.experts import SuiteExpert, parse_instruction
 
 

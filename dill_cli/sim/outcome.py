@@ -4,7 +4,7 @@ An evaluation episode ends on the commanded task's success or at the step limit,
 the first latch of another task's predicate, and its outcome is decided afterwards with an
 explicit priority: what was *completed* beats what was only *committed to* (an object
 lifted, a grasp at a task's place), which beats what was only *approached*. The suites'
-detectors (:mod:`dill_cli.sim.suite`, :mod:`dill_cli.sim.spatial`) fill this record; the
+detectors (:mod:`dill_cli.sim.suites.colour`, :mod:`dill_cli.sim.suites.spatial`) fill this record; the
 evaluator scores it (:mod:`dill_cli.eval.metrics`).
 """
 

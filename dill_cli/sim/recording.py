@@ -148,45 +148,6 @@ class ExpertSource:
             self._env = None
 
 
-class SuiteTaskSource(ExpertSource):
-    """Expert demonstrations of one task of a benchmark suite module (``dill_cli.sim.suite`` or
-    ``dill_cli.sim.spatial``), whose ``task_by_name``, ``MAX_STEPS``, ``SETTLE_STEPS``,
-    ``suite_camera``, ``make_env`` and ``make_expert`` it uses. The suite's tasks share one scene
-    (``scene_key``): switching task retargets the live adapter instead of building another."""
-
-    simulator = "robosuite"
-
-    def __init__(self, suite_module, task_name: str, scene_key: str):
-        super().__init__()
-        self.suite, self.scene_key = suite_module, scene_key
-        self.task = suite_module.task_by_name(task_name)
-        self.task_id, self.instruction = self.task.name, self.task.instruction
-        self.max_steps = suite_module.MAX_STEPS[self.task.verb]
-        self.settle_steps = suite_module.SETTLE_STEPS
-
-    def camera_pose(self, azimuth: float, elevation: float | None = None, distance: float | None = None,
-                    roll: float = 0.0) -> CameraPose:
-        return self.suite.suite_camera(azimuth, elevation, distance, roll)
-
-    def _make_adapter(self, cameras: dict[str, CameraPose], resolution: int) -> SimAdapter:
-        # camera slots stay bound between episodes; configure_cameras picks the ones rendered
-        return self.suite.make_env(self.task.index, resolution=resolution, cameras=cameras)
-
-    def _retarget(self, env) -> None:
-        env.set_task(self.task.index)
-
-    def _expert(self) -> Callable:
-        from dill_cli.interface import RecedingHorizon
-
-        controller = RecedingHorizon(self.suite.make_expert(), replan_every=1)
-        controller.reset()
-        return controller.act
-
-    def _episode_attrs(self, env) -> dict:
-        executed = env.executed_task()
-        return {"executed_task": -1 if executed is None else int(executed), "task_index": self.task.index}
-
-
 def record_rollout(adapter: SimAdapter, act: Callable, seed: int, max_steps: int,
                    stop_on_success: bool = True, settle_steps: int = 0) -> EpisodeRecord:
     """Run ``act(observation, instruction) -> action`` in ``adapter`` and record everything.

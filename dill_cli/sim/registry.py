@@ -2,8 +2,8 @@
 imports the other (SAPIEN and MuJoCo each take seconds and memory to load).
 
 Names are ``<family>/<task>``: ``maniskill/PickCube-v1``, ``robosuite/Lift``,
-``suite/pick_red`` (the colour suite, :mod:`dill_cli.sim.suite`), ``spatial/blue_behind``
-(the spatial suite, :mod:`dill_cli.sim.spatial`).
+``suite/pick_red`` (the colour suite, :mod:`dill_cli.sim.suites.colour`), ``spatial/blue_behind``
+(the spatial suite, :mod:`dill_cli.sim.suites.spatial`).
 """
 
 from __future__ import annotations
@@ -17,8 +17,8 @@ from dill_cli.sim.recording import EpisodeSource
 FAMILIES = {
     "maniskill": "dill_cli.sim.maniskill.tasks",
     "robosuite": "dill_cli.sim.robosuite.tasks",
-    "suite": "dill_cli.sim.suite",
-    "spatial": "dill_cli.sim.spatial",
+    "suite": "dill_cli.sim.suites.colour",
+    "spatial": "dill_cli.sim.suites.spatial",
 }
 
 

@@ -22,6 +22,11 @@ the blue box and place it on the plate"), as LIBERO-Spatial names its bowls' pla
   a task's place (the gripper down at table height there, whether or not a cube is there: a
   policy replaying another task's motor program grasps at an empty place), which beats a mere
   approach. The task of a cube is the task whose place it started at.
+
+The suite is :data:`SUITE`, a :class:`SpatialSuite` (:class:`~dill_cli.sim.suites.base.Suite`):
+the task table, groups, pairing, camera and episode sources are the base's; the module-level
+names (:data:`SUITE_TASKS`, :func:`task_by_name`, :func:`paired_task`, :func:`suite_camera`,
+:func:`make_env`, :func:`make_source`, ...) are the suite's own attributes.
 """
 
 from __future__ import annotations
@@ -32,8 +37,11 @@ import numpy as np
 
 from dill_cli.interface import ACTION_DIM, Observation
 from dill_cli.sim.base import CameraPose
+from dill_cli.sim.experts import SuiteExpert, _quat_to_mat
 from dill_cli.sim.outcome import EpisodeOutcome
-from dill_cli.sim.recording import SuiteTaskSource
+from dill_cli.sim.robosuite.adapter import RobosuiteAdapter, import_robosuite, set_free_pose, tabletop_scene_class
+from dill_cli.sim.robosuite.adapter import make_env as _robosuite_env
+from dill_cli.sim.suites.base import TASK_L, TASK_R, Suite, SuiteScene
 
 TABLE_TOP_Z = 0.8
 CUBE_HALF = 0.025
@@ -56,8 +64,6 @@ PLACES: tuple[tuple[str, tuple[float, float], str], ...] = (
     ("edge", (-0.14, 0.07), "at the front edge on the {box} side"),
     ("plate", (0.13, 0.12), "next to the plate on the {box} side"),
 )
-TASK_L = (0, 1, 3, 5, 8)
-TASK_R = (2, 4, 6, 7, 9)
 JITTER = 0.015
 MAX_YAW = 0.1
 TRAIN_SEEDS = tuple(range(50))
@@ -112,29 +118,53 @@ def _make_tasks() -> list[SpatialTask]:
     return [t for t in tasks if t is not None]
 
 
-SUITE_TASKS: list[SpatialTask] = _make_tasks()
-TASKS: list[str] = [t.name for t in SUITE_TASKS]
-_BY_NAME = {t.name: t for t in SUITE_TASKS}
-_BY_INSTRUCTION = {t.instruction: t for t in SUITE_TASKS}
+class SpatialSuite(Suite):
+    """The spatial suite: one goal, the task is where the target cube starts (module docstring)."""
+
+    name, family = "spatial", "spatial"
+    max_steps, settle_steps = MAX_STEPS, SETTLE_STEPS
+    camera_target, camera_elevation, camera_distance, camera_fovy = (CAMERA_TARGET, CAMERA_ELEVATION,
+                                                                     CAMERA_DISTANCE, CAMERA_FOVY)
+    nominal_azimuth = NOMINAL_AZIMUTH
+    fixed_initial_states = True
+
+    def make_env(self, task: int | str = 0, resolution: int = 64,
+                 cameras: dict[str, CameraPose] | None = None) -> "SpatialEnv":
+        """A live spatial scene (a :class:`~dill_cli.sim.robosuite.adapter.RobosuiteAdapter`)."""
+        return SpatialEnv(task, resolution=resolution, cameras=cameras)
+
+    def make_expert(self, chunk_size: int = 1) -> "SpatialExpert":
+        """The spatial suite's scripted expert (a :class:`~dill_cli.interface.ChunkPolicy`)."""
+        return SpatialExpert(chunk_size=chunk_size)
+
+    @staticmethod
+    def train_seed(episode: int, attempt: int = 0) -> int:
+        """The training initial state of a task's ``episode``-th demo (a retry takes another one)."""
+        return TRAIN_SEEDS[(int(episode) + 7 * int(attempt)) % len(TRAIN_SEEDS)]
+
+    @staticmethod
+    def eval_seed(base: int, episode: int, tasks: int = 10) -> int:
+        """The evaluation initial state of episode ``episode`` (task ``episode % tasks``), rotated by ``base``."""
+        return EVAL_SEEDS[(int(episode) // tasks + int(base)) % len(EVAL_SEEDS)]
 
 
-def task_by_name(name: str) -> SpatialTask:
-    """The spatial task called ``name`` (``blue_front`` ... ``yellow_plate``)."""
-    if name not in _BY_NAME:
-        raise ValueError(f"unknown spatial task '{name}' (known: {', '.join(TASKS)})")
-    return _BY_NAME[name]
+SUITE = SpatialSuite(_make_tasks())
+#: the suite's task table and its helpers, by their module-level names
+SUITE_TASKS: list[SpatialTask] = SUITE.tasks
+TASKS: list[str] = SUITE.task_names
+task_by_name = SUITE.task_by_name  # the task called ``blue_front`` ... ``yellow_plate``
+paired_task = SUITE.paired_task  # Task-L[i] <-> Task-R[i] (mirror images)
+suite_camera = SUITE.camera  # the suite's third-person camera at an azimuth (None: the suite defaults)
+train_seed = SUITE.train_seed
+eval_seed = SUITE.eval_seed
+make_env = SUITE.make_env
+make_expert = SUITE.make_expert
+make_source = SUITE.make_source  # episode source of one task (the registry's family interface)
 
 
 def task_for_instruction(instruction: str) -> SpatialTask:
     """The task an instruction commands (ValueError for another text)."""
-    if instruction not in _BY_INSTRUCTION:
-        raise ValueError(f"not a spatial-suite instruction: {instruction!r}")
-    return _BY_INSTRUCTION[instruction]
-
-
-def paired_task(task: int) -> int:
-    """Task-L[i] <-> Task-R[i] (mirror images)."""
-    return TASK_R[TASK_L.index(task)] if task in TASK_L else TASK_L[TASK_R.index(task)]
+    return SUITE_TASKS[SUITE.task_for_instruction(instruction)]
 
 
 def distractor_of(task: int) -> int:
@@ -149,24 +179,6 @@ def initial_state(task: int, seed: int) -> np.ndarray:
     nominal = np.array([SUITE_TASKS[task].place, SUITE_TASKS[distractor_of(task)].place])
     jitter = rng.uniform(-JITTER, JITTER, size=(2, 2))
     return np.column_stack([nominal + jitter, rng.uniform(-MAX_YAW, MAX_YAW, size=2)])
-
-
-def train_seed(episode: int, attempt: int = 0) -> int:
-    """The training initial state of a task's ``episode``-th demo (a retry takes another one)."""
-    return TRAIN_SEEDS[(int(episode) + 7 * int(attempt)) % len(TRAIN_SEEDS)]
-
-
-def eval_seed(base: int, episode: int, tasks: int = 10) -> int:
-    """The evaluation initial state of episode ``episode`` (task ``episode % tasks``), rotated by ``base``."""
-    return EVAL_SEEDS[(int(episode) // tasks + int(base)) % len(EVAL_SEEDS)]
-
-
-def suite_camera(azimuth: float, elevation: float | None = None, distance: float | None = None,
-                 roll: float = 0.0) -> CameraPose:
-    """The suite's third-person camera at ``azimuth`` degrees (None: the suite defaults)."""
-    return CameraPose(azimuth=float(azimuth), elevation=CAMERA_ELEVATION if elevation is None else float(elevation),
-                      distance=CAMERA_DISTANCE if distance is None else float(distance), roll=float(roll),
-                      fovy=CAMERA_FOVY, target=CAMERA_TARGET)
 
 
 # --- which task an episode went for ----------------------------------------------------------------
@@ -241,59 +253,49 @@ def episode_outcome(task: int, privileged_sequence) -> EpisodeOutcome:
 
 
 # --- the expert ---------------------------------------------------------------------------------------
-def _expert_class():
-    from dill_cli.sim.experts import SuiteExpert, _quat_to_mat
+class SpatialExpert(SuiteExpert):
+    """Pick the cube at the commanded task's place and put it on the plate.
 
-    class SpatialExpert(SuiteExpert):
-        """Pick the cube at the commanded task's place and put it on the plate.
+    With no cube at that place (a view-follower replaying another task's motor program),
+    it runs the same program at the empty place: descend, close on nothing, lift, carry.
+    """
 
-        With no cube at that place (a view-follower replaying another task's motor program),
-        it runs the same program at the empty place: descend, close on nothing, lift, carry.
-        """
+    def reset(self) -> None:
+        super().reset()
+        self._target: str | None = None
+        self._grip_offset: np.ndarray | None = None
 
-        def reset(self) -> None:
-            super().reset()
-            self._target: str | None = None
-            self._grip_offset: np.ndarray | None = None
-
-        def predict_chunk(self, observation: Observation, instruction: str) -> np.ndarray:
-            p = observation.privileged
-            task = task_for_instruction(instruction)
-            ee, ee_quat = np.asarray(p["ee_pos"], np.float64), np.asarray(p["ee_quat"], np.float64)
-            table_z = float(np.asarray(p.get("table_z", [TABLE_TOP_Z])).reshape(-1)[0])
-            if self._key != instruction:
-                self._key, self._phase, self._count, self._grip_offset = instruction, "approach", 0, None
-                starts = {c: np.asarray(p[f"{c}_pos"], np.float64) for c in CUBES}
-                near = [c for c, s in starts.items() if np.linalg.norm(s[:2] - np.asarray(task.place)) <= 0.05]
-                self._target = near[0] if near else None
-                if self._target is not None:
-                    self._yaw = self._target_yaw(p, self._target, ee_quat)
-                else:  # an empty place: the nominal cube's yaw (0), the closest mod 90 deg to the current one
-                    m = _quat_to_mat(ee_quat)
-                    self._yaw = float(np.round(np.arctan2(m[1, 0], m[0, 0]) / (np.pi / 2)) * np.pi / 2)
+    def predict_chunk(self, observation: Observation, instruction: str) -> np.ndarray:
+        p = observation.privileged
+        task = task_for_instruction(instruction)
+        ee, ee_quat = np.asarray(p["ee_pos"], np.float64), np.asarray(p["ee_quat"], np.float64)
+        table_z = float(np.asarray(p.get("table_z", [TABLE_TOP_Z])).reshape(-1)[0])
+        if self._key != instruction:
+            self._key, self._phase, self._count, self._grip_offset = instruction, "approach", 0, None
+            starts = {c: np.asarray(p[f"{c}_pos"], np.float64) for c in CUBES}
+            near = [c for c, s in starts.items() if np.linalg.norm(s[:2] - np.asarray(task.place)) <= 0.05]
+            self._target = near[0] if near else None
             if self._target is not None:
-                pos = np.asarray(p[f"{self._target}_pos"], np.float64)
-                obj = self._target
-            else:  # an empty place: a virtual cube that follows the fingers once they closed
-                obj = "empty"
-                if self._grip_offset is not None:
-                    pos = ee - self._grip_offset
-                else:
-                    pos = np.array([task.place[0], task.place[1], table_z + CUBE_HALF])
-            self._rest_z.setdefault(obj, table_z + CUBE_HALF)
-            place = np.array([PLATE_XY[0], PLATE_XY[1], table_z + 2 * PLATE_HALF + CUBE_HALF + 0.005])
-            target, grip = self._pick(ee, ee_quat, pos, CUBE_HALF, obj, float(p["gripper_opening"][0]), place)
-            if obj == "empty" and self._grip_offset is None and self._phase == "lift":
-                self._grip_offset = ee - pos
-            self._count += 1
-            return np.asarray([self._action(ee, ee_quat, target, grip)], np.float32).reshape(-1, ACTION_DIM)
-
-    return SpatialExpert
-
-
-def make_expert(chunk_size: int = 1):
-    """The spatial suite's scripted expert (a :class:`~dill_cli.interface.ChunkPolicy`)."""
-    return _expert_class()(chunk_size=chunk_size)
+                self._yaw = self._target_yaw(p, self._target, ee_quat)
+            else:  # an empty place: the nominal cube's yaw (0), the closest mod 90 deg to the current one
+                m = _quat_to_mat(ee_quat)
+                self._yaw = float(np.round(np.arctan2(m[1, 0], m[0, 0]) / (np.pi / 2)) * np.pi / 2)
+        if self._target is not None:
+            pos = np.asarray(p[f"{self._target}_pos"], np.float64)
+            obj = self._target
+        else:  # an empty place: a virtual cube that follows the fingers once they closed
+            obj = "empty"
+            if self._grip_offset is not None:
+                pos = ee - self._grip_offset
+            else:
+                pos = np.array([task.place[0], task.place[1], table_z + CUBE_HALF])
+        self._rest_z.setdefault(obj, table_z + CUBE_HALF)
+        place = np.array([PLATE_XY[0], PLATE_XY[1], table_z + 2 * PLATE_HALF + CUBE_HALF + 0.005])
+        target, grip = self._pick(ee, ee_quat, pos, CUBE_HALF, obj, float(p["gripper_opening"][0]), place)
+        if obj == "empty" and self._grip_offset is None and self._phase == "lift":
+            self._grip_offset = ee - pos
+        self._count += 1
+        return np.asarray([self._action(ee, ee_quat, target, grip)], np.float32).reshape(-1, ACTION_DIM)
 
 
 # --- the robosuite scene ---------------------------------------------------------------------------
@@ -301,8 +303,6 @@ def _scene_class():
     """robosuite environment class of the spatial scene (built lazily: importing robosuite is slow):
     table, Panda, two cubes placed by :func:`initial_state` of the env's ``task_index`` and
     ``layout_seed``, a plate and two landmark boxes fixed in the model."""
-    from dill_cli.sim.robosuite.adapter import import_robosuite, set_free_pose, tabletop_scene_class
-
     import_robosuite()
     from robosuite.models.objects import BoxObject, CylinderObject
 
@@ -325,66 +325,29 @@ def _scene_class():
     return tabletop_scene_class("SpatialScene", TABLE_TOP_Z, build, place)
 
 
-def _adapter_class():
-    from dill_cli.sim.robosuite.adapter import RobosuiteAdapter, make_env
+class SpatialEnv(SuiteScene, RobosuiteAdapter):
+    """The spatial scene for one commanded task, with cameras and the detector.
 
-    class SpatialEnv(RobosuiteAdapter):
-        """The spatial scene for one commanded task, with cameras and the detector.
+    ``reset(seed)`` lays out the commanded task's initial state ``seed`` (training seeds
+    0..49, evaluation seeds 1000..1049); ``success()`` is the commanded task completed.
+    """
 
-        ``reset(seed)`` lays out the commanded task's initial state ``seed`` (training seeds
-        0..49, evaluation seeds 1000..1049); ``success()`` is the commanded task completed.
-        """
+    suite = SUITE
 
-        def __init__(self, task: int | str = 0, resolution: int = 64, cameras: dict[str, CameraPose] | None = None,
-                     robot_render: str = "collision"):
-            self.task = SUITE_TASKS[task] if isinstance(task, (int, np.integer)) else task_by_name(task)
-            env = make_env(_scene_class())
-            cams = {"view": suite_camera(NOMINAL_AZIMUTH)} if cameras is None else cameras
-            objects = {c: cube for c, cube in zip(CUBES, env.cubes)}
-            objects["plate"] = env.plate
-            objects.update({b.name: b for b in env.boxes})
-            super().__init__(env, self.task.name, self.task.instruction, resolution, cams, objects=objects,
-                             robot_render=robot_render)
-            self.detector = SpatialDetector()
+    def __init__(self, task: int | str = 0, resolution: int = 64, cameras: dict[str, CameraPose] | None = None,
+                 robot_render: str = "collision"):
+        self.task = SUITE.task(task)
+        env = _robosuite_env(_scene_class())
+        cams = {"view": suite_camera(NOMINAL_AZIMUTH)} if cameras is None else cameras
+        objects = {c: cube for c, cube in zip(CUBES, env.cubes)}
+        objects["plate"] = env.plate
+        objects.update({b.name: b for b in env.boxes})
+        super().__init__(env, self.task.name, self.task.instruction, resolution, cams, objects=objects,
+                         robot_render=robot_render)
+        self.detector = SpatialDetector()
 
-        def set_task(self, task: int | str) -> None:
-            """Command another task (its layout appears at the next reset; no rebuild)."""
-            self.task = SUITE_TASKS[task] if isinstance(task, (int, np.integer)) else task_by_name(task)
-            self.task_id, self.instruction = self.task.name, self.task.instruction
+    def _lay_out(self, seed: int) -> None:
+        self.env.task_index, self.env.layout_seed = self.task.index, seed  # the commanded task's initial state
 
-        def reset(self, seed: int) -> None:
-            self.env.task_index, self.env.layout_seed = self.task.index, int(seed)
-            super().reset(seed)
-            self.detector.reset(self.task.index)
-            self.detector.update(self.privileged())
-
-        def step(self, action: np.ndarray):
-            result = super().step(action)
-            self.detector.update(self.privileged())
-            result.success = self.success()
-            result.info["executed_task"] = self.outcome().executed
-            return result
-
-        def outcome(self) -> EpisodeOutcome:
-            return self.detector.outcome()
-
-        def executed_task(self) -> int | None:
-            return self.outcome().executed
-
-        def success(self) -> bool:
-            return self.outcome().executed == self.task.index
-
-    return SpatialEnv
-
-
-def make_env(task: int | str = 0, resolution: int = 64, cameras: dict[str, CameraPose] | None = None):
-    """A live spatial scene (a :class:`~dill_cli.sim.robosuite.adapter.RobosuiteAdapter`)."""
-    return _adapter_class()(task, resolution=resolution, cameras=cameras)
-
-
-# --- episode source --------------------------------------------------------------------------------
-def make_source(task_name: str) -> SuiteTaskSource:
-    """Episode source for task ``task_name`` of this suite (see :data:`TASKS`); its tasks share one scene."""
-    import sys
-
-    return SuiteTaskSource(sys.modules[__name__], task_name, scene_key="spatial")
+    def _reset_detector(self) -> None:
+        self.detector.reset(self.task.index)

@@ -1,4 +1,4 @@
-"""The benchmark suite (our LIBERO stand-in): one robosuite tabletop, a Panda, five cubes.
+"""The colour suite (our LIBERO-Goal stand-in): one robosuite tabletop, a Panda, five cubes.
 
 Ten language tasks, indexed 0..9: 0-4 "pick up the {colour} cube", 5-9 "point at the
 {colour} cube" for red, green, blue, yellow, purple. The cube layout is a pure function of
@@ -8,6 +8,11 @@ k is "the detector says k".
 
 Cameras: :func:`suite_camera` places a third-person camera on a circle around the
 workspace (azimuth in degrees, :class:`~dill_cli.sim.base.CameraPose` convention).
+
+The suite is :data:`SUITE`, a :class:`ColourSuite` (:class:`~dill_cli.sim.suites.base.Suite`):
+the task table, groups, pairing, camera and episode sources are the base's; the module-level
+names (:data:`SUITE_TASKS`, :func:`task_by_name`, :func:`paired_task`, :func:`suite_camera`,
+:func:`make_env`, :func:`make_source`, ...) are the suite's own attributes.
 """
 
 from __future__ import annotations
@@ -18,10 +23,11 @@ from typing import Sequence
 import numpy as np
 
 from dill_cli.sim.base import CameraPose
+from dill_cli.sim.experts import SuiteExpert
 from dill_cli.sim.outcome import EpisodeOutcome
-from dill_cli.sim.recording import SuiteTaskSource
 from dill_cli.sim.robosuite.adapter import RobosuiteAdapter, import_robosuite, set_free_pose, tabletop_scene_class
 from dill_cli.sim.robosuite.adapter import make_env as _robosuite_env
+from dill_cli.sim.suites.base import TASK_L, TASK_R, Suite, SuiteScene  # noqa: F401 - TASK_L/R re-exported
 
 COLOURS: dict[str, tuple[float, float, float, float]] = {
     "red": (0.85, 0.1, 0.1, 1.0),
@@ -76,32 +82,41 @@ class SuiteTask:
         return self.colour
 
 
-SUITE_TASKS: list[SuiteTask] = [
-    SuiteTask(i, f"pick_{c}", "pick", c, f"pick up the {c} cube") for i, c in enumerate(COLOUR_NAMES)
-] + [SuiteTask(5 + i, f"point_{c}", "point", c, f"point at the {c} cube") for i, c in enumerate(COLOUR_NAMES)]
-TASKS: list[str] = [t.name for t in SUITE_TASKS]
-TASK_L = (0, 1, 3, 5, 8)
-TASK_R = (2, 4, 6, 7, 9)
-_BY_NAME = {t.name: t for t in SUITE_TASKS}
+class ColourSuite(Suite):
+    """The colour suite: five cubes at random places, "pick up / point at the {colour} cube"."""
+
+    name, family = "colour", "suite"
+    max_steps, settle_steps = MAX_STEPS, SETTLE_STEPS
+    camera_target, camera_elevation, camera_distance, camera_fovy = (CAMERA_TARGET, CAMERA_ELEVATION,
+                                                                     CAMERA_DISTANCE, CAMERA_FOVY)
+    nominal_azimuth = NOMINAL_AZIMUTH
+
+    def make_env(self, task: int | str = 0, resolution: int = 64,
+                 cameras: dict[str, CameraPose] | None = None) -> "SuiteEnv":
+        """A live colour-suite scene."""
+        return SuiteEnv(task, resolution=resolution, cameras=cameras)
+
+    def make_expert(self, chunk_size: int = 1):
+        """The colour suite's scripted expert (a :class:`~dill_cli.interface.ChunkPolicy`)."""
+        return SuiteExpert(chunk_size=chunk_size)
 
 
-def task_by_name(name: str) -> SuiteTask:
-    """The suite task called ``name`` (``pick_red`` ... ``point_purple``)."""
-    if name not in _BY_NAME:
-        raise ValueError(f"unknown suite task '{name}' (known: {', '.join(TASKS)})")
-    return _BY_NAME[name]
+SUITE = ColourSuite(
+    [SuiteTask(i, f"pick_{c}", "pick", c, f"pick up the {c} cube") for i, c in enumerate(COLOUR_NAMES)]
+    + [SuiteTask(5 + i, f"point_{c}", "point", c, f"point at the {c} cube") for i, c in enumerate(COLOUR_NAMES)])
+#: the suite's task table and its helpers, by their module-level names
+SUITE_TASKS: list[SuiteTask] = SUITE.tasks
+TASKS: list[str] = SUITE.task_names
+task_by_name = SUITE.task_by_name  # the task called ``pick_red`` ... ``point_purple``
+paired_task = SUITE.paired_task  # Task-L[i] <-> Task-R[i] (the view-follower's substitution)
+suite_camera = SUITE.camera  # the suite's third-person camera at an azimuth (None: the suite defaults)
+make_env = SUITE.make_env
+make_expert = SUITE.make_expert
+make_source = SUITE.make_source  # episode source of one task (the registry's family interface)
 
 
 def cube_name(colour: str) -> str:
     return f"{colour}_cube"
-
-
-def suite_camera(azimuth: float, elevation: float | None = None, distance: float | None = None,
-                 roll: float = 0.0) -> CameraPose:
-    """The suite's third-person camera at ``azimuth`` degrees (None: the suite defaults)."""
-    return CameraPose(azimuth=float(azimuth), elevation=CAMERA_ELEVATION if elevation is None else float(elevation),
-                      distance=CAMERA_DISTANCE if distance is None else float(distance), roll=float(roll),
-                      fovy=CAMERA_FOVY, target=CAMERA_TARGET)
 
 
 def cube_layout(seed: int) -> np.ndarray:
@@ -230,34 +245,19 @@ def episode_outcome(privileged_sequence: Sequence[dict[str, np.ndarray]]) -> Epi
     return det.outcome()
 
 
-def paired_task(task: int) -> int:
-    """Task-L[i] <-> Task-R[i] (the view-follower's substitution)."""
-    return TASK_R[TASK_L.index(task)] if task in TASK_L else TASK_L[TASK_R.index(task)]
-
-
-def make_expert(chunk_size: int = 1):
-    """The colour suite's scripted expert (a :class:`~dill_cli.interface.ChunkPolicy`)."""
-    from dill_cli.sim.experts import SuiteExpert
-
-    return SuiteExpert(chunk_size=chunk_size)
-
-
-def make_env(task: int | str = 0, resolution: int = 64, cameras: dict[str, CameraPose] | None = None) -> "SuiteEnv":
-    """A live colour-suite scene."""
-    return SuiteEnv(task, resolution=resolution, cameras=cameras)
-
-
 # --- the adapter ------------------------------------------------------------------------------------
-class SuiteEnv(RobosuiteAdapter):
+class SuiteEnv(SuiteScene, RobosuiteAdapter):
     """The suite scene for one commanded task, with cameras and the executed-task detector.
 
     ``task`` is a task index or name. ``success()`` is True when the detector reports the
     commanded task; ``executed_task()`` is what was actually executed (None: nothing).
     """
 
+    suite = SUITE
+
     def __init__(self, task: int | str = 0, resolution: int = 64, cameras: dict[str, CameraPose] | None = None,
                  robot_render: str = "collision", control_freq: int | None = None):
-        self.task = SUITE_TASKS[task] if isinstance(task, (int, np.integer)) else task_by_name(task)
+        self.task = SUITE.task(task)
         kwargs = {} if control_freq is None else {"control_freq": control_freq}
         env = _robosuite_env(_scene_class(), **kwargs)
         cams = {"view": suite_camera(NOMINAL_AZIMUTH)} if cameras is None else cameras
@@ -266,37 +266,8 @@ class SuiteEnv(RobosuiteAdapter):
                          robot_render=robot_render)
         self.detector = ExecutedTaskDetector()
 
-    def set_task(self, task: int | str) -> None:
-        """Command another task in the same scene (no rebuild)."""
-        self.task = SUITE_TASKS[task] if isinstance(task, (int, np.integer)) else task_by_name(task)
-        self.task_id, self.instruction = self.task.name, self.task.instruction
+    def _lay_out(self, seed: int) -> None:
+        self.env.layout_seed = seed  # the cubes' layout is a pure function of the seed
 
-    def reset(self, seed: int) -> None:
-        self.env.layout_seed = int(seed)
-        super().reset(seed)
+    def _reset_detector(self) -> None:
         self.detector.reset()
-        self.detector.update(self.privileged())
-
-    def step(self, action: np.ndarray):
-        result = super().step(action)
-        self.detector.update(self.privileged())
-        result.success = self.success()
-        result.info["executed_task"] = self.executed_task()
-        return result
-
-    def outcome(self) -> EpisodeOutcome:
-        return self.detector.outcome()
-
-    def executed_task(self) -> int | None:
-        return self.detector.executed()
-
-    def success(self) -> bool:
-        return self.detector.executed() == self.task.index
-
-
-# --- episode source -------------------------------------------------------------------------------
-def make_source(task_name: str) -> SuiteTaskSource:
-    """Episode source for task ``task_name`` of this suite (see :data:`TASKS`); its tasks share one scene."""
-    import sys
-
-    return SuiteTaskSource(sys.modules[__name__], task_name, scene_key="suite")
