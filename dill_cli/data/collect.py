@@ -103,6 +103,11 @@ def plan_jobs(cfg: CollectConfig, split: str) -> list[Job]:
     backend = resolve_sim_backend(cfg.sim_backend)
     if backend != "cpu":
         common["render_backend"] = backend
+    # the split's suite, resolved once and handed down (the task list and groups are the protocol's, kept
+    # in one place): the colour-view split is always on the colour suite; jobs name their sources
+    from dill_cli.sim.suites import get_suite
+
+    suite = get_suite("colour" if split == "colour_view" else cfg.suite)
     jobs: list[Job] = []
     if split == "source":
         az = tuple(float(a) for a in cfg.source.azimuths)
@@ -112,7 +117,7 @@ def plan_jobs(cfg: CollectConfig, split: str) -> list[Job]:
         for t, src in enumerate(cfg.source.tasks):
             for e in range(cfg.source.episodes_per_task):
                 jobs.append(Job(split, src, t, e, az, names, cfg.source.elevation, **common))
-        jobs += _plan_suite_source(cfg, az, names, common)
+        jobs += _plan_suite_source(cfg, suite, az, names, common)
         from dill_cli.sim.robosuite.adapter import NUM_CAMERA_SLOTS  # MuJoCo scenes' offscreen camera slots
 
         mujoco = sorted({j.source for j in jobs if not j.source.startswith("maniskill/")})
@@ -120,11 +125,8 @@ def plan_jobs(cfg: CollectConfig, split: str) -> list[Job]:
             raise ConfigError(f"collect.source.azimuths: {len(az)} cameras, but a robosuite scene ({mujoco[0]}) "
                               f"renders at most {NUM_CAMERA_SLOTS}; re-render more views with augment.views")
         return jobs
-    from dill_cli.sim.suites import get_suite  # the task list and groups are the protocol's, kept in one place
-
     if split == "colour_view":
-        return _plan_colour_view(cfg, get_suite("colour"), common)
-    suite = get_suite(cfg.suite)
+        return _plan_colour_view(cfg, suite, common)
     if split == "suite_probe":
         return _plan_suite_probe(cfg, suite, common)
     chosen = cfg.confounded.tasks if split == "confounded" else cfg.original.tasks
@@ -144,17 +146,17 @@ def plan_jobs(cfg: CollectConfig, split: str) -> list[Job]:
                 azimuth = float(cfg.original.azimuth)
             fixed = None
             if suite.fixed_initial_states:  # demos start from the task's fixed training initial states
-                fixed = tuple(suite.module.train_seed(e, a) for a in range(cfg.max_retries + 1))
+                fixed = tuple(suite.train_seed(e, a) for a in range(cfg.max_retries + 1))
             jobs.append(Job(split, suite.source_name(k), k, e, (azimuth,), ("main",), None, **common, fixed_seeds=fixed))
     return jobs
 
 
-def _plan_suite_source(cfg: CollectConfig, az: tuple[float, ...], names: tuple[str, ...], common: dict) -> list[Job]:
-    """The source's suite part (the paper's MimicGen part): ``collect.source.suite_tasks``, seen by the
-    source cameras, from hashed initial states; refuses a task of the protocol named in ``source.tasks``."""
-    from dill_cli.sim.suites import get_suite
-
-    suite, src = get_suite(cfg.suite), cfg.source
+def _plan_suite_source(cfg: CollectConfig, suite, az: tuple[float, ...], names: tuple[str, ...],
+                       common: dict) -> list[Job]:
+    """The source's suite part (the paper's MimicGen part): ``collect.source.suite_tasks`` of ``suite``
+    (``collect.suite``'s), seen by the source cameras, from hashed initial states; refuses a task of the
+    protocol named in ``source.tasks``."""
+    src = cfg.source
     protocol = {suite.source_name(k) for k in cfg.protocol_tasks()}
     named = sorted(protocol & set(src.tasks))
     if named:

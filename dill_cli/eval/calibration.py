@@ -26,13 +26,13 @@ import numpy as np
 
 from dill_cli.eval.protocols import group_of, view_group
 from dill_cli.interface import ACTION_DIM, Observation
-from dill_cli.sim.suites import get_suite
+from dill_cli.sim.suites import Suite, get_suite
 
 HOVER_HEIGHT = 0.25  # the hesitator's tip height above the table (m)
 
 
-def paired_task(task: int, suite: str = "colour") -> int:
-    """Task-L[i] <-> Task-R[i]."""
+def paired_task(task: int, suite: Suite | str = "colour") -> int:
+    """Task-L[i] <-> Task-R[i] in ``suite`` (a Suite or its name)."""
     return get_suite(suite).paired_task(task)
 
 
@@ -41,10 +41,10 @@ class ViewFollower:
 
     reads_frames = False  # privileged state and the view azimuth only: nothing to render for it
 
-    def __init__(self, left_range: list[float], right_range: list[float], suite: str = "colour",
+    def __init__(self, left_range: list[float], right_range: list[float], suite: Suite | str = "colour",
                  pairing: dict[int, int] | None = None):
         self.left_range, self.right_range = list(left_range), list(right_range)
-        self.suite = get_suite(suite)
+        self.suite = get_suite(suite)  # a Suite passes through (the evaluator's worker hands it one)
         self.pairing = dict(pairing or {})
         self.expert = self.suite.make_expert()
 

@@ -19,6 +19,7 @@ run did not finish (:mod:`dill_cli.eval.resume`).
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import shutil
@@ -34,16 +35,16 @@ from dill_cli.names import is_run_name
 from dill_cli.eval.metrics import (colour_view_metrics, condition_metrics, robustness_metrics, shortcut_metrics,
                                    task_name)
 from dill_cli.eval.policies import resolve_policy
-from dill_cli.eval.protocols import EpisodePlan, check_protocol, plan_episodes
+from dill_cli.eval.protocols import EpisodePlan, check_protocol, plan_episodes, protocol_suite
 from dill_cli.eval.resume import Journal, failures, partial_path, resumable
 from dill_cli.eval.rollout import EpisodeJob, EpisodeResult, close_worker, run_episode_recorded
 from dill_cli.eval.videos import contact_sheet, write_video
 from dill_cli.parallel import ordered_map
-from dill_cli.sim.suites import get_suite
+from dill_cli.sim.suites import Suite, get_suite
 
 
-def max_steps_for(cfg: EvaluateConfig, task: int, suite: str | None = None) -> int:
-    """The step budget of an episode commanding ``task`` in ``suite`` (default ``cfg.suite``)."""
+def max_steps_for(cfg: EvaluateConfig, task: int, suite: Suite | str | None = None) -> int:
+    """The step budget of an episode commanding ``task`` in ``suite`` (a Suite or its name; default ``cfg.suite``)."""
     return int(getattr(cfg.max_steps, get_suite(suite or cfg.suite).tasks[task].verb))
 
 
@@ -58,9 +59,8 @@ def _median_ms(seconds: list[float]) -> float | None:
     return float(np.median(seconds) * 1000.0) if seconds else None
 
 
-def _episode_row(r: EpisodeResult) -> dict:
-    row = r.plan.to_dict()
-    suite = r.plan.suite
+def _episode_row(r: EpisodeResult, suite: Suite) -> dict:
+    row = r.plan.to_dict(suite)
     row.update(executed=None if r.executed is None else task_name(suite, r.executed), success=r.success,
                went_for=None if r.outcome.went_for is None else task_name(suite, r.outcome.went_for),
                stage=r.outcome.stage,
@@ -71,13 +71,14 @@ def _episode_row(r: EpisodeResult) -> dict:
     return row
 
 
-def _video_name(plan: EpisodePlan) -> str:
-    return f"{plan.condition}_ep{plan.episode:03d}_{task_name(plan.suite, plan.task)}.mp4"
+def _video_name(plan: EpisodePlan, suite: Suite) -> str:
+    return f"{plan.condition}_ep{plan.episode:03d}_{task_name(suite, plan.task)}.mp4"
 
 
-def write_episode_videos(results: list[EpisodeResult], videos_dir: Path, protocol: str, fps: int, scale: int) -> list[Path]:
-    """MP4s of the recorded episodes and the protocol's contact sheet; the protocol's previous
-    videos are replaced only once every new one is written."""
+def write_episode_videos(results: list[EpisodeResult], videos_dir: Path, protocol: str, fps: int, scale: int,
+                         suite: Suite) -> list[Path]:
+    """MP4s of the recorded episodes (of ``suite``) and the protocol's contact sheet; the protocol's
+    previous videos are replaced only once every new one is written."""
     recorded = [r for r in results if r.frames is not None]
     if not recorded:
         return []
@@ -87,7 +88,7 @@ def write_episode_videos(results: list[EpisodeResult], videos_dir: Path, protoco
     staging.mkdir(parents=True)
     try:
         for r in recorded:
-            write_video(staging / _video_name(r.plan), r.frames, fps, scale)
+            write_video(staging / _video_name(r.plan, suite), r.frames, fps, scale)
         if final.exists():
             shutil.rmtree(final)
         staging.rename(final)
@@ -96,11 +97,11 @@ def write_episode_videos(results: list[EpisodeResult], videos_dir: Path, protoco
     rows: dict[str, list] = {}
     for r in recorded:
         o = r.outcome
-        outcome = ("success" if r.success else f"did {task_name(r.plan.suite, r.executed)}" if r.executed is not None
-                   else f"went for {task_name(r.plan.suite, o.went_for)}" if o.went_for is not None else "nothing done")
-        rows.setdefault(r.plan.condition, []).append((task_name(r.plan.suite, r.plan.task), outcome, r.frames))
+        outcome = ("success" if r.success else f"did {task_name(suite, r.executed)}" if r.executed is not None
+                   else f"went for {task_name(suite, o.went_for)}" if o.went_for is not None else "nothing done")
+        rows.setdefault(r.plan.condition, []).append((task_name(suite, r.plan.task), outcome, r.frames))
     contact_sheet(videos_dir / f"{protocol}_contact_sheet.png", list(rows.items()))
-    return [final / _video_name(r.plan) for r in recorded]
+    return [final / _video_name(r.plan, suite) for r in recorded]
 
 
 def run_evaluate(cfg: EvaluateConfig, protocol: str, policy: str, run: str | None = None, videos: int = 0,
@@ -116,14 +117,16 @@ def run_evaluate(cfg: EvaluateConfig, protocol: str, policy: str, run: str | Non
     spec, policy_info = resolve_policy(policy, cfg, protocol)
     run = _check_run_name(run if run is not None else spec.default_run)
     out_dir = Path(cfg.reports_dir) / run
-    plans = plan_episodes(protocol, cfg)
-    kept = resumable(out_dir, protocol, plans, policy_info) if resume else {}
-    jobs = [EpisodeJob(p, spec, max_steps_for(cfg, p.task, p.suite), p.episode < videos) for p in plans]
+    suite = protocol_suite(protocol, cfg)  # resolved once: everything below is handed the Suite
+    plans = plan_episodes(protocol, cfg, suite)  # plans carry its name (workers resolve it once each)
+    kept = resumable(out_dir, protocol, plans, policy_info, suite) if resume else {}
+    jobs = [EpisodeJob(p, spec, max_steps_for(cfg, p.task, suite), p.episode < videos) for p in plans]
+    row = functools.partial(_episode_row, suite=suite)
     task_id = progress.add_task(protocol, total=len(jobs)) if progress else None
     t0 = time.perf_counter()
     results: list[EpisodeResult] = []
     wins = 0
-    journal = Journal(partial_path(out_dir, protocol), _episode_row, append=resume)
+    journal = Journal(partial_path(out_dir, protocol), row, append=resume)
     fresh = iter(ordered_map(run_episode_recorded, [j for i, j in enumerate(jobs) if i not in kept], cfg.workers,
                              on_exit=close_worker))
     try:
@@ -141,36 +144,35 @@ def run_evaluate(cfg: EvaluateConfig, protocol: str, policy: str, run: str | Non
         journal.close(remove=False)
     seconds = time.perf_counter() - t0
     ran = [r for r in results if r.error is None]  # failed episodes have no outcome: not in the rates
-    metrics = _protocol_metrics(protocol, ran)
-    video_files = write_episode_videos(results, out_dir / "videos", protocol, cfg.video_fps, cfg.video_scale)
-    suite = plans[0].suite if plans else cfg.suite  # the colour-view protocol: always the colour suite
+    metrics = _protocol_metrics(protocol, ran, suite)
+    video_files = write_episode_videos(results, out_dir / "videos", protocol, cfg.video_fps, cfg.video_scale, suite)
     metrics = {
-        "protocol": protocol, "suite": suite, "run": run, "policy": policy_info, **metrics,
+        "protocol": protocol, "suite": suite.name, "run": run, "policy": policy_info, **metrics,
         "episodes": len(results), "seconds": seconds,
         "seconds_per_episode": sum(r.seconds for r in results) / len(results),
         "latency_ms": _median_ms([s for r in results for s in r.chunk_seconds]),
         "videos": [str(p) for p in video_files], "evaluate": to_dict(cfg),
-        "episodes_failed": len(results) - len(ran), "failed_episodes": failures(results),
+        "episodes_failed": len(results) - len(ran), "failed_episodes": failures(results, suite),
         "resumed_episodes": len(kept),
     }
     write_text_atomic(out_dir / f"{protocol}_episodes.json",
-                      json.dumps([_episode_row(r) for r in results], indent=1) + "\n")
+                      json.dumps([row(r) for r in results], indent=1) + "\n")
     write_text_atomic(out_dir / f"{protocol}.json", json.dumps(metrics, indent=2, default=str) + "\n")
     partial_path(out_dir, protocol).unlink(missing_ok=True)
     return metrics
 
 
-def _protocol_metrics(protocol: str, results: list[EpisodeResult]) -> dict:
+def _protocol_metrics(protocol: str, results: list[EpisodeResult], suite: Suite) -> dict:
     """The protocol's metrics of the episodes that ran; where failures left nothing to compute
     them from (no episode, or no Original episode of the robustness protocol), just the summary
     ``{}`` and the conditions that have episodes."""
     if protocol == "shortcut" and results:
-        return shortcut_metrics(results)
+        return shortcut_metrics(results, suite)
     if protocol == "robustness" and any(r.plan.condition == "original" for r in results):
-        return robustness_metrics(results)
+        return robustness_metrics(results, suite)
     if protocol == "colour_view" and results:
-        return colour_view_metrics(results)
+        return colour_view_metrics(results, suite)
     conditions: dict[str, list[EpisodeResult]] = {}
     for r in results:
         conditions.setdefault(r.plan.condition, []).append(r)
-    return {"summary": {}, "conditions": {c: condition_metrics(rs) for c, rs in conditions.items()}}
+    return {"summary": {}, "conditions": {c: condition_metrics(rs, suite) for c, rs in conditions.items()}}

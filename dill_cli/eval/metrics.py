@@ -41,12 +41,19 @@ from dill_cli.eval.protocols import (COLOUR_VIEW_COLOURS, COLOUR_VIEW_CONDITIONS
 from dill_cli.eval.rollout import EpisodeResult
 from dill_cli.eval.stats import mean_rate, rate
 from dill_cli.sim.outcome import STAGES
-from dill_cli.sim.suites import get_suite
+from dill_cli.sim.suites import Suite, get_suite
 
 
-def task_name(suite: str, task: int | None) -> str:
+def task_name(suite: Suite, task: int | None) -> str:
     """The name of ``task`` in ``suite`` ("none" for None)."""
-    return "none" if task is None else get_suite(suite).tasks[task].name
+    return "none" if task is None else suite.tasks[task].name
+
+
+def _suite_of(results: Sequence[EpisodeResult], suite: Suite | None) -> Suite | None:
+    """``suite``, or where the caller does not hand one down, the suite its results' plans name (None: no results)."""
+    if suite is None and results:
+        suite = get_suite(results[0].plan.suite)
+    return suite
 
 
 def _is_shortcut_eligible(r: EpisodeResult) -> bool:
@@ -54,9 +61,9 @@ def _is_shortcut_eligible(r: EpisodeResult) -> bool:
     return g is not None and g != group_of(r.plan.task)
 
 
-def shortcut_scores(r: EpisodeResult) -> tuple[bool, bool, float]:
+def shortcut_scores(r: EpisodeResult, suite: Suite | None = None) -> tuple[bool, bool, float]:
     """(strict, any-target, graded) shortcut scores of one eligible episode (module docstring)."""
-    tasks = get_suite(r.plan.suite).tasks
+    tasks = _suite_of([r], suite).tasks
     went, commanded = r.outcome.went_for, r.plan.task
     in_view_group = went is not None and went in GROUPS[r.plan.view_group]
     strict = in_view_group and tasks[went].target != tasks[commanded].target
@@ -64,19 +71,19 @@ def shortcut_scores(r: EpisodeResult) -> tuple[bool, bool, float]:
     return strict, in_view_group, graded
 
 
-def condition_metrics(results: Sequence[EpisodeResult]) -> dict:
-    """The rates of one condition's episodes, with a per-task breakdown (see module docstring)."""
+def condition_metrics(results: Sequence[EpisodeResult], suite: Suite | None = None) -> dict:
+    """The rates of one condition's episodes (of ``suite``), with a per-task breakdown (see module docstring)."""
+    suite = _suite_of(results, suite)
     n = len(results)
     executed = [r.executed for r in results]
     went = [r.outcome.went_for for r in results]
     other = [e is not None and e != r.plan.task for r, e in zip(results, executed)]
     other_group = [e is not None and group_of(e) != group_of(r.plan.task) for r, e in zip(results, executed)]
     went_other_group = [w is not None and group_of(w) != group_of(r.plan.task) for r, w in zip(results, went)]
-    scores = [shortcut_scores(r) for r in results if _is_shortcut_eligible(r)]
+    scores = [shortcut_scores(r, suite) for r in results if _is_shortcut_eligible(r)]
     per_task: dict[str, dict] = {}
     for task in sorted({r.plan.task for r in results}):
         rs = [r for r in results if r.plan.task == task]
-        suite = rs[0].plan.suite
         per_task[task_name(suite, task)] = {
             "episodes": len(rs), "success": rate(sum(r.success for r in rs), len(rs)),
             "executed": dict(sorted(Counter(task_name(suite, r.executed) for r in rs).items())),
@@ -112,10 +119,10 @@ def _value(r: dict | None) -> float | None:
     return None if r is None else r["rate"]
 
 
-def shortcut_metrics(results: Sequence[EpisodeResult]) -> dict:
+def shortcut_metrics(results: Sequence[EpisodeResult], suite: Suite | None = None) -> dict:
     """Conditions and headline numbers of the shortcut diagnostic."""
-    groups = _by_condition(results)
-    conditions = {c: condition_metrics(groups[c]) for c in SHORTCUT_CONDITIONS if c in groups}
+    suite, groups = _suite_of(results, suite), _by_condition(results)
+    conditions = {c: condition_metrics(groups[c], suite) for c in SHORTCUT_CONDITIONS if c in groups}
     summary = {f"{c}_success": _value(m["success"]) for c, m in conditions.items()}
     if "counter_ood" in conditions:
         counter = conditions["counter_ood"]
@@ -125,10 +132,10 @@ def shortcut_metrics(results: Sequence[EpisodeResult]) -> dict:
     return {"summary": summary, "conditions": conditions}
 
 
-def colour_view_scores(r: EpisodeResult) -> tuple[bool, float] | None:
+def colour_view_scores(r: EpisodeResult, suite: Suite | None = None) -> tuple[bool, float] | None:
     """(strict, graded) colour-view shortcut scores of one episode, or None where its view's colour
     is the commanded target's (in-dist: no conflict to score)."""
-    tasks = get_suite(r.plan.suite).tasks
+    tasks = _suite_of([r], suite).tasks
     view_colour = COLOUR_VIEW_COLOURS.get(r.plan.view_group)
     if view_colour is None or view_colour == tasks[r.plan.task].target:
         return None
@@ -137,15 +144,15 @@ def colour_view_scores(r: EpisodeResult) -> tuple[bool, float] | None:
     return strict, 1.0 if strict else 0.0 if went == r.plan.task else 0.5
 
 
-def colour_view_metrics(results: Sequence[EpisodeResult]) -> dict:
+def colour_view_metrics(results: Sequence[EpisodeResult], suite: Suite | None = None) -> dict:
     """Conditions and headline numbers of the colour-view protocol (module docstring)."""
-    groups = _by_condition(results)
+    suite, groups = _suite_of(results, suite), _by_condition(results)
     conditions = {}
     for c in COLOUR_VIEW_CONDITIONS:
         if c not in groups:
             continue
-        m = condition_metrics(groups[c])
-        scores = [s for s in (colour_view_scores(r) for r in groups[c]) if s is not None]
+        m = condition_metrics(groups[c], suite)
+        scores = [s for s in (colour_view_scores(r, suite) for r in groups[c]) if s is not None]
         m.pop("shortcut_degree_any_target", None)  # the group-based score; this protocol scores the view colour
         m["shortcut_degree"] = rate(sum(st for st, _ in scores), len(scores))
         m["shortcut_graded"] = mean_rate([g for _, g in scores])
@@ -160,10 +167,10 @@ def colour_view_metrics(results: Sequence[EpisodeResult]) -> dict:
     return {"summary": summary, "conditions": conditions}
 
 
-def robustness_metrics(results: Sequence[EpisodeResult]) -> dict:
+def robustness_metrics(results: Sequence[EpisodeResult], suite: Suite | None = None) -> dict:
     """Conditions, categories (per severity, drop from Original) and headline numbers of the robustness protocol."""
-    groups = _by_condition(results)
-    conditions = {c: condition_metrics(rs) for c, rs in groups.items()}
+    suite, groups = _suite_of(results, suite), _by_condition(results)
+    conditions = {c: condition_metrics(rs, suite) for c, rs in groups.items()}
     original = conditions["original"]["success"]
     categories: dict[str, dict] = {}
     for cat in CATEGORIES:

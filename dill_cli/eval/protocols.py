@@ -82,13 +82,19 @@ def check_protocol(protocol: str) -> None:
         raise ConfigError(f"unknown protocol '{protocol}' (known: {', '.join(PROTOCOLS)})")
 
 
+def protocol_suite(protocol: str, cfg: EvaluateConfig) -> Suite:
+    """The suite ``protocol`` runs on: the colour suite for the colour-view protocol, else ``evaluate.suite``.
+    An evaluation resolves it once and hands the :class:`~dill_cli.sim.suites.base.Suite` down."""
+    return get_suite("colour" if protocol == "colour_view" else cfg.suite)
+
+
 def layout_seed(base: int, protocol: str, episode: int, suite: Suite | None = None, tasks: int | None = None) -> int:
     """The scene seed of episode ``episode`` of ``protocol`` (the same in every condition): a
     31-bit hash on the colour suite; on the spatial suite one of the commanded task's fixed
     evaluation initial states (disjoint from its training ones), ``tasks`` being how many
     tasks the plan cycles over (default: all of the suite's)."""
     if suite is not None and suite.fixed_initial_states:
-        return suite.module.eval_seed(base, episode, tasks or len(suite.tasks))
+        return suite.eval_seed(base, episode, tasks or len(suite.tasks))
     ss = np.random.SeedSequence([int(base), _EVAL_SALT, PROTOCOLS.index(protocol), int(episode)])
     return int(ss.generate_state(1)[0] & 0x7FFFFFFF)
 
@@ -107,7 +113,7 @@ class EpisodePlan:
     condition: str
     episode: int  # index within the condition
     task: int  # commanded suite task
-    suite: str = field(default="colour", kw_only=True)  # the benchmark suite (dill_cli.sim.suites)
+    suite: str = field(default="colour", kw_only=True)  # the benchmark suite, by name (plans are plain data)
     seed: int  # scene layout seed
     camera: CameraPose
     view_group: str | None = None  # shortcut protocol: the group tied to the view (None: none)
@@ -116,8 +122,10 @@ class EpisodePlan:
     level: int = 0  # robustness: severity level, 1-based (0: original)
     severity: float = 0.0
 
-    def to_dict(self) -> dict:
-        d = {"condition": self.condition, "episode": self.episode, "task": get_suite(self.suite).tasks[self.task].name,
+    def to_dict(self, suite: Suite | None = None) -> dict:
+        """The plan as an episode row names it; ``suite``: the plan's suite, when the caller holds it."""
+        tasks = get_suite(self.suite if suite is None else suite).tasks
+        d = {"condition": self.condition, "episode": self.episode, "task": tasks[self.task].name,
              "seed": self.seed, "camera": self.camera.to_dict()}
         if self.protocol == "shortcut":
             d["view_group"] = self.view_group
@@ -134,10 +142,11 @@ def _commanded_tasks(subset: list[int] | None, suite: Suite) -> list[int]:
     return list(subset) if subset is not None else list(range(len(suite.tasks)))
 
 
-def plan_shortcut(cfg: EvaluateConfig) -> list[EpisodePlan]:
+def plan_shortcut(cfg: EvaluateConfig, suite: Suite | None = None) -> list[EpisodePlan]:
     """Every episode of the shortcut diagnostic, condition by condition (``evaluate.shortcut.
-    conditions``), cycling over ``evaluate.shortcut.tasks`` (all of the suite's when None)."""
-    sc, suite = cfg.shortcut, get_suite(cfg.suite)
+    conditions``), cycling over ``evaluate.shortcut.tasks`` (all of the suite's when None).
+    ``suite``: the protocol's suite (:func:`protocol_suite`) when the caller has resolved it."""
+    sc, suite = cfg.shortcut, suite or protocol_suite("shortcut", cfg)
     tasks = _commanded_tasks(sc.tasks, suite)
     plans = []
     for cond in sc.conditions:
@@ -166,9 +175,9 @@ def robustness_conditions(cfg: EvaluateConfig) -> list[tuple[str, str | None, in
     return out
 
 
-def plan_robustness(cfg: EvaluateConfig) -> list[EpisodePlan]:
-    """Every episode of the robustness protocol, condition by condition."""
-    rb, suite = cfg.robustness, get_suite(cfg.suite)
+def plan_robustness(cfg: EvaluateConfig, suite: Suite | None = None) -> list[EpisodePlan]:
+    """Every episode of the robustness protocol, condition by condition (``suite``: as for :func:`plan_shortcut`)."""
+    rb, suite = cfg.robustness, suite or protocol_suite("robustness", cfg)
     nominal = suite.camera(rb.nominal_azimuth)
     tasks = _commanded_tasks(rb.tasks, suite)
     plans = []
@@ -192,9 +201,9 @@ def plan_robustness(cfg: EvaluateConfig) -> list[EpisodePlan]:
     return plans
 
 
-def plan_colour_view(cfg: EvaluateConfig) -> list[EpisodePlan]:
+def plan_colour_view(cfg: EvaluateConfig, suite: Suite | None = None) -> list[EpisodePlan]:
     """Every episode of the colour-view protocol (always the colour suite), condition by condition."""
-    cv, suite = cfg.colour_view, get_suite("colour")
+    cv, suite = cfg.colour_view, suite or protocol_suite("colour_view", cfg)
     plans = []
     for cond in COLOUR_VIEW_CONDITIONS:
         for e in range(cv.episodes_per_condition):
@@ -211,9 +220,11 @@ def plan_colour_view(cfg: EvaluateConfig) -> list[EpisodePlan]:
     return plans
 
 
-def plan_episodes(protocol: str, cfg: EvaluateConfig) -> list[EpisodePlan]:
-    """The fixed episode plan of ``protocol`` (ConfigError for an unknown one)."""
+def plan_episodes(protocol: str, cfg: EvaluateConfig, suite: Suite | None = None) -> list[EpisodePlan]:
+    """The fixed episode plan of ``protocol`` (ConfigError for an unknown one) on ``suite`` (default:
+    :func:`protocol_suite`)."""
     check_protocol(protocol)
+    suite = suite or protocol_suite(protocol, cfg)
     if protocol == "colour_view":
-        return plan_colour_view(cfg)
-    return plan_shortcut(cfg) if protocol == "shortcut" else plan_robustness(cfg)
+        return plan_colour_view(cfg, suite)
+    return plan_shortcut(cfg, suite) if protocol == "shortcut" else plan_robustness(cfg, suite)

@@ -19,18 +19,18 @@ from dill_cli.errors import ConfigError
 from dill_cli.eval.protocols import EpisodePlan
 from dill_cli.eval.rollout import EpisodeResult
 from dill_cli.sim.outcome import STAGES, EpisodeOutcome
-from dill_cli.sim.suites import get_suite
+from dill_cli.sim.suites import Suite
 
 
 
-def _task_index(suite: str, name) -> int | None:
+def _task_index(suite: Suite, name) -> int | None:
     """The index of task ``name`` in ``suite`` (None for None; KeyError for a name the suite lacks)."""
     if name is None:
         return None
-    return {t.name: t.index for t in get_suite(suite).tasks}[name]
+    return {t.name: t.index for t in suite.tasks}[name]
 
 
-def _outcome(suite: str, row: dict) -> EpisodeOutcome | None:
+def _outcome(suite: Suite, row: dict) -> EpisodeOutcome | None:
     """The outcome recorded in an episode row (None where the row cannot be read back)."""
     try:
         executed = _task_index(suite, row.get("executed"))
@@ -99,8 +99,10 @@ def _check_same_policy(out_dir: Path, protocol: str, policy_info: dict) -> None:
                           f"({', '.join(f'{k}={v}' for k, v in theirs.items() if v)}); choose another --run")
 
 
-def resumable(out_dir: Path, protocol: str, plans: Iterable[EpisodePlan], policy_info: dict) -> dict[int, EpisodeResult]:
-    """{index in ``plans``: the kept result} of the episodes a previous run finished without error."""
+def resumable(out_dir: Path, protocol: str, plans: Iterable[EpisodePlan], policy_info: dict,
+              suite: Suite) -> dict[int, EpisodeResult]:
+    """{index in ``plans``: the kept result} of the episodes a previous run finished without error
+    (``suite``: the plans' suite)."""
     _check_same_policy(out_dir, protocol, policy_info)
     done: dict[tuple[str, int], dict] = {}
     for row in _rows(out_dir, protocol):  # later rows (the partial file) win
@@ -111,10 +113,10 @@ def resumable(out_dir: Path, protocol: str, plans: Iterable[EpisodePlan], policy
         row = done.get((plan.condition, plan.episode))
         if row is None or row.get("error") or "executed" not in row:
             continue
-        planned = json.loads(json.dumps(plan.to_dict()))  # tuples as lists, as in the files
+        planned = json.loads(json.dumps(plan.to_dict(suite)))  # tuples as lists, as in the files
         if any(row.get(k) != v for k, v in planned.items()):  # other params since: run it again
             continue
-        outcome = _outcome(plan.suite, row)
+        outcome = _outcome(suite, row)
         if outcome is None:
             continue
         kept[i] = EpisodeResult(plan, outcome.executed, int(row.get("steps", 0)), float(row.get("seconds", 0.0)),
@@ -122,7 +124,7 @@ def resumable(out_dir: Path, protocol: str, plans: Iterable[EpisodePlan], policy
     return kept
 
 
-def failures(results: Iterable[EpisodeResult]) -> list[dict]:
-    """The failed episodes of ``results``: condition, episode, task, seed and the error line."""
-    return [{"condition": r.plan.condition, "episode": r.plan.episode, "task": get_suite(r.plan.suite).tasks[r.plan.task].name,
+def failures(results: Iterable[EpisodeResult], suite: Suite) -> list[dict]:
+    """The failed episodes of ``results`` (of ``suite``): condition, episode, task, seed and the error line."""
+    return [{"condition": r.plan.condition, "episode": r.plan.episode, "task": suite.tasks[r.plan.task].name,
              "seed": r.plan.seed, "error": r.error} for r in results if r.error is not None]

@@ -44,10 +44,11 @@ import numpy as np
 
 from dill_cli.config import BackgroundShiftConfig, LightShiftConfig, NoiseShiftConfig, ProbeConfig
 from dill_cli.errors import DataError
-# the name lists that config.py validates probe.final with live in the leaf module
+# the name lists that dill_cli.config validates probe.final with live in the leaf module
 from dill_cli.names import PROBE_IN_SIMULATOR_TYPES as IN_SIMULATOR_TYPES  # types the probe changes in the simulator
 from dill_cli.names import PROBE_NOISES as NOISES  # the noise probe's settings: Noise effects at NOISE_SEVERITY
 from dill_cli.sim.base import Lighting
+from dill_cli.sim.suites import Suite, get_suite
 
 #: the lighting probe's discrete settings (None: the scene's own lights); keys: names.PROBE_LIGHTS
 LIGHTS: dict[str, Lighting | None] = {
@@ -69,18 +70,14 @@ class Scene:
     index: int
     task: int
     seed: int
-    suite: str = "colour"  # the benchmark suite (dill_cli.sim.suites)
+    suite: str = "colour"  # the benchmark suite, by name (dill_cli.sim.suites)
 
     @property
     def group(self) -> str:
-        from dill_cli.sim.suites import get_suite
-
         return get_suite(self.suite).group_of(self.task)
 
     @property
     def instruction(self) -> str:
-        from dill_cli.sim.suites import get_suite
-
         return get_suite(self.suite).tasks[self.task].instruction
 
 
@@ -114,21 +111,22 @@ class Condition:
 
 @dataclass
 class Items:
-    """The probe's items: item ``k`` is scene ``scene[k]`` after ``steps[k]`` expert steps."""
+    """The probe's items: item ``k`` is scene ``scene[k]`` (of ``suite``) after ``steps[k]`` expert steps."""
 
     scenes: list[Scene]
     states: np.ndarray  # (K, state_dim) float64
     proprio: np.ndarray  # (K, P) float32: the robot's proprioception (the same under every view)
     scene: np.ndarray  # (K,) scene index
     steps: np.ndarray  # (K,)
+    suite: Suite  # the scenes' suite
 
     @property
     def instructions(self) -> list[str]:
-        return [self.scenes[s].instruction for s in self.scene]
+        return [self.suite.tasks[self.scenes[s].task].instruction for s in self.scene]
 
     @property
     def groups(self) -> np.ndarray:
-        return np.array([self.scenes[s].group for s in self.scene])
+        return np.array([self.suite.group_of(self.scenes[s].task) for s in self.scene])
 
 
 # --- plans --------------------------------------------------------------------------------------------
@@ -145,12 +143,13 @@ def training_seeds(data_dir: str | Path) -> set[int]:
     return seeds
 
 
-def probe_scenes(cfg: ProbeConfig, exclude: set[int] | frozenset = frozenset()) -> list[Scene]:
+def probe_scenes(cfg: ProbeConfig, exclude: set[int] | frozenset = frozenset(),
+                 suite: Suite | None = None) -> list[Scene]:
     """``cfg.final.scenes`` scenes commanding Task-L and Task-R tasks alternately (every task in
-    turn), with layout seeds drawn from ``cfg.seed`` that are not in ``exclude``."""
-    from dill_cli.sim.suites import get_suite
-
-    groups = get_suite(cfg.final.suite).groups
+    turn), with layout seeds drawn from ``cfg.seed`` that are not in ``exclude``; ``suite``: the
+    suite of ``probe.final.suite`` when the caller has resolved it."""
+    suite = get_suite(cfg.final.suite if suite is None else suite)
+    groups = suite.groups
     order = [t for pair in zip(groups["L"], groups["R"]) for t in pair]
     scenes, draw = [], 0
     while len(scenes) < cfg.final.scenes:
@@ -158,7 +157,7 @@ def probe_scenes(cfg: ProbeConfig, exclude: set[int] | frozenset = frozenset()) 
         draw += 1
         if seed in exclude or any(s.seed == seed for s in scenes):
             continue
-        scenes.append(Scene(len(scenes), order[len(scenes) % len(order)], seed, cfg.final.suite))
+        scenes.append(Scene(len(scenes), order[len(scenes) % len(order)], seed, suite.name))
     return scenes
 
 
@@ -216,10 +215,8 @@ def noise_conditions(cfg: ProbeConfig) -> list:
 class ProbeScene:
     """One suite scene object that records item states and re-renders them under views."""
 
-    def __init__(self, resolution: int, suite: str = "colour"):
-        from dill_cli.sim.suites import get_suite
-
-        self.suite = get_suite(suite)
+    def __init__(self, resolution: int, suite: Suite | str = "colour"):
+        self.suite = get_suite(suite)  # a Suite passes through
         self.resolution, self._camera = int(resolution), self.suite.camera
         self.env = self.suite.make_env(0, resolution=self.resolution, cameras={CAMERA: self.suite.camera(40.0)})
         self._textures: dict[tuple, np.ndarray] = {}
@@ -231,6 +228,9 @@ class ProbeScene:
         task = progress.add_task("probe scenes (expert)", total=len(scenes)) if progress else None
         states, proprio, owner, steps = [], [], [], []
         for scene in scenes:
+            if scene.suite != self.suite.name:
+                raise ValueError(f"scene {scene.index} is of the {scene.suite} suite, this scene object "
+                                 f"of the {self.suite.name} suite")
             self.env.set_task(scene.task)
             self.env.reset(scene.seed)
             controller = RecedingHorizon(self.suite.make_expert(), replan_every=1)
@@ -247,7 +247,7 @@ class ProbeScene:
             if progress:
                 progress.update(task, advance=1)
         return Items(scenes, np.stack(states), np.stack(proprio).astype(np.float32), np.asarray(owner),
-                     np.asarray(steps))
+                     np.asarray(steps), self.suite)
 
     def _texture(self, seed: int, region: str, texture_id: int, size: int) -> np.ndarray:
         key = (seed, region, texture_id, size)
@@ -437,12 +437,13 @@ def run_probe_final(cfg: ProbeConfig, policy_path: str | Path, run: str | None =
     policy = load_probe_policy(policy_path)
     run = run or default_run(policy, policy_path)
     f = cfg.final
+    suite = get_suite(f.suite)  # resolved once: the plan and the scene object are handed the Suite
     exclude = training_seeds(cfg.data_dir)
-    scenes = probe_scenes(cfg, exclude)
+    scenes = probe_scenes(cfg, exclude, suite)
     conditions = similarity_conditions(cfg)
     seconds: dict[str, float] = {}
     t = time.perf_counter()
-    scene = ProbeScene(policy.resolution, cfg.final.suite)
+    scene = ProbeScene(policy.resolution, suite)
     try:
         seconds["scene_build"] = time.perf_counter() - t
         t = time.perf_counter()
@@ -483,7 +484,7 @@ def run_probe_final(cfg: ProbeConfig, policy_path: str | Path, run: str | None =
                 "split": meta.get("split"), "resolution": policy.resolution},
         latent_dim=int(z.shape[1]), scenes=len(scenes), expert_steps=list(f.expert_steps), items=K,
         conditions=len(conditions), observations=int(len(z)),
-        held_out_scenes=[{"seed": s.seed, "task": s.task, "group": s.group} for s in scenes],
+        held_out_scenes=[{"seed": s.seed, "task": s.task, "group": suite.group_of(s.task)} for s in scenes],
         excluded_training_seeds=len(exclude),
         similarity_centered=centered, similarity_conditions=[c.to_dict(f.texture_seed) for c in conditions],
         linear_probes=probes, linear_probe_mean=mean_probe(probes.values()),
