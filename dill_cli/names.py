@@ -1,9 +1,9 @@
 """Name lists that parameter validation needs, in a leaf module that imports nothing.
 
-``config.py`` checks params against these; the modules that own the things named import
+``dill_cli.config`` checks params against these; the modules that own the things named import
 their list from here (or, where the list is the keys of a richer table they must keep,
 assert that their keys match it, see tests/test_names.py). So validating a params file
-never imports a model, a simulator adapter or a probe, and nothing imports config.py back
+never imports a model, a simulator adapter or a probe, and nothing imports dill_cli.config back
 through a name list (docs/architecture.md: the bottom modules import nothing above them).
 """
 

@@ -11,7 +11,7 @@ rm -rf "$work" && mkdir -p "$work"
 # the files git knows (with their working-tree contents), no data, no DVC cache, no lock
 git ls-files -z --cached --others --exclude-standard | grep -zv -e '^dvc.lock$' -e "^$dest/" \
     | xargs -0 cp --parents -t "$work"
-cp configs/quick.yaml "$work/params.yaml"
+python scripts/resolve_params.py configs/quick.yaml > "$work/params.yaml"   # the overlay resolved: DVC reads a full file
 start=$(date +%s)
 (
     cd "$work"

@@ -129,3 +129,25 @@ def test_sections_keep_the_params_order():
     """Each section module registers its section when dill_cli.config imports it: in the params.yaml order."""
     assert list(SECTIONS) == ["collect", "augment", "pretrain_encoder", "probe", "evaluate", "policy",
                               "pretrain_policy", "finetune", "study", "report"]
+
+
+@pytest.mark.parametrize("profile", ["configs/quick.yaml", "configs/paper.yaml"])
+def test_resolve_params_writes_the_full_file_dvc_reads(profile, tmp_path):
+    """scripts/resolve_params.py: the profile resolved to a full params file (make quick's params.yaml), one
+    line and exit 2 for a missing file."""
+    import subprocess
+    import sys
+
+    import yaml
+
+    repo = Path(__file__).resolve().parents[1]
+    r = subprocess.run([sys.executable, "scripts/resolve_params.py", profile], cwd=repo, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    full = yaml.safe_load(r.stdout)
+    assert "base" not in full and full == read_params(repo / profile)
+    (tmp_path / "params.yaml").write_text(r.stdout)
+    for section in SECTIONS:
+        assert to_dict(load_section(section, tmp_path / "params.yaml")) == to_dict(load_section(section, repo / profile))
+    r = subprocess.run([sys.executable, "scripts/resolve_params.py", str(tmp_path / "nope.yaml")], cwd=repo,
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "not found" in r.stderr

@@ -36,7 +36,7 @@ from dill_cli.transforms.camera import sensor_noise_params
 CATEGORIES: tuple[str, ...] = ("camera", "light", "bg", "noise")
 CATEGORY_TITLES: dict[str, str] = {"camera": "Camera", "light": "Light", "bg": "BG", "noise": "Noise"}
 #: image effects of the Noise category (names of ``dill_cli.transforms`` types)
-from dill_cli.names import NOISE_TYPES  # noqa: E402  (the list lives in the leaf module config.py validates with)
+from dill_cli.names import NOISE_TYPES  # noqa: E402  (the list lives in the leaf module dill_cli.config validates with)
 #: effects that draw a fresh pattern every frame (the others are static within an episode)
 _PER_FRAME_NOISE = ("sensor_noise",)
 

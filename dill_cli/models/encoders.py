@@ -22,7 +22,7 @@ from torch import Tensor, nn
 from dill_cli.config import EncoderConfig  # the pretrain_encoder.model section, checked on construction
 from dill_cli.models.backbones import ConvVideoBackbone
 from dill_cli.models.pooling import AttentionPooling
-from dill_cli.names import ENCODER_BACKBONES as BACKBONES  # the list lives in the leaf module config.py validates with
+from dill_cli.names import ENCODER_BACKBONES as BACKBONES  # the list lives in the leaf module dill_cli.config validates with
 
 __all__ = ["EncoderConfig", "VideoEncoder", "TaskDomainEncoder", "build_encoder", "BACKBONES"]
 

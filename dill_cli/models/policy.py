@@ -35,7 +35,7 @@ from dill_cli.interface import ACTION_DIM
 from dill_cli.losses import cross_correlation, info_nce, sigreg
 from dill_cli.models.heads import ActionHead, AttentiveLatentHead
 from dill_cli.models.vl_backbone import SmallVLBackbone
-from dill_cli.names import POLICY_BACKBONES  # the list lives in the leaf module config.py validates with
+from dill_cli.names import POLICY_BACKBONES  # the list lives in the leaf module dill_cli.config validates with
 
 __all__ = ["PolicyConfig", "DillPolicy", "build_policy", "LossWeights", "policy_loss", "POLICY_BACKBONES"]
 
