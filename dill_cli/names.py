@@ -37,7 +37,7 @@ SHORTCUT_CONDITIONS: tuple[str, ...] = ("in_dist", "center_ood", "counter_ood")
 #: the downstream splits of the benchmark suite that a policy is tuned on
 SPLITS: tuple[str, ...] = ("confounded", "original", "colour_view")
 
-#: scene regions whose textures the simulator repaints (``dill_cli.sim.robosuite_adapter.TEXTURE_REGIONS``' keys)
+#: scene regions whose textures the simulator repaints (``dill_cli.sim.robosuite.adapter.TEXTURE_REGIONS``' keys)
 TEXTURE_REGIONS: tuple[str, ...] = ("wall", "floor", "table")
 #: image effects of the robustness protocol's Noise category (``dill_cli.eval.perturbations``)
 NOISE_TYPES: tuple[str, ...] = ("sensor_noise", "gaussian_blur", "motion_blur", "fog", "jpeg")
