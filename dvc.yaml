@@ -1092,3 +1092,51 @@ stages:
       metrics:
         - reports/probe/suite_${item}.json:
             cache: false
+
+  probe-suite-pipeline:   # the same probe of the pipeline rows (links 1 and 3 of the verdict)
+    foreach: ${study.pipeline_variants}
+    do:
+      cmd: dill probe --repr final --on suite --policy data/policy/${item}_pretrained/confounded/policy.pt --run ${item}_pretrained
+      deps:
+        - data/policy/${item}_pretrained/confounded/policy.pt
+        - data/suite_probe.h5
+        - data/confounded.h5
+        - data/original.h5
+        - dill_cli/__init__.py
+        - dill_cli/atomic.py
+        - dill_cli/checkpoints.py
+        - dill_cli/cli.py
+        - dill_cli/config
+        - dill_cli/data/__init__.py
+        - dill_cli/data/action_stats.py
+        - dill_cli/data/pairs.py
+        - dill_cli/data/store.py
+        - dill_cli/devices.py
+        - dill_cli/digest.py
+        - dill_cli/errors.py
+        - dill_cli/eval/__init__.py
+        - dill_cli/eval/perturbations.py
+        - dill_cli/inference.py
+        - dill_cli/interface.py
+        - dill_cli/losses.py
+        - dill_cli/models
+        - dill_cli/names.py
+        - dill_cli/probe
+        - dill_cli/sim
+        - dill_cli/train/__init__.py
+        - dill_cli/train/distributed.py
+        - dill_cli/train/encoder.py
+        - dill_cli/train/loop.py
+        - dill_cli/train/plots.py
+        - dill_cli/train/policy.py
+        - dill_cli/train/policy_data.py
+        - dill_cli/train/variants.py
+        - dill_cli/transforms
+      params:
+        - probe.suite
+      outs:
+        - reports/probe/suite_${item}_pretrained.png:
+            cache: false
+      metrics:
+        - reports/probe/suite_${item}_pretrained.json:
+            cache: false

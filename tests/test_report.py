@@ -225,7 +225,7 @@ def build_tree(root: Path, study: StudyConfig) -> Path:
                        ("encoder_entangled", ("task_future", "task_current", "domain"))):
         _write(root / "probe" / f"suite_{run}.json", _suite_probe(run, "encoder", names, follows_view=True))
     _write(root / "probe" / "suite_oracle_state.json", _suite_probe("oracle_state", "state", ("oracle_state",), False))
-    for v in study.probe_variants:
+    for v in list(study.probe_variants) + [f"{v}_pretrained" for v in study.pipeline_variants]:
         _write(root / "probe" / f"suite_{v}.json", _suite_probe(v, "policy", ("z_look", "z_curr"), follows_view=v == "base"))
     _write(root / "costs.json", {"split": "confounded", "steps": None, "chunk": 8, "reps": 400, "latency_threads": 1,
                                  "runs": {"base": {"wall_s": 50.0, "peak_rss_mb": 800.0},
@@ -859,12 +859,18 @@ def test_pipeline_rows_and_the_verdict(tmp_path):
     assert v["counter_ood"]["holds"] is True and v["counter_ood"]["clearly"] is True
     # from scratch: dill 0.1 against base 0.7, the same way
     assert doc["verdict"]["dill"]["control"] == "base" and doc["verdict"]["dill"]["shortcut_degree"]["holds"] is True
-    # links: the synthetic encoder's target follows the view; dill_pretrained's z_curr was not probed
-    assert v["links"]["target_sees_task"] is False and v["links"]["z_curr_view_free"] is None
+    # links: the synthetic encoder's target follows the view; dill_pretrained's synthetic z_curr holds no view
+    assert v["links"]["target_sees_task"] is False and v["links"]["z_curr_view_free"] is True
+    assert "z_curr" in doc["target_probe"]["dill_pretrained"]
     section = md.split("## Does DILL cut the shortcut?", 1)[1].split("\n## ", 1)[0]
     assert md.index("## Shortcut diagnostic") < md.index("## Does DILL cut the shortcut?") < md.index("## Ablation")
     claim = _cells(_row(section, "DILL, pretrained → tuned vs Base VLA + SA, pretrained → tuned"))
     assert claim[4:] == ["yes", "yes"]
+    (reports / "probe" / "suite_dill_pretrained.json").unlink()  # not probed: the verdict says how to
+    r = run_report(_cfg(tmp_path, reports), study)
+    assert r["results"]["verdict"]["dill_pretrained"]["links"]["z_curr_view_free"] is None
+    assert any("probe-suite-pipeline@dill" in w for w in r["warnings"])
+    section = r["markdown"].split("## Does DILL cut the shortcut?", 1)[1].split("\n## ", 1)[0]
     assert "dill probe --repr final --on suite --policy data/policy/dill_pretrained" in section
     # the wall-time table lists the pipeline rows' tuning, one run and per seed
     assert doc["wall_time"]["per_variant"]["dill_pretrained"]["finetune (confounded)"] == 75.0

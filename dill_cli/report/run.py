@@ -126,7 +126,7 @@ def render(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, figs: list[tup
         tables.colour_view_table(inputs, colour_view, data),
     ]
     latent, hists = tables.latent_table(inputs, finals, split, data)
-    target_probe = tables.target_probe_table(inputs, finals, data)
+    target_probe = tables.target_probe_table(inputs, finals, data, study.pipeline_variants)
     # the verdict reads the target probe's links, and is what a reader looks for first: right after the figure
     slot, text = parts.index(VERDICT_SLOT), verdict.verdict_table(entries, data)
     parts[slot:slot + 1] = [text] if text else []

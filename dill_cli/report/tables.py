@@ -560,7 +560,8 @@ SUITE_PROBE_STATE = ("oracle_state", "`oracle_state`: dill_oracle's lookahead ta
 TARGET_PROBE_KEYS = ("gap", "cross_view_accuracy", "confound_transfer_accuracy", "cross_task_view_accuracy", "cells")
 
 
-def target_probe_table(inputs: Inputs, policy_variants: Sequence[str], data: dict | None = None) -> str:
+def target_probe_table(inputs: Inputs, policy_variants: Sequence[str], data: dict | None = None,
+                       pipeline_variants: Sequence[str] = ()) -> str:
     """"Do the frozen latents follow the task or the view?": the suite probe (``probe/suite_<run>.json``) of
     the encoders' latents and of the tuned policies' z_look and z_curr; ``data["target_probe"]`` gets one
     entry per probed source (results.json)."""
@@ -576,6 +577,10 @@ def target_probe_table(inputs: Inputs, policy_variants: Sequence[str], data: dic
         sources += [(v, f"`{v}`: {label(v)}, tuned on the confounded split",
                      f"run `dill probe --repr final --on suite --policy data/policy/{v}/confounded/policy.pt --run {v}` "
                      f"(DVC stage probe-suite-policy@{v})") for v in policy_variants]
+        sources += [(v + PIPELINE_SUFFIX, f"`{v}{PIPELINE_SUFFIX}`: {label(v + PIPELINE_SUFFIX)} on the confounded split",
+                     f"run `dill probe --repr final --on suite --policy data/policy/{v}{PIPELINE_SUFFIX}/confounded/"
+                     f"policy.pt --run {v}{PIPELINE_SUFFIX}` (DVC stage probe-suite-pipeline@{v})")
+                    for v in pipeline_variants]
         known = {run for run, _, _ in sources}
         sources += [(run, f"`{run}`" + (f": {label(run)}" if run in VARIANTS else ""), "")
                     for run in inputs.suite_probe_runs() if run not in known]
