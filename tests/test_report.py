@@ -857,6 +857,7 @@ def test_pipeline_rows_and_the_verdict(tmp_path):
     assert v["control"] == "base_sa_pretrained"
     assert v["shortcut_degree"]["holds"] is True and abs(v["shortcut_degree"]["bar"] - 0.35) < 1e-12
     assert v["counter_ood"]["holds"] is True and v["counter_ood"]["clearly"] is True
+    assert v["shortcut_degree"]["reverse_clearly"] is False
     # from scratch: dill 0.1 against base 0.7, the same way
     assert doc["verdict"]["dill"]["control"] == "base" and doc["verdict"]["dill"]["shortcut_degree"]["holds"] is True
     # links: the synthetic encoder's target follows the view; dill_pretrained's synthetic z_curr holds no view
@@ -884,3 +885,13 @@ def test_no_pipeline_no_verdict(full):
     from dill_cli.report.verdict import verdict_table
 
     assert verdict_table({}) == ""
+    # the claim fails the other way, clearly: said so in the Holds cell
+    from dill_cli.report.tables import ShortcutEntry
+
+    def entry(name, degree):
+        return ShortcutEntry(name, {"shortcut_degree": {"rate": degree, "low": degree - 0.05, "high": degree + 0.05},
+                                    "counter_ood": {"rate": 0.0, "low": 0.0, "high": 0.0}}, [0, 1, 2])
+    data: dict = {}
+    md = verdict_table({"dill_pretrained": entry("dill_pretrained", 0.67),
+                        "base_sa_pretrained": entry("base_sa_pretrained", 0.07)}, data)
+    assert "no (the reverse, clearly)" in md and data["verdict"]["dill_pretrained"]["shortcut_degree"]["reverse_clearly"]

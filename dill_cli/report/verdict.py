@@ -41,15 +41,17 @@ def claims(dill: ShortcutEntry, control: ShortcutEntry) -> dict[str, Any]:
     """The paper's two claims on one pair: ``shortcut_degree`` (DILL's strict degree at most half the
     control's) and ``counter_ood`` (DILL's counter-OOD success higher), each ``{dill, control, holds,
     clearly}`` (None where a number is missing)."""
-    d, _, d_hi = _rate(dill, "shortcut_degree")
-    c, c_lo, _ = _rate(control, "shortcut_degree")
+    d, d_lo, d_hi = _rate(dill, "shortcut_degree")
+    c, c_lo, c_hi = _rate(control, "shortcut_degree")
     degree = {"dill": d, "control": c, "bar": None if c is None else DEGREE_SHARE * c,
               "holds": None if d is None or c is None else d <= DEGREE_SHARE * c,
-              "clearly": None if d_hi is None or c_lo is None else d_hi < c_lo}
-    s, s_lo, _ = _rate(dill, "counter_ood")
-    t, _, t_hi = _rate(control, "counter_ood")
+              "clearly": None if d_hi is None or c_lo is None else d_hi < c_lo,
+              "reverse_clearly": None if d_lo is None or c_hi is None else d_lo > c_hi}
+    s, s_lo, s_hi = _rate(dill, "counter_ood")
+    t, t_lo, t_hi = _rate(control, "counter_ood")
     counter = {"dill": s, "control": t, "holds": None if s is None or t is None else s > t,
-               "clearly": None if s_lo is None or t_hi is None else s_lo > t_hi}
+               "clearly": None if s_lo is None or t_hi is None else s_lo > t_hi,
+               "reverse_clearly": None if s_hi is None or t_lo is None else s_hi < t_lo}
     return {"shortcut_degree": degree, "counter_ood": counter}
 
 
@@ -72,6 +74,11 @@ def _yes(x: bool | None) -> str:
     return DASH if x is None else ("yes" if x else "no")
 
 
+def _holds(claim: dict) -> str:
+    """The Holds cell: yes / no, and "the reverse, clearly" when DILL's interval lies wholly on the wrong side."""
+    return _yes(claim["holds"]) + (" (the reverse, clearly)" if claim.get("reverse_clearly") else "")
+
+
 def verdict_table(entries: dict[str, ShortcutEntry], data: dict | None = None) -> str:
     """"Does DILL cut the shortcut?": each pair's rows, the two claims and the links; ``data["verdict"]``
     gets the same (results.json). Empty when no pair has both rows."""
@@ -91,12 +98,13 @@ def verdict_table(entries: dict[str, ShortcutEntry], data: dict | None = None) -
         deg, cnt = got["shortcut_degree"], got["counter_ood"]
         claim_rows.append([f"{label(d)} vs {label(c)}", f"strict shortcut degree ≤ {DEGREE_SHARE:.0%} of the control's",
                            fmt_rate(entries[d].numbers.get("shortcut_degree")),
-                           fmt_rate(entries[c].numbers.get("shortcut_degree")), _yes(deg["holds"]), _yes(deg["clearly"])])
+                           fmt_rate(entries[c].numbers.get("shortcut_degree")), _holds(deg), _yes(deg["clearly"])])
         claim_rows.append(["", "higher counter-OOD success", fmt_rate(entries[d].numbers.get("counter_ood")),
-                           fmt_rate(entries[c].numbers.get("counter_ood")), _yes(cnt["holds"]), _yes(cnt["clearly"])])
+                           fmt_rate(entries[c].numbers.get("counter_ood")), _holds(cnt), _yes(cnt["clearly"])])
     for v in (v for v in PRIVILEGED if v in entries):
         e = entries[v]
-        rows.append([f"{label(v)} (privileged)"] + [fmt_rate(e.numbers.get(k)) for k in
+        name = label(v) if "privileged" in label(v) else f"{label(v)} (privileged)"
+        rows.append([name] + [fmt_rate(e.numbers.get(k)) for k in
                                                     ("in_dist", "center_ood", "counter_ood", "shortcut_degree",
                                                      "shortcut_graded")] + [e.seeds_cell()])
     if data is not None:
@@ -112,7 +120,8 @@ def verdict_table(entries: dict[str, ShortcutEntry], data: dict | None = None) -
                              f" (`dill probe --repr final --on suite --policy data/policy/{d}/confounded/policy.pt "
                              f"--run {d}` measures it)"))
     notes = [f"pairs: {'; '.join(f'{label(d)} against {label(c)}: {what}' for d, c, what in pairs)}",
-             "holds: on the means over training seeds; clearly: the two 95% t-intervals over seeds do not overlap",
+             "holds: on the means over training seeds; clearly: the two 95% t-intervals over seeds do not overlap (the "
+             "reverse, clearly: they do not overlap, DILL's on the wrong side)",
              *link_notes,
              "privileged rows see the simulator state through their lookahead target: a ceiling, not a method"]
     header = ["Model", "In-dist SR ↑", "Center OOD SR ↑", "Counter OOD SR ↑", "Shortcut strict ↓", "graded ↓", "Seeds"]
