@@ -9,12 +9,14 @@ stages:
         - dill_cli/atomic.py
         - dill_cli/cli.py
         - dill_cli/config
+        - dill_cli/console.py
         - dill_cli/errors.py
         - dill_cli/interface.py
         - dill_cli/names.py
         - dill_cli/parallel.py
         - dill_cli/data/__init__.py
         - dill_cli/data/collect.py
+        - dill_cli/data/collect_summary.py
         - dill_cli/data/store.py
         - dill_cli/sim
       params:
@@ -39,6 +41,7 @@ stages:
       - dill_cli/atomic.py
       - dill_cli/cli.py
       - dill_cli/config
+      - dill_cli/console.py
       - dill_cli/digest.py
       - dill_cli/errors.py
       - dill_cli/interface.py
@@ -46,6 +49,7 @@ stages:
       - dill_cli/parallel.py
       - dill_cli/data/__init__.py
       - dill_cli/data/augment.py
+      - dill_cli/data/augment_summary.py
       - dill_cli/data/pairs.py
       - dill_cli/data/store.py
       - dill_cli/sim
@@ -77,6 +81,7 @@ stages:
       - dill_cli/checkpoints.py
       - dill_cli/cli.py
       - dill_cli/config
+      - dill_cli/console.py
       - dill_cli/devices.py
       - dill_cli/errors.py
       - dill_cli/interface.py
@@ -92,6 +97,7 @@ stages:
       - dill_cli/train/__init__.py
       - dill_cli/train/distributed.py
       - dill_cli/train/encoder.py
+      - dill_cli/train/encoder_summary.py
       - dill_cli/train/loop.py
       - dill_cli/train/plots.py
       - dill_cli/transforms/__init__.py
@@ -128,6 +134,7 @@ stages:
         - dill_cli/checkpoints.py
         - dill_cli/cli.py
         - dill_cli/config
+        - dill_cli/console.py
         - dill_cli/devices.py
         - dill_cli/errors.py
         - dill_cli/interface.py
@@ -139,6 +146,7 @@ stages:
         - dill_cli/models
         - dill_cli/probe/__init__.py
         - dill_cli/probe/similarity.py
+        - dill_cli/probe/similarity_summary.py
         - dill_cli/sim/__init__.py
         - dill_cli/sim/base.py
         - dill_cli/sim/recording.py
@@ -181,6 +189,7 @@ stages:
       - dill_cli/checkpoints.py
       - dill_cli/cli.py
       - dill_cli/config
+      - dill_cli/console.py
       - dill_cli/devices.py
       - dill_cli/errors.py
       - dill_cli/interface.py
@@ -196,6 +205,7 @@ stages:
       - dill_cli/train/__init__.py
       - dill_cli/train/distributed.py
       - dill_cli/train/encoder.py
+      - dill_cli/train/encoder_summary.py
       - dill_cli/train/loop.py
       - dill_cli/train/plots.py
       - dill_cli/transforms/__init__.py
@@ -235,6 +245,7 @@ stages:
         - dill_cli/checkpoints.py
         - dill_cli/cli.py
         - dill_cli/config
+        - dill_cli/console.py
         - dill_cli/devices.py
         - dill_cli/digest.py
         - dill_cli/errors.py
@@ -287,6 +298,7 @@ stages:
         - dill_cli/checkpoints.py
         - dill_cli/cli.py
         - dill_cli/config
+        - dill_cli/console.py
         - dill_cli/devices.py
         - dill_cli/digest.py
         - dill_cli/errors.py
@@ -339,6 +351,7 @@ stages:
         - dill_cli/checkpoints.py
         - dill_cli/cli.py
         - dill_cli/config
+        - dill_cli/console.py
         - dill_cli/devices.py
         - dill_cli/digest.py
         - dill_cli/errors.py
@@ -391,6 +404,7 @@ stages:
         - dill_cli/checkpoints.py
         - dill_cli/cli.py
         - dill_cli/config
+        - dill_cli/console.py
         - dill_cli/devices.py
         - dill_cli/digest.py
         - dill_cli/errors.py
@@ -440,6 +454,7 @@ stages:
         - dill_cli/checkpoints.py
         - dill_cli/cli.py
         - dill_cli/config
+        - dill_cli/console.py
         - dill_cli/devices.py
         - dill_cli/errors.py
         - dill_cli/inference.py
@@ -482,6 +497,7 @@ stages:
         - dill_cli/checkpoints.py
         - dill_cli/cli.py
         - dill_cli/config
+        - dill_cli/console.py
         - dill_cli/devices.py
         - dill_cli/errors.py
         - dill_cli/inference.py
@@ -524,6 +540,7 @@ stages:
         - dill_cli/checkpoints.py
         - dill_cli/cli.py
         - dill_cli/config
+        - dill_cli/console.py
         - dill_cli/devices.py
         - dill_cli/errors.py
         - dill_cli/inference.py
@@ -581,6 +598,7 @@ stages:
       - dill_cli/checkpoints.py
       - dill_cli/cli.py
       - dill_cli/config
+      - dill_cli/console.py
       - dill_cli/devices.py
       - dill_cli/digest.py
       - dill_cli/errors.py
@@ -632,6 +650,7 @@ stages:
       - dill_cli/checkpoints.py
       - dill_cli/cli.py
       - dill_cli/config
+      - dill_cli/console.py
       - dill_cli/devices.py
       - dill_cli/errors.py
       - dill_cli/inference.py
@@ -680,6 +699,7 @@ stages:
         - dill_cli/checkpoints.py
         - dill_cli/cli.py
         - dill_cli/config
+        - dill_cli/console.py
         - dill_cli/devices.py
         - dill_cli/digest.py
         - dill_cli/errors.py
@@ -737,6 +757,7 @@ stages:
       - dill_cli/checkpoints.py
       - dill_cli/cli.py
       - dill_cli/config
+      - dill_cli/console.py
       - dill_cli/devices.py
       - dill_cli/digest.py
       - dill_cli/errors.py
@@ -786,6 +807,7 @@ stages:
         - dill_cli/checkpoints.py
         - dill_cli/cli.py
         - dill_cli/config
+        - dill_cli/console.py
         - dill_cli/devices.py
         - dill_cli/errors.py
         - dill_cli/inference.py
@@ -830,6 +852,7 @@ stages:
       - dill_cli/checkpoints.py
       - dill_cli/cli.py
       - dill_cli/config
+      - dill_cli/console.py
       - dill_cli/devices.py
       - dill_cli/errors.py
       - dill_cli/inference.py
@@ -877,6 +900,7 @@ stages:
       - dill_cli/atomic.py
       - dill_cli/cli.py
       - dill_cli/config
+      - dill_cli/console.py
       - dill_cli/errors.py
       - dill_cli/names.py
       - dill_cli/eval/__init__.py
@@ -913,6 +937,7 @@ stages:
         - dill_cli/checkpoints.py
         - dill_cli/cli.py
         - dill_cli/config
+        - dill_cli/console.py
         - dill_cli/devices.py
         - dill_cli/errors.py
         - dill_cli/inference.py
@@ -967,6 +992,7 @@ stages:
         - dill_cli/checkpoints.py
         - dill_cli/cli.py
         - dill_cli/config
+        - dill_cli/console.py
         - dill_cli/data/__init__.py
         - dill_cli/data/action_stats.py
         - dill_cli/data/pairs.py
@@ -1012,6 +1038,7 @@ stages:
       - dill_cli/checkpoints.py
       - dill_cli/cli.py
       - dill_cli/config
+      - dill_cli/console.py
       - dill_cli/data/__init__.py
       - dill_cli/data/action_stats.py
       - dill_cli/data/pairs.py
@@ -1059,6 +1086,7 @@ stages:
         - dill_cli/checkpoints.py
         - dill_cli/cli.py
         - dill_cli/config
+        - dill_cli/console.py
         - dill_cli/data/__init__.py
         - dill_cli/data/action_stats.py
         - dill_cli/data/pairs.py
@@ -1107,6 +1135,7 @@ stages:
         - dill_cli/checkpoints.py
         - dill_cli/cli.py
         - dill_cli/config
+        - dill_cli/console.py
         - dill_cli/data/__init__.py
         - dill_cli/data/action_stats.py
         - dill_cli/data/pairs.py

@@ -1,26 +1,25 @@
 """The ``dill`` command line: one thin command per stage.
 
 Each command parses its options, loads its ``params.yaml`` section (with ``--set``
-overrides) and calls one ``run_<stage>`` function. Errors the user can fix end with one
-red line and a non-zero exit code (2 for configuration errors), never a traceback.
+overrides), calls one ``run_<stage>`` function and prints the summary table that the
+stage's own module builds (``<stage module>_summary.py`` beside it: editing one stage's
+table re-runs only that stage under DVC). Progress bars, the run lock and the error lines
+are :mod:`dill_cli.console`'s: errors the user can fix end with one red line and a
+non-zero exit code (2 for configuration errors), never a traceback.
 """
 
 from __future__ import annotations
 
-import contextlib
 import os
-import sys
 import time
 from pathlib import Path
 from typing import List, Optional
 
 import typer
-from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
-from rich.table import Table
 
 from dill_cli.atomic import check_writable, output_lock
-from dill_cli.errors import ConfigError, DillError, disk_cause
+from dill_cli.console import console, main_rank, progress_bar, run_app, run_lock, show
+from dill_cli.errors import ConfigError
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -31,7 +30,6 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
-console = Console(stderr=True)
 
 
 @app.callback()
@@ -40,78 +38,8 @@ def _root() -> None:
 
 ParamsOpt = typer.Option(Path("params.yaml"), "--params", help="Parameters file (YAML).")
 SetOpt = typer.Option(None, "--set", help="Override a parameter: --set collect.resolution=32 (repeatable).")
-
-
-class LineProgress:
-    """The subset of rich's Progress API that stages use, printed as occasional lines.
-
-    Used when stderr is not a terminal (DVC logs, CI): rich draws nothing live there.
-    """
-
-    def __init__(self, every: float = 0.1):
-        self.every, self._tasks, self._t0 = every, {}, time.perf_counter()
-
-    def __enter__(self) -> "LineProgress":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        pass
-
-    def add_task(self, description: str, total: int) -> int:
-        self._tasks[len(self._tasks)] = {"description": description, "total": max(1, total), "done": 0, "shown": -1}
-        return len(self._tasks) - 1
-
-    def update(self, task_id: int, advance: int = 0, description: str | None = None) -> None:
-        t = self._tasks[task_id]
-        t["done"] += advance
-        if description:
-            t["description"] = description
-        step = int(t["done"] / t["total"] / self.every)
-        if step > t["shown"] or t["done"] == t["total"]:
-            t["shown"] = step
-            console.print(f"{t['description']}: {t['done']}/{t['total']} ({time.perf_counter() - self._t0:.0f} s)",
-                          highlight=False)
-
-
-class _SilentProgress(LineProgress):
-    """No output: the progress of a non-zero torchrun rank (rank 0 reports for the run)."""
-
-    def update(self, task_id: int, advance: int = 0, description: str | None = None) -> None:
-        pass
-
-
-def _main_rank() -> bool:
-    """False in the non-zero ranks of a torchrun launch (read from its RANK variable, so the
-    CLI needs no torch import): they train silently and print no summary."""
-    return int(os.environ.get("RANK", "0") or 0) == 0
-
-
 DeviceOpt = typer.Option("auto", "--device", help="auto (cuda if available, else cpu), cpu or cuda (bf16 autocast). "
                                                   "Under torchrun each process takes the GPU of its LOCAL_RANK.")
-
-
-def _run_lock(out_dir: Path):
-    """One training run per output directory (its ``last.pt`` and checkpoints), held by rank 0 only:
-    the other torchrun ranks of the same run write nothing there."""
-    return output_lock(out_dir) if _main_rank() else contextlib.nullcontext()
-
-
-def progress_bar() -> Progress | LineProgress:
-    """A live bar on a terminal, progress lines elsewhere (nothing on non-zero torchrun ranks)."""
-    if not _main_rank():
-        return _SilentProgress()
-    if not console.is_terminal:
-        return LineProgress()
-    return Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                    TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn(), console=console)
-
-
-def _human_bytes(n: float) -> str:
-    for unit in ("B", "KB", "MB", "GB"):
-        if n < 1024 or unit == "GB":
-            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
-        n /= 1024
-    return f"{n:.1f} GB"
 
 
 @app.command()
@@ -123,6 +51,7 @@ def collect(
     """Record expert demonstrations: the multi-view source collection and the suite's splits."""
     from dill_cli.config import load_section
     from dill_cli.data.collect import SPLITS, run_collect
+    from dill_cli.data.collect_summary import collect_table
 
     cfg = load_section("collect", params, overrides)
     splits = list(split) if split else list(SPLITS)
@@ -134,13 +63,7 @@ def collect(
     # the same out_dir stops at once, instead of taking the splits this one has not reached yet
     with output_lock(*(Path(cfg.out_dir) / f"{s}.h5" for s in splits)), progress_bar() as progress:
         summaries = run_collect(cfg, splits, progress)
-    table = Table(title=f"dill collect — {time.perf_counter() - t0:.0f} s, files in {cfg.out_dir}/")
-    for col in ("split", "episodes", "expert success", "frames", "size", "seconds"):
-        table.add_column(col, justify="left" if col == "split" else "right", no_wrap=True)
-    for s in summaries:
-        table.add_row(s.split, str(s.episodes), f"{s.expert_success_rate:.0%}", str(s.frames), _human_bytes(s.bytes),
-                      f"{s.seconds:.0f}")
-    Console().print(table)
+    show(collect_table(summaries, cfg.out_dir, time.perf_counter() - t0))
 
 
 @app.command()
@@ -148,25 +71,14 @@ def augment(params: Path = ParamsOpt, overrides: Optional[List[str]] = SetOpt) -
     """Build the texture pool, re-render extra source views, mine positive pairs, write a preview."""
     from dill_cli.config import load_section
     from dill_cli.data.augment import run_augment
+    from dill_cli.data.augment_summary import augment_table
 
     cfg = load_section("augment", params, overrides)
     check_writable(cfg.data_dir)  # a full or read-only disk fails now, not after the textures and views
     t0 = time.perf_counter()
     with progress_bar() as progress:
         s = run_augment(cfg, progress)
-    table = Table(title=f"dill augment — {time.perf_counter() - t0:.0f} s, files in {cfg.data_dir}/ and reports/augment/")
-    table.add_column("output", no_wrap=True)
-    table.add_column("what")
-    table.add_row("textures.npz", f"{s['textures']} textures (table/floor/wall), {s['textures_seconds']:.1f} s")
-    if s.get("views_reused"):
-        table.add_row("source_views.h5", "kept: already rendered from this source.h5 with these views")
-    elif "view_frames" in s:
-        table.add_row("source_views.h5", f"{s['view_frames']} re-rendered frames, {s['views_seconds']:.0f} s")
-    table.add_row("pairs.npz", f"{s['task_items']} task + {s['domain_items']} domain items over "
-                               f"{s['train_episodes']} episodes ({s['holdout_episodes']} held out), "
-                               f"{s['transform_types']} transform types")
-    table.add_row("preview.png", f"transforms at {s['clips_per_s']:.0f} clips/s")
-    Console().print(table)
+    show(augment_table(s, cfg.data_dir, time.perf_counter() - t0))
 
 
 @app.command("pretrain-encoder")
@@ -184,37 +96,17 @@ def pretrain_encoder(
     Data-parallel on N GPUs or processes: torchrun --nproc-per-node=N -m dill_cli.cli pretrain-encoder ..."""
     from dill_cli.config import load_section
     from dill_cli.train.encoder import output_dirs, run_pretrain_encoder
+    from dill_cli.train.encoder_summary import encoder_progress, encoder_table
 
     cfg = load_section("pretrain_encoder", params, overrides)
     out_dir, _ = output_dirs(cfg, objective)
     check_writable(out_dir)  # a full or read-only disk fails now, not at the first checkpoint
     t0 = time.perf_counter()
-    with _run_lock(out_dir), progress_bar() as progress:
-        task = progress.add_task("encoder", total=cfg.steps)
-
-        def on_step(step: int, row: dict) -> None:
-            terms = "  ".join(f"{k} {v:.3f}" for k, v in row.items() if k != "lr")
-            progress.update(task, advance=1, description=f"{objective} encoder  {terms}")
-
-        if resume and (out_dir / "last.pt").exists():
-            from dill_cli.checkpoints import load_checkpoint
-
-            progress.update(task, advance=int(load_checkpoint(out_dir / "last.pt").get("step", 0)))
+    with run_lock(out_dir), progress_bar() as progress:
+        on_step = encoder_progress(progress, cfg.steps, objective, out_dir, resume)
         m = run_pretrain_encoder(cfg, resume=resume, on_step=on_step, objective=objective, device=device)
-    if not _main_rank():
-        return
-    table = Table(title=f"dill pretrain-encoder --objective {objective} — {time.perf_counter() - t0:.0f} s, "
-                        f"encoder in {out_dir}/encoder.pt")
-    for col in ("term", "first step", "final (last 20 steps)"):
-        table.add_column(col, justify="left" if col == "term" else "right")
-    names = {"loss": "L_TDD" if objective == "tdd" else "L (InfoNCE)", "task": "L_task", "dom": "L_dom",
-             "dis": "L_dis (SIGReg)"}
-    for key, name in names.items():
-        if key in m["final"]:
-            table.add_row(name, f"{m['first'].get(key, float('nan')):.4f}", f"{m['final'][key]:.4f}")
-    table.caption = (f"{m['seconds_per_step']:.2f} s/step, {m['clips_per_s']:.0f} clips/s, "
-                     f"waiting for data {m['data_share']:.0%} of a step")
-    Console().print(table)
+    if main_rank():
+        show(encoder_table(m, objective, out_dir, time.perf_counter() - t0))
 
 
 VariantOpt = typer.Option("dill", "--variant", help="base, base_sa, entangled_la, dill_wo_ch, dill_wo_la, dill, dill_current.")
@@ -234,53 +126,22 @@ def _train_policy(section: str, variant: str, split: str | None, resume: bool, p
     model_cfg = load_section("policy", params, overrides)
     from dill_cli.names import is_run_name
     from dill_cli.train.policy import run_dir, run_finetune, run_pretrain_policy
+    from dill_cli.train.policy_summary import policy_progress, policy_table
     if run is not None and not is_run_name(run):
         raise ConfigError(f"bad run name {run!r}: it names one folder under {section}.out_dir and reports_dir")
     folder = run or variant
     check_writable(run_dir(cfg, folder, split))  # a full or read-only disk: now, not at the first checkpoint
     name = "pretrain" if split is None else split
     t0 = time.perf_counter()
-    with _run_lock(run_dir(cfg, folder, split)), progress_bar() as progress:
-        tasks: dict[str, int] = {}
-
-        def on_progress(what: str, done: int, total: int) -> None:
-            if what not in tasks:
-                tasks[what] = progress.add_task(what, total=total)
-            progress.update(tasks[what], advance=done - getattr(on_progress, what, 0))
-            setattr(on_progress, what, done)
-
-        bar = progress.add_task(f"{variant} {name}", total=cfg.steps)
-        shown = [0]
-
-        def on_step(step: int, row: dict) -> None:
-            terms = "  ".join(f"{k} {row[k]:.3f}" for k in ("act", "look", "dis") if k in row)
-            # a resumed run starts past 0: the first call catches the bar up
-            progress.update(bar, advance=step + 1 - shown[0], description=f"{variant} {name}  {terms}")
-            shown[0] = step + 1
-
+    with run_lock(run_dir(cfg, folder, split)), progress_bar() as progress:
+        on_step, on_progress = policy_progress(progress, variant, name, cfg.steps)
         if split is None:
             m = run_pretrain_policy(cfg, model_cfg, variant, resume, on_step, on_progress, device)
         else:
             m = run_finetune(cfg, model_cfg, variant, split, resume, on_step, on_progress, device, run)
-    if not _main_rank():
-        return
-    out = run_dir(cfg, folder, split)
-    table = Table(title=f"dill {'pretrain-policy' if split is None else 'finetune'} --variant {variant}"
-                        f"{'' if split is None else ' --split ' + split}{'' if run is None else ' --run ' + run} — "
-                        f"{time.perf_counter() - t0:.0f} s, "
-                        f"policy in {out}/policy.pt")
-    for col in ("term", "first step", "final (last 20 steps)"):
-        table.add_column(col, justify="left" if col == "term" else "right")
-    act = "L_act (cross-entropy, categorical head)" if model_cfg.action_bins else "L_act (L1, normalised)"
-    labels = {"loss": "L_policy", "act": act, "look": "L_look (InfoNCE)", "dis": "L_dis (SIGReg)"}
-    for key, label in labels.items():
-        if key in m["final"]:
-            table.add_row(label, f"{m['first'].get(key, float('nan')):.4f}", f"{m['final'][key]:.4f}")
-    sa = f", {m['augmented_versions']} versions per sample (SA)" if m["augmented_versions"] > 1 else ""
-    targets = "from cache" if m["targets_from_cache"] else f"computed in {m['target_seconds']:.0f} s"
-    table.caption = (f"{v.label}: {m['samples']} samples from {m['episodes']} episodes{sa}; "
-                     f"{m['seconds_per_step']:.2f} s/step (waiting for data {m['data_share']:.0%}); encoder targets {targets}")
-    Console().print(table)
+    if main_rank():
+        show(policy_table(m, variant=variant, label=v.label, split=split, run=run, out=run_dir(cfg, folder, split),
+                          action_bins=model_cfg.action_bins, seconds=time.perf_counter() - t0))
 
 
 @app.command("pretrain-policy")
@@ -333,7 +194,6 @@ def probe(
     """Pairwise similarity diagnostics of a latent on unseen task-domain pairs (and, for --repr final,
     cross-task linear probes of domain information); --on suite: task or view on the suite's own frames."""
     from dill_cli.config import load_section
-    from dill_cli.probe.similarity import run_probe_encoder
 
     if repr_ not in ("task", "domain", "final", "state"):
         raise ConfigError(f"unknown representation '{repr_}' (known: task, domain, final, state)")
@@ -355,77 +215,38 @@ def probe(
     if repr_ == "final":
         _probe_final(cfg, policy or cfg.policy, run)
         return
+    _probe_pairs(cfg, repr_)
+
+
+def _probe_pairs(cfg, repr_: str) -> None:
+    """``dill probe --repr task|domain`` (on pairs): run it and print the similarity table."""
+    from dill_cli.probe.similarity import run_probe_encoder
+    from dill_cli.probe.similarity_summary import similarity_table
+
     with progress_bar() as progress:
         r = run_probe_encoder(cfg, repr_, progress)
-    table = Table(title=f"dill probe --repr {repr_} — {r['clips']} held-out clips x {r['conditions']} unseen conditions")
-    for col in ("task-pair sim", "domain-pair sim", "gap (task - domain)"):
-        table.add_column(col, justify="right")
-    table.add_row(f"{r['task_pair_mean']:.3f}", f"{r['domain_pair_mean']:.3f}", f"{r['gap']:+.3f}")
-    table.caption = f"histograms: {cfg.reports_dir}/{repr_}_hist.png"
-    Console().print(table)
+    show(similarity_table(r, repr_, cfg.reports_dir))
 
 
 def _probe_suite(cfg, kind: str, path: str, run: str | None) -> None:
     """``dill probe --on suite``: run it and print the task-or-view table."""
     from dill_cli.probe.suite import run_probe_suite
-    from dill_cli.probe.suite_table import suite_columns
+    from dill_cli.probe.suite_summary import SUITE_TABLE_WIDTH, suite_table
 
     run = run or ("oracle_state" if kind == "state" else Path(path).resolve().parent.name)
     with progress_bar() as progress:
         r = run_probe_suite(cfg, kind, path, run, progress)
-    t = Table(title=f"dill probe --on suite — {run} ({kind}): {r['samples']} samples of {r['episodes']} episodes, "
-                    f"tasks {r['tasks']} at {', '.join(f'{v} {a:g} deg' for v, a in r['views'].items())}, "
-                    f"{r['seconds']:.0f} s")
-    columns = suite_columns()
-    for col, _ in columns:
-        t.add_column(col, justify="left" if col == "latent" else "right", no_wrap=True)
-    for name, m in r["latents"].items():
-        t.add_row(*[cell(name, m) for _, cell in columns])
-    t.caption = ("pairs of different episodes; gap = same task, other view - same view, other task (> 0: task-centric); "
-                 "cross-view: task fit at one view, tested at the other; confound transfer: fit on the confounded "
-                 f"cells, tested on the swapped ones; view acc.: fit on one task group, tested on the other (chance 50%)\n"
-                 f"metrics: {cfg.reports_dir}/suite_{run}.json, cell matrices: {cfg.reports_dir}/suite_{run}.png")
-    Console(width=max(Console().width, 120)).print(t)  # seven numeric columns: wider than 80
+    show(suite_table(r, run, kind, cfg.reports_dir), min_width=SUITE_TABLE_WIDTH)
 
 
 def _probe_final(cfg, policy: str, run: str | None) -> None:
     """``dill probe --repr final``: run it and print the similarity and linear-probe tables."""
     from dill_cli.probe.final import run_probe_final
+    from dill_cli.probe.final_summary import final_tables
 
     with progress_bar() as progress:
         r = run_probe_final(cfg, policy, run, progress)
-    pol = r["policy"]
-    trained = ", ".join(str(x) for x in (pol["variant"], pol["stage"], pol["split"]) if x)
-    sim = Table(title=f"dill probe --repr final — {r['run']} ({trained}): {r['items']} items of {r['scenes']} "
-                      f"held-out scenes x {r['conditions']} unseen conditions, {r['seconds']['total']:.0f} s")
-    for col in ("latent", "task-pair sim", "domain-pair sim", "gap", "pairs (task/domain)"):
-        sim.add_column(col, justify="left" if col == "latent" else "right")
-    for label, s in ((f"\\[z_look; z_curr] ({r['latent_dim']}-d)", r), ("  mean-centred", r["similarity_centered"])):
-        sim.add_row(label, f"{s['task_pair_mean']:.3f}", f"{s['domain_pair_mean']:.3f}", f"{s['gap']:+.3f}",
-                    f"{s['task_pairs']}/{s['domain_pairs']}")
-    sim.caption = ("conditions: camera azimuth, lights, background (simulator) + an image transform; "
-                   "gap = task - domain, > 0: task-centric")
-    Console().print(sim)
-    lin = Table(title="cross-task linear probes of domain labels (lower accuracy = less domain information)")
-    for col in ("label", "classes", "L -> R", "R -> L", "accuracy", "chance", "above chance"):
-        lin.add_column(col, justify="left" if col == "label" else "right", no_wrap=True)
-    for name, p in r["linear_probes"].items():
-        lin.add_row(name, str(p["num_classes"]), f"{p['L_to_R']['accuracy']:.1%}", f"{p['R_to_L']['accuracy']:.1%}",
-                    f"{p['accuracy']:.1%}", f"{p['chance']:.1%}", f"{100 * p['above_chance']:+.1f} pt")
-    m = r["linear_probe_mean"]
-    lin.add_row("mean", "", "", "", f"{m['accuracy']:.1%}", f"{m['chance']:.1%}", f"{100 * m['above_chance']:+.1f} pt")
-    classes = "; ".join(f"{name}: {', '.join(p['classes'])}" for name, p in r["linear_probes"].items())
-    lin.caption = (f"logistic regression fit on Task-L scenes, tested on Task-R (L -> R) and the reverse; chance: "
-                   f"the test set's majority class\n{classes}\nmetrics: {cfg.reports_dir}/final_{r['run']}.json, "
-                   f"histograms: {cfg.reports_dir}/final_{r['run']}_hist.png")
-    Console().print(lin)
-
-
-def _rate_cell(r: dict | None, interval: bool = True) -> str:
-    """``62% [48, 74]`` (a rate and its Wilson 95% interval, in percent), or a dash when undefined."""
-    if r is None:
-        return "—"
-    return f"{100 * r['rate']:.0f}% [{100 * r['low']:.0f}, {100 * r['high']:.0f}]" if interval else f"{100 * r['rate']:.0f}%"
+    show(*final_tables(r, cfg.reports_dir))
 
 
 @app.command()
@@ -447,7 +268,7 @@ def evaluate(
     """Closed-loop rollouts in the benchmark suite: shortcut diagnostic, visual robustness or colour-view protocol."""
     from dill_cli.config import load_section
     from dill_cli.eval.evaluate import run_evaluate
-    from dill_cli.eval.perturbations import CATEGORIES, CATEGORY_TITLES
+    from dill_cli.eval.evaluate_summary import check_failed_episodes, evaluate_table
     from dill_cli.eval.protocols import check_protocol
 
     check_protocol(protocol)
@@ -455,62 +276,8 @@ def evaluate(
     check_writable(cfg.reports_dir)  # before any rollout: a full or read-only disk fails now
     with progress_bar() as progress:
         m = run_evaluate(cfg, protocol, policy, run, videos, progress, resume)
-    title = (f"dill evaluate --protocol {protocol} — {m['run']}: {m['episodes']} episodes, {m['seconds']:.0f} s "
-             f"({m['seconds_per_episode']:.2f} s/episode in a worker)")
-    table = Table(title=title)
-    if protocol == "shortcut":
-        for col in ("condition", "success", "strict", "graded", "went for cmd", "other group", "nothing", "steps"):
-            table.add_column(col, justify="left" if col == "condition" else "right", no_wrap=True)
-        for name, c in m["conditions"].items():
-            table.add_row(name, _rate_cell(c["success"]), _rate_cell(c["shortcut_degree"]),
-                          _rate_cell(c["shortcut_graded"]), _rate_cell(c["went_for_commanded"], False),
-                          _rate_cell(c["went_for_other_group"], False), _rate_cell(c["no_commitment"], False),
-                          f"{c['mean_steps']:.0f}")
-        table.caption = ("strict: went for (completed, lifted or grasped at) a task of the view's group, of the "
-                         "episodes whose view is tied to the other group; graded: Xing's 1 / 0.5 / 0 scale over "
-                         "them (freezing 0.5); went for cmd / other group: committed to the commanded task / to the "
-                         "other group's; nothing: committed to no task")
-    elif protocol == "colour_view":
-        for col in ("condition", "success", "SD strict", "SD graded", "went for cmd", "nothing", "steps"):
-            table.add_column(col, justify="left" if col == "condition" else "right", no_wrap=True)
-        for name, c in m["conditions"].items():
-            table.add_row(name, _rate_cell(c["success"]), _rate_cell(c["shortcut_degree"]),
-                          _rate_cell(c["shortcut_graded"]), _rate_cell(c["went_for_commanded"], False),
-                          _rate_cell(c["no_commitment"], False), f"{c['mean_steps']:.0f}")
-        summ = m["summary"]
-        pct = (lambda x: "—" if x is None else f"{100 * x:.0f}%")
-        table.caption = (f"CTF success (swapped) {pct(summ.get('ctf_success'))}, shortcut degree "
-                         f"{pct(summ.get('shortcut_degree'))} (graded {pct(summ.get('shortcut_graded'))}), in-dist "
-                         f"{pct(summ.get('in_dist_success'))}\nswapped: red targets at the right view, blue at the "
-                         "left; SD strict: went for a cube of the view's training colour; graded: 1 / 0.5 / 0 "
-                         "(view colour / anything else / commanded)")
-    else:
-        levels = [str(i + 1) for i in range(len(cfg.robustness.severities))]
-        table.add_column("category", no_wrap=True)
-        table.add_column("success", justify="right", no_wrap=True)
-        table.add_column("drop", justify="right")
-        for lv, sev in zip(levels, cfg.robustness.severities):
-            table.add_column(f"s={sev:g}", justify="right")
-        table.add_row("Original", _rate_cell(m.get("original")), "", *["" for _ in levels])
-        for cat in CATEGORIES:
-            c = m.get("categories", {}).get(cat)  # absent: every episode of the category failed
-            if c is None:
-                table.add_row(CATEGORY_TITLES[cat], "—", "", *["" for _ in levels])
-                continue
-            table.add_row(CATEGORY_TITLES[cat], _rate_cell(c["success"]), f"{100 * c['drop']:.0f}",
-                          *[_rate_cell(s["success"], False) for s in c["severities"]])
-        drop = m["summary"].get("average_drop")
-        table.add_row("Average", _rate_cell(m.get("average")), "" if drop is None else f"{100 * drop:.0f}",
-                      *["" for _ in levels])
-        table.caption = "drop: points below Original; s=...: success at each severity"
-    table.caption += f"\nmetrics: {cfg.reports_dir}/{m['run']}/{protocol}.json" + (
-        f", videos: {cfg.reports_dir}/{m['run']}/videos/" if m["videos"] else "")
-    Console().print(table)
-    if m["episodes_failed"]:
-        first = m["failed_episodes"][0]
-        raise DillError(f"{m['episodes_failed']} of {m['episodes']} episodes failed and are left out of the rates "
-                        f"(first: {first['condition']} episode {first['episode']}: {first['error']}); listed under "
-                        f"failed_episodes in {cfg.reports_dir}/{m['run']}/{protocol}.json — rerun with --resume")
+    show(evaluate_table(m, protocol, cfg.reports_dir, cfg.robustness.severities))
+    check_failed_episodes(m, protocol, cfg.reports_dir)
 
 
 @app.command()
@@ -523,21 +290,10 @@ def serve(
     device: str = typer.Option("cpu", "--device", help="cpu, cuda or auto (checkpoints)."),
 ) -> None:
     """Serve a policy over the openpi websocket protocol (msgpack-numpy; docs/remote.md), until Ctrl-C."""
-    from dill_cli.remote.server import LOOPBACK, run_serve
+    from dill_cli.remote.server import run_serve
+    from dill_cli.remote.serve_log import log, on_ready
 
-    def ready(server) -> None:
-        m = server.metadata
-        console.print(f"serving {policy} on {server.url}  (openpi protocol, dill_protocol {m['dill_protocol']}, "
-                      f"images {m.get('image_resolution', 'any')}px, replan_every {m.get('replan_every', '-')}); "
-                      f"Ctrl-C stops", highlight=False, soft_wrap=True)
-        if host not in LOOPBACK:
-            console.print(f"[bold yellow]warning:[/] listening on {host}: reachable from other machines, "
-                          f"without authentication", highlight=False)
-
-    def log(line: str) -> None:
-        console.print(f"[dim]{time.strftime('%H:%M:%S')}[/] {line}", highlight=False, soft_wrap=True)
-
-    run_serve(policy, host, port, device, log=log, on_ready=ready)
+    run_serve(policy, host, port, device, log=log, on_ready=on_ready(policy, host))
 
 
 @app.command("import")
@@ -557,20 +313,13 @@ def import_(
     """Import an external dataset (ManiSkill3, robomimic/MimicGen, LeRobot v3) into an episode store."""
     from dill_cli.formats.common import ImportOptions, parse_action_map
     from dill_cli.formats.run import run_import
+    from dill_cli.formats.summary import import_table
 
     opts = ImportOptions(instruction=instruction, cameras=tuple(camera or ()), action_map=parse_action_map(action_map),
                          filter_key=filter_key, flip_vertical=flip_vertical)
     with progress_bar() as progress:
         s = run_import(fmt, path, out, opts, progress)
-    table = Table(title=f"dill import {fmt} — {s.seconds:.1f} s, written {s.out}")
-    for col in ("episodes", "frames", "cameras", "action dim", "seconds"):
-        table.add_column(col, justify="right")
-    cams = ", ".join(f"{c} {h}x{w}" for c, (h, w) in s.cameras.items())
-    table.add_row(str(s.episodes), str(s.frames), cams, f"{s.source_action_dim} -> 7 ({opts.action_map.spec})",
-                  f"{s.seconds:.1f}")
-    if s.skipped:
-        table.caption = f"{s.skipped} empty source episode(s) skipped"
-    Console().print(table)
+    show(import_table(s, fmt, opts.action_map.spec))
 
 
 @app.command("export")
@@ -583,18 +332,13 @@ def export(
 ) -> None:
     """Export an episode store as a LeRobotDataset v3.0 directory (PNG image columns)."""
     from dill_cli.formats.lerobot import export_lerobot
+    from dill_cli.formats.summary import export_table
 
     if fmt != "lerobot":
         raise ConfigError(f"unknown export format '{fmt}' (known: lerobot)")
     with progress_bar() as progress:
         s = export_lerobot(store, out_dir, fps, force, progress)
-    table = Table(title=f"dill export {fmt} — {s.seconds:.1f} s, written {s.out}/")
-    for col in ("episodes", "frames", "tasks", "cameras", "data files", "size", "seconds"):
-        table.add_column(col, justify="right")
-    cams = ", ".join(f"{c} {h}x{w}" for c, (h, w) in s.cameras.items())
-    table.add_row(str(s.episodes), str(s.frames), str(s.tasks), cams, str(s.data_files), _human_bytes(s.bytes),
-                  f"{s.seconds:.1f}")
-    Console().print(table)
+    show(export_table(s, fmt))
 
 
 @app.command()
@@ -603,6 +347,8 @@ def report(params: Path = ParamsOpt, overrides: Optional[List[str]] = SetOpt) ->
 
     Reads the metrics files of the other stages; a missing one leaves its cells as "—" and is listed
     at the end (the report is written anyway)."""
+    from rich.table import Table
+
     from dill_cli.config import load_section
     from dill_cli.report.run import run_report
 
@@ -619,7 +365,7 @@ def report(params: Path = ParamsOpt, overrides: Optional[List[str]] = SetOpt) ->
                              f"{r['results']['schema_version']}: docs/results-json.md)")
     for f in r["figures"]:
         table.add_row(f, "figure")
-    Console().print(table)
+    show(table)
     if r["warnings"]:
         console.print(f"[bold yellow]{len(r['warnings'])} input(s) missing[/] — their cells read \"—\":",
                       highlight=False)
@@ -631,30 +377,7 @@ def report(params: Path = ParamsOpt, overrides: Optional[List[str]] = SetOpt) ->
 
 def main() -> None:
     """Entry point: run the app and turn user errors into one line."""
-    try:
-        app(standalone_mode=False)
-    except DillError as e:
-        console.print(f"[bold red]error:[/] {e}", highlight=False, soft_wrap=True)
-        sys.exit(e.exit_code)
-    except KeyboardInterrupt:
-        console.print("[bold red]interrupted[/]")
-        sys.exit(130)
-    except OSError as e:
-        # a full or unwritable disk met by a plain write in any stage: the path and the cause, one line
-        cause = disk_cause(e)
-        if cause is None:
-            raise
-        where = f"{e.filename}: {cause}" if e.filename else f"cannot write ({cause})"
-        console.print(f"[bold red]error:[/] {where}", highlight=False, soft_wrap=True)
-        sys.exit(1)
-    except Exception as e:
-        # Usage errors of typer's (vendored) click: a one-line message and exit code 2.
-        if hasattr(e, "format_message") and hasattr(e, "exit_code"):
-            message = e.format_message()
-            if message:  # empty for "no command given", where the help was just shown
-                console.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
-            sys.exit(e.exit_code or 2)
-        raise
+    run_app(app)
 
 
 if __name__ == "__main__":

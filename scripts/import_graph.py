@@ -27,7 +27,7 @@ REPO = Path(__file__).resolve().parents[1]
 PACKAGE = "dill_cli"
 #: layer of each top-level part of the package (docs/architecture.md): every module and package directly
 #: under dill_cli/, and ``__init__`` for the package's own ``__init__.py``; the bottom modules are layer 0
-LAYERS = {"__init__": 0, "config": 0, "errors": 0, "atomic": 0, "interface": 0, "losses": 0, "names": 0,
+LAYERS = {"__init__": 0, "config": 0, "console": 0, "errors": 0, "atomic": 0, "interface": 0, "losses": 0, "names": 0,
           "parallel": 0, "digest": 0, "checkpoints": 0, "devices": 0,
           "transforms": 1, "sim": 2, "data": 3, "formats": 3, "models": 4, "train": 4, "inference": 4,
           "eval": 5, "probe": 5, "remote": 5, "report": 6, "cli": 7}

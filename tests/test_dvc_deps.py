@@ -12,7 +12,8 @@ from there every ``dill_cli`` import of every reached module (module level, func
 and module names written as strings for ``importlib``), plus the ``__init__.py`` of every
 package on the way (Python runs them on import). It over-approximates on purpose: a
 function-level import counts even if the stage never calls that function. The branches
-it knows about are the ``probe`` command's ``--repr final`` and ``--on suite`` (``BRANCHES``).
+it knows about are the ``probe`` command's ``--repr task|domain`` on pairs, ``--repr final`` and
+``--on suite`` (``BRANCHES``).
 """
 
 from __future__ import annotations
@@ -39,6 +40,8 @@ _TYPE_CHECKING = {"TYPE_CHECKING", "typing.TYPE_CHECKING"}
 #: cli.py helpers that a command calls only for some arguments: helper -> predicate on the
 #: stage's argument list (True: the stage reaches the helper)
 BRANCHES = {
+    "_probe_pairs": lambda args: (_option(args, "--repr") or "task") in ("task", "domain")
+    and _option(args, "--on") in (None, "pairs"),
     "_probe_final": lambda args: _option(args, "--repr") == "final" and _option(args, "--on") != "suite",
     "_probe_suite": lambda args: _option(args, "--on") == "suite" or _option(args, "--repr") == "state",
 }
