@@ -261,7 +261,15 @@ stages:
         - dill_cli/sim/__init__.py
         - dill_cli/sim/base.py
         - dill_cli/sim/recording.py
-        - dill_cli/train
+        - dill_cli/train/__init__.py
+        - dill_cli/train/distributed.py
+        - dill_cli/train/encoder.py
+        - dill_cli/train/loop.py
+        - dill_cli/train/plots.py
+        - dill_cli/train/policy.py
+        - dill_cli/train/policy_data.py
+        - dill_cli/train/policy_summary.py
+        - dill_cli/train/variants.py
         - dill_cli/transforms/__init__.py
         - dill_cli/transforms/_common.py
         - dill_cli/transforms/appearance.py
@@ -314,7 +322,15 @@ stages:
         - dill_cli/sim/__init__.py
         - dill_cli/sim/base.py
         - dill_cli/sim/recording.py
-        - dill_cli/train
+        - dill_cli/train/__init__.py
+        - dill_cli/train/distributed.py
+        - dill_cli/train/encoder.py
+        - dill_cli/train/loop.py
+        - dill_cli/train/plots.py
+        - dill_cli/train/policy.py
+        - dill_cli/train/policy_data.py
+        - dill_cli/train/policy_summary.py
+        - dill_cli/train/variants.py
         - dill_cli/transforms/__init__.py
         - dill_cli/transforms/_common.py
         - dill_cli/transforms/appearance.py
@@ -367,7 +383,15 @@ stages:
         - dill_cli/sim/__init__.py
         - dill_cli/sim/base.py
         - dill_cli/sim/recording.py
-        - dill_cli/train
+        - dill_cli/train/__init__.py
+        - dill_cli/train/distributed.py
+        - dill_cli/train/encoder.py
+        - dill_cli/train/loop.py
+        - dill_cli/train/plots.py
+        - dill_cli/train/policy.py
+        - dill_cli/train/policy_data.py
+        - dill_cli/train/policy_summary.py
+        - dill_cli/train/variants.py
         - dill_cli/transforms/__init__.py
         - dill_cli/transforms/_common.py
         - dill_cli/transforms/appearance.py
@@ -420,7 +444,15 @@ stages:
         - dill_cli/sim/__init__.py
         - dill_cli/sim/base.py
         - dill_cli/sim/recording.py
-        - dill_cli/train
+        - dill_cli/train/__init__.py
+        - dill_cli/train/distributed.py
+        - dill_cli/train/encoder.py
+        - dill_cli/train/loop.py
+        - dill_cli/train/plots.py
+        - dill_cli/train/policy.py
+        - dill_cli/train/policy_data.py
+        - dill_cli/train/policy_summary.py
+        - dill_cli/train/variants.py
         - dill_cli/transforms/__init__.py
         - dill_cli/transforms/_common.py
         - dill_cli/transforms/appearance.py
@@ -614,7 +646,15 @@ stages:
       - dill_cli/sim/__init__.py
       - dill_cli/sim/base.py
       - dill_cli/sim/recording.py
-      - dill_cli/train
+      - dill_cli/train/__init__.py
+      - dill_cli/train/distributed.py
+      - dill_cli/train/encoder.py
+      - dill_cli/train/loop.py
+      - dill_cli/train/plots.py
+      - dill_cli/train/policy.py
+      - dill_cli/train/policy_data.py
+      - dill_cli/train/policy_summary.py
+      - dill_cli/train/variants.py
       - dill_cli/transforms/__init__.py
       - dill_cli/transforms/_common.py
       - dill_cli/transforms/appearance.py
@@ -715,7 +755,15 @@ stages:
         - dill_cli/sim/__init__.py
         - dill_cli/sim/base.py
         - dill_cli/sim/recording.py
-        - dill_cli/train
+        - dill_cli/train/__init__.py
+        - dill_cli/train/distributed.py
+        - dill_cli/train/encoder.py
+        - dill_cli/train/loop.py
+        - dill_cli/train/plots.py
+        - dill_cli/train/policy.py
+        - dill_cli/train/policy_data.py
+        - dill_cli/train/policy_summary.py
+        - dill_cli/train/variants.py
         - dill_cli/transforms/__init__.py
         - dill_cli/transforms/_common.py
         - dill_cli/transforms/appearance.py
@@ -773,7 +821,15 @@ stages:
       - dill_cli/sim/__init__.py
       - dill_cli/sim/base.py
       - dill_cli/sim/recording.py
-      - dill_cli/train
+      - dill_cli/train/__init__.py
+      - dill_cli/train/distributed.py
+      - dill_cli/train/encoder.py
+      - dill_cli/train/loop.py
+      - dill_cli/train/plots.py
+      - dill_cli/train/policy.py
+      - dill_cli/train/policy_data.py
+      - dill_cli/train/policy_summary.py
+      - dill_cli/train/variants.py
       - dill_cli/transforms/__init__.py
       - dill_cli/transforms/_common.py
       - dill_cli/transforms/appearance.py
@@ -951,7 +1007,11 @@ stages:
         - dill_cli/eval/__init__.py
         - dill_cli/eval/perturbations.py
         - dill_cli/models
-        - dill_cli/probe
+        - dill_cli/probe/__init__.py
+        - dill_cli/probe/final.py
+        - dill_cli/probe/final_summary.py
+        - dill_cli/probe/linear.py
+        - dill_cli/probe/similarity.py
         - dill_cli/sim
         - dill_cli/train/__init__.py
         - dill_cli/train/distributed.py
@@ -1007,7 +1067,13 @@ stages:
         - dill_cli/losses.py
         - dill_cli/models
         - dill_cli/names.py
-        - dill_cli/probe
+        - dill_cli/probe/__init__.py
+        - dill_cli/probe/final.py
+        - dill_cli/probe/linear.py
+        - dill_cli/probe/similarity.py
+        - dill_cli/probe/suite.py
+        - dill_cli/probe/suite_summary.py
+        - dill_cli/probe/suite_table.py
         - dill_cli/sim
         - dill_cli/train/__init__.py
         - dill_cli/train/distributed.py
@@ -1053,7 +1119,13 @@ stages:
       - dill_cli/losses.py
       - dill_cli/models
       - dill_cli/names.py
-      - dill_cli/probe
+      - dill_cli/probe/__init__.py
+      - dill_cli/probe/final.py
+      - dill_cli/probe/linear.py
+      - dill_cli/probe/similarity.py
+      - dill_cli/probe/suite.py
+      - dill_cli/probe/suite_summary.py
+      - dill_cli/probe/suite_table.py
       - dill_cli/sim
       - dill_cli/train/__init__.py
       - dill_cli/train/distributed.py
@@ -1101,7 +1173,13 @@ stages:
         - dill_cli/losses.py
         - dill_cli/models
         - dill_cli/names.py
-        - dill_cli/probe
+        - dill_cli/probe/__init__.py
+        - dill_cli/probe/final.py
+        - dill_cli/probe/linear.py
+        - dill_cli/probe/similarity.py
+        - dill_cli/probe/suite.py
+        - dill_cli/probe/suite_summary.py
+        - dill_cli/probe/suite_table.py
         - dill_cli/sim
         - dill_cli/train/__init__.py
         - dill_cli/train/distributed.py
@@ -1150,7 +1228,13 @@ stages:
         - dill_cli/losses.py
         - dill_cli/models
         - dill_cli/names.py
-        - dill_cli/probe
+        - dill_cli/probe/__init__.py
+        - dill_cli/probe/final.py
+        - dill_cli/probe/linear.py
+        - dill_cli/probe/similarity.py
+        - dill_cli/probe/suite.py
+        - dill_cli/probe/suite_summary.py
+        - dill_cli/probe/suite_table.py
         - dill_cli/sim
         - dill_cli/train/__init__.py
         - dill_cli/train/distributed.py

@@ -14,6 +14,10 @@ package on the way (Python runs them on import). It over-approximates on purpose
 function-level import counts even if the stage never calls that function. The branches
 it knows about are the ``probe`` command's ``--repr task|domain`` on pairs, ``--repr final`` and
 ``--on suite`` (``BRANCHES``).
+
+Each command's summary table lives beside its stage (``dill_cli/<package>/<stage module>_summary.py``),
+not in cli.py, which every stage depends on: a stage's deps cover its own summary module and no
+other stage's (``test_stage_deps_cover_only_its_own_summary``).
 """
 
 from __future__ import annotations
@@ -321,3 +325,65 @@ def test_stage_code_deps_are_code_it_runs(stage: str) -> None:
     unused = [d for d in s["deps"] if d.startswith(PACKAGE)
               and not any(r == d.rstrip("/") or r.startswith(d.rstrip("/") + "/") for r in reached)]
     assert not unused, f"dvc.yaml stage {stage} ({s['cmd']}) lists code it does not run: {unused}"
+
+
+#: the summary modules: the table a command prints at its end, beside its stage (``formats/summary.py``:
+#: ``dill import`` and ``dill export``, which are no DVC stage)
+SUMMARY_MODULES = sorted(str(p.relative_to(REPO)) for p in (REPO / PACKAGE).rglob("*summary.py"))
+
+
+def _own_summary(cmd: str) -> set[str]:
+    """The summary module(s) that the stage running ``cmd`` prints (``dill report``'s table is still in cli.py)."""
+    argv = shlex.split(cmd)
+    command, args = argv[1], argv[2:]
+    if command == "probe":
+        repr_ = _option(args, "--repr") or "task"
+        on = _option(args, "--on") or {"final": "scenes", "state": "suite"}.get(repr_, "pairs")
+        name = {"suite": "suite", "scenes": "final"}.get(on, "similarity")
+        return {f"{PACKAGE}/probe/{name}_summary.py"}
+    return {"collect": {f"{PACKAGE}/data/collect_summary.py"}, "augment": {f"{PACKAGE}/data/augment_summary.py"},
+            "pretrain-encoder": {f"{PACKAGE}/train/encoder_summary.py"},
+            "pretrain-policy": {f"{PACKAGE}/train/policy_summary.py"},
+            "finetune": {f"{PACKAGE}/train/policy_summary.py"},
+            "evaluate": {f"{PACKAGE}/eval/evaluate_summary.py"}, "report": set()}[command]
+
+
+def _covered(deps: list[str], rel: str) -> bool:
+    return any(rel == d.rstrip("/") or rel.startswith(d.rstrip("/") + "/") for d in deps)
+
+
+@pytest.mark.parametrize("stage", sorted(STAGES))
+def test_stage_deps_cover_only_its_own_summary(stage: str) -> None:
+    """A stage runs its own command's summary module and no other's, and its deps cover no other's either
+    (a package directory listed whole would): editing one stage's table re-runs that stage only."""
+    s = STAGES[stage]
+    own = _own_summary(s["cmd"])
+    reached = {str(f.resolve().relative_to(REPO.resolve())) for f in stage_code(s["cmd"])}
+    assert own <= set(SUMMARY_MODULES), f"{sorted(own - set(SUMMARY_MODULES))}: no such summary module"
+    assert reached & set(SUMMARY_MODULES) == own, f"dvc.yaml stage {stage} ({s['cmd']}) runs the summary modules " \
+                                                  f"{sorted(reached & set(SUMMARY_MODULES))}, expected {sorted(own)}"
+    foreign = [m for m in SUMMARY_MODULES if m not in own and _covered(s["deps"], m)]
+    assert not foreign, f"dvc.yaml stage {stage} ({s['cmd']}): its deps cover other stages' summary modules {foreign}"
+
+
+def test_a_stage_summary_is_in_no_other_stage_closure() -> None:
+    """The cases that issue 38 names: the evaluation stages do not depend on the policy trainers' summary, nor the
+    collect stages on the evaluation's; and every summary module is some stage's (or import/export's)."""
+    groups = {"evaluate": [], "collect": [], "finetune": [], "probe": []}
+    for stage, s in STAGES.items():
+        command = shlex.split(s["cmd"])[1]
+        if command in groups:
+            reached = {str(f.resolve().relative_to(REPO.resolve())) for f in stage_code(s["cmd"])}
+            groups[command].append((stage, reached, s["deps"]))
+    assert all(groups.values()), f"no dvc.yaml stage runs {[c for c, g in groups.items() if not g]}"
+    not_in = {"evaluate": [f"{PACKAGE}/train/policy_summary.py", f"{PACKAGE}/train/encoder_summary.py"],
+              "collect": [f"{PACKAGE}/eval/evaluate_summary.py", f"{PACKAGE}/data/augment_summary.py"],
+              "finetune": [f"{PACKAGE}/train/encoder_summary.py", f"{PACKAGE}/eval/evaluate_summary.py"],
+              "probe": [f"{PACKAGE}/eval/evaluate_summary.py", f"{PACKAGE}/train/policy_summary.py"]}
+    for command, modules in not_in.items():
+        for stage, reached, deps in groups[command]:
+            for m in modules:
+                assert m in SUMMARY_MODULES, f"{m}: no such summary module"
+                assert m not in reached and not _covered(deps, m), f"dvc.yaml stage {stage} depends on {m}"
+    owned = set().union(*(_own_summary(s["cmd"]) for s in STAGES.values()))
+    assert set(SUMMARY_MODULES) - owned == {f"{PACKAGE}/formats/summary.py"}
