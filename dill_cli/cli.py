@@ -347,32 +347,15 @@ def report(params: Path = ParamsOpt, overrides: Optional[List[str]] = SetOpt) ->
 
     Reads the metrics files of the other stages; a missing one leaves its cells as "—" and is listed
     at the end (the report is written anyway)."""
-    from rich.table import Table
-
     from dill_cli.config import load_section
     from dill_cli.report.run import run_report
+    from dill_cli.report.summary import show_report
 
     cfg = load_section("report", params, overrides)
     study = load_section("study", params, overrides)
     t0 = time.perf_counter()
     r = run_report(cfg, study)
-    table = Table(title=f"dill report — {time.perf_counter() - t0:.1f} s, {len(r['inputs'])} metrics files read")
-    table.add_column("written", overflow="fold")
-    table.add_column("what")
-    table.add_row(r["out"], "tables: shortcut diagnostic, ablation, visual robustness, latent similarity, linear "
-                            "probes, costs, wall time per stage")
-    table.add_row(r["json"], f"every number of those tables, machine-readable (schema_version "
-                             f"{r['results']['schema_version']}: docs/results-json.md)")
-    for f in r["figures"]:
-        table.add_row(f, "figure")
-    show(table)
-    if r["warnings"]:
-        console.print(f"[bold yellow]{len(r['warnings'])} input(s) missing[/] — their cells read \"—\":",
-                      highlight=False)
-        for w in r["warnings"]:
-            console.print(f"  [yellow]•[/] {w}", highlight=False, soft_wrap=True)
-    else:
-        console.print("[green]every input found[/]")
+    show_report(r, time.perf_counter() - t0)
 
 
 def main() -> None:

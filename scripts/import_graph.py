@@ -3,7 +3,7 @@
 
 Prints the import circles (strongly connected components of more than one module) and the
 back-edges: imports that point up the layering of docs/architecture.md, where the bottom modules
-(config, errors, atomic, interface, losses, names, parallel, digest, checkpoints, devices)
+(config, errors, atomic, console, interface, losses, names, parallel, digest, checkpoints, devices)
 import nothing above them and the rest follow
 ``transforms -> sim -> data/formats -> models/train/inference -> eval/probe/remote -> report -> cli``
 (a module may import its own layer and the layers before it). Every top-level part of the package

@@ -333,7 +333,7 @@ SUMMARY_MODULES = sorted(str(p.relative_to(REPO)) for p in (REPO / PACKAGE).rglo
 
 
 def _own_summary(cmd: str) -> set[str]:
-    """The summary module(s) that the stage running ``cmd`` prints (``dill report``'s table is still in cli.py)."""
+    """The summary module(s) that the stage running ``cmd`` prints."""
     argv = shlex.split(cmd)
     command, args = argv[1], argv[2:]
     if command == "probe":
@@ -345,7 +345,7 @@ def _own_summary(cmd: str) -> set[str]:
             "pretrain-encoder": {f"{PACKAGE}/train/encoder_summary.py"},
             "pretrain-policy": {f"{PACKAGE}/train/policy_summary.py"},
             "finetune": {f"{PACKAGE}/train/policy_summary.py"},
-            "evaluate": {f"{PACKAGE}/eval/evaluate_summary.py"}, "report": set()}[command]
+            "evaluate": {f"{PACKAGE}/eval/evaluate_summary.py"}, "report": {f"{PACKAGE}/report/summary.py"}}[command]
 
 
 def _covered(deps: list[str], rel: str) -> bool:
