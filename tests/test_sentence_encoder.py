@@ -69,12 +69,17 @@ def test_policy_reads_the_instruction_through_the_frozen_encoder(bert_dir: Path)
     q = build_policy(cfg, tok.vocab_size, tok.table)
     q.load_state_dict(p.state_dict())
     assert torch.equal(q.act(images, ids, mask), p.act(images, ids, mask))
-    # gradients reach the projection, never the frozen encoder
+    # gradients reach the projection, never the frozen encoder; every trainable parameter gets one (DDP
+    # refuses a parameter that gets none: the learned word table is unused, so it is not trainable)
     p(images, ids, mask)["actions"].sum().backward()
     assert p.backbone.sentence_proj.weight.grad is not None
+    idle = [n for n, w in p.named_parameters() if w.requires_grad and w.grad is None]
+    assert not idle, idle
+    assert not p.backbone.word.weight.requires_grad and not p.backbone.text_pos.requires_grad
     # a grown vocabulary (finetuning on new words) keeps decoding right
     grown = tok.extend(["place the green cube"])
     p.backbone.resize_vocab(grown.vocab_size, grown.table)
+    assert not p.backbone.word.weight.requires_grad  # the grown table stays out of training too
     ids2, mask2 = grown.encode(INSTRUCTIONS)
     assert torch.equal(p.act(images, ids2, mask2), p.act(images, ids, mask))
     with pytest.raises(ValueError, match="vocabulary"):

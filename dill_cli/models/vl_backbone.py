@@ -104,12 +104,21 @@ class SmallVLBackbone(nn.Module):
         self.type_emb = nn.Parameter(torch.zeros(4 if keypoints > 0 else 3, d_model))
         nn.init.normal_(self.text_pos, std=0.02)
         nn.init.normal_(self.type_emb, std=0.02)
+        self._freeze_unused_text()
         layer = nn.TransformerEncoderLayer(
             d_model, num_heads, dim_feedforward=ff_mult * d_model, dropout=dropout,
             activation="gelu", batch_first=True, norm_first=True,
         )
         # enable_nested_tensor is a no-op (and warns) with norm_first layers.
         self.encoder = nn.TransformerEncoder(layer, num_layers, norm=nn.LayerNorm(d_model), enable_nested_tensor=False)
+
+    def _freeze_unused_text(self) -> None:
+        """With a frozen sentence encoder the learned word table and its positions are never read: kept (the
+        state dict and the initial RNG draws stay those of before) but not trained, so that DDP does not wait
+        for their gradients (it refuses parameters that get none)."""
+        if self.sentence is not None:
+            self.word.weight.requires_grad_(False)
+            self.text_pos.requires_grad_(False)
 
     def resize_vocab(self, vocab_size: int, vocabulary: list[str] | None = None) -> None:
         """Grow the word table to ``vocab_size`` ids (after ``Tokenizer.extend``): existing rows
@@ -128,6 +137,7 @@ class SmallVLBackbone(nn.Module):
         with torch.no_grad():
             new.weight[: old.num_embeddings] = old.weight
         self.word = new
+        self._freeze_unused_text()
 
     def forward(self, images: Tensor, ids: Tensor, mask: Tensor, proprio: Tensor | None = None) -> tuple[Tensor, Tensor]:
         """images (B, 3, H, W) uint8 (or float in [0, 1]), ids/mask (B, L), proprio (B, P)
