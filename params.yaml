@@ -1,9 +1,11 @@
 # dill default profile: the study of the shortcut protocol configuration (docs/study_log.md, rung 10: spatial suite,
 # tasks 0 and 4, fixed views 10 / 70, 50 demos per task, categorical head, no proprioception, frozen sentence
-# encoder, moving-average weights, no random shift, 6000 steps from scratch), `base` and `dill` over three training
-# seeds, and the robustness pair on tasks 0 and 4 at the nominal view (3000 steps from its pretraining), sized to fit
-# 2 h on a 2-core CPU (docs/study_log.md, "The default profile" and "Random shift off"). The ablation rows and the
-# colour-view protocol are presets (README, "Results"):
+# encoder, moving-average weights, no random shift, 6000 tuning steps): `base` from scratch and the paper's
+# pipeline pair `base_sa_pretrained` / `dill_pretrained` (pretrained on the source collection, then tuned), each over
+# three training seeds, and the robustness pair on tasks 0 and 4 at the nominal view (3000 steps from its
+# pretraining), sized for 2 h on a 2-core CPU (docs/study_log.md, "The default run's budget"). The from-scratch
+# `dill` rows, the ablation rows and the colour-view protocol are presets (README, "Results"):
+#   dvc exp run -S 'study.variants=[base,dill]' -S 'study.seed_variants=[base,dill]' -S 'study.probe_variants=[base,dill]'
 #   dvc exp run -S 'study.variants=[base,base_sa,entangled_la,dill_wo_ch,dill_wo_la,dill]' ...
 # Every stage reads only its section. Override any key on the command line: dill collect --set collect.resolution=32
 collect:
@@ -207,9 +209,9 @@ finetune:                 # the same objective on a downstream split, from the v
   grad_clip: 0.0          # max global gradient norm before each update (0: no clipping)
   ema: 0.999              # decay of a moving average of the weights, which policy.pt then holds (0: off)
 study:                    # what dvc repro trains and evaluates
-  variants: [base, dill]  # shortcut diagnostic (confounded split); the ablation preset adds base_sa, entangled_la, dill_wo_ch, dill_wo_la
+  variants: [base]        # shortcut diagnostic tuned as finetune.init says (from scratch); presets add dill, base_sa, entangled_la, dill_wo_ch, dill_wo_la
   robustness_variants: [base_sa, dill]        # visual robustness (original split; paper Table 1's rows)
-  probe_variants: [base, dill]                # final-latent diagnostics (confounded split)
+  probe_variants: [base]                      # final-latent diagnostics (confounded split); the pipeline rows: probe-suite-pipeline
   colour_view_variants: []   # colour-view protocol (paper Table tab:real_world_main's rows): the preset [base, dill, dill_current]
   # pretrain-policy's list: every variant above (the colour-view preset adds dill_current, tuned only on that split)
   pretrain_variants: [base, base_sa, dill]
@@ -220,7 +222,7 @@ study:                    # what dvc repro trains and evaluates
   # finetune + evaluate per variant.
   # The one run (finetune.seed 0) is the first seed of the comparison, so these two make three.
   seeds: [1, 2]
-  seed_variants: [base, dill]                 # a subset of variants
+  seed_variants: [base]                       # a subset of variants
   # the paper's pipeline (rows <variant>_pretrained, issue 36): pretrained on the source collection with the
   # variant's augmentation (pretrain-policy), then tuned on the confounded split (finetune.init pretrain), over
   # finetune.seed and study.seeds (DVC stages *-pipeline*; files under <variant>_pretrained/). base_sa is the

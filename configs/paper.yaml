@@ -132,6 +132,8 @@ study:
   colour_view_variants: [base, dill, dill_current]
   pretrain_variants: [base, base_sa, entangled_la, dill_wo_ch, dill_wo_la, dill, dill_current]
   pipeline_variants: [base_sa, dill_wo_ch, dill_wo_la, dill]
+  probe_variants: [base, dill]
+  seed_variants: [base, dill]
 evaluate:
   workers: 16
   resolution: 256

@@ -44,10 +44,12 @@ pretrain_policy: {steps: 20, batch: 16, warmup_steps: 2, sigreg_directions: 16, 
 finetune: {init: pretrain, steps: 20, per_split: !replace {}, batch: 16, warmup_steps: 2, sigreg_directions: 16,
   dis_estimator: sigreg, shift: 4, l_ground: 2.0, checkpoint_every: 10, ema: 0.0}
 study:
+  variants: [base, dill]
   probe_variants: [dill]
   colour_view_variants: [dill, dill_current]
   pretrain_variants: [base, base_sa, dill, dill_current]
   seeds: [1]
+  seed_variants: [base, dill]
 evaluate:
   shortcut:
     episodes_per_condition: 2

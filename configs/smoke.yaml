@@ -83,6 +83,8 @@ finetune:
   per_split: !replace {}  # every split alike (params.yaml's per-split keys dropped)
   ema: 0.0
 study:
+  variants: [base, dill]
+  seed_variants: [base, dill]
   robustness_variants: [dill]
   probe_variants: [dill]
   colour_view_variants: [dill]
