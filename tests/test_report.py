@@ -570,7 +570,13 @@ def test_report_section_validation(tmp_path):
     with pytest.raises(ConfigError, match="final_probe_split"):
         load_section("report", SMOKE, ["report.final_probe_split=source"])
     study = load_section("study", "params.yaml")
-    assert study.seeds == [1, 2] and study.seed_variants == ["base", "dill"]
+    assert study.seeds == [1, 2] and study.seed_variants == ["base"] and study.pipeline_variants == ["base_sa", "dill"]
+    # the pipeline rows start from their pretraining: pretrain-policy must train them
+    assert {"base_sa", "dill"} <= set(study.pretrained_variants())
+    with pytest.raises(ConfigError, match="missing: dill"):
+        load_section("study", "params.yaml", ["study.pretrain_variants=[base,base_sa]"])
+    with pytest.raises(ConfigError, match="lists a variant twice"):
+        load_section("study", "params.yaml", ["study.pipeline_variants=[dill,dill]"])
     with pytest.raises(ConfigError, match="must be among study.variants"):
         load_section("study", SMOKE, ["study.seed_variants=[base_sa]"])
     with pytest.raises(ConfigError, match="study.seeds"):
