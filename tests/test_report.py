@@ -901,3 +901,7 @@ def test_no_pipeline_no_verdict(full):
     md = verdict_table({"dill_pretrained": entry("dill_pretrained", 0.67),
                         "base_sa_pretrained": entry("base_sa_pretrained", 0.07)}, data)
     assert "no (the reverse, clearly)" in md and data["verdict"]["dill_pretrained"]["shortcut_degree"]["reverse_clearly"]
+    # a control with no shortcut at all: nothing to cut, so the claim is undecided rather than a vacuous yes
+    verdict_table({"dill_pretrained": entry("dill_pretrained", 0.0), "base_sa_pretrained": entry("base_sa_pretrained", 0.0)},
+                  data)
+    assert data["verdict"]["dill_pretrained"]["shortcut_degree"]["holds"] is None

@@ -44,7 +44,8 @@ def claims(dill: ShortcutEntry, control: ShortcutEntry) -> dict[str, Any]:
     d, d_lo, d_hi = _rate(dill, "shortcut_degree")
     c, c_lo, c_hi = _rate(control, "shortcut_degree")
     degree = {"dill": d, "control": c, "bar": None if c is None else DEGREE_SHARE * c,
-              "holds": None if d is None or c is None else d <= DEGREE_SHARE * c,
+              # a control with no shortcut leaves nothing to cut: undecided, not a vacuous "yes"
+              "holds": None if d is None or c is None or c == 0 else d <= DEGREE_SHARE * c,
               "clearly": None if d_hi is None or c_lo is None else d_hi < c_lo,
               "reverse_clearly": None if d_lo is None or c_hi is None else d_lo > c_hi}
     s, s_lo, s_hi = _rate(dill, "counter_ood")
@@ -120,7 +121,8 @@ def verdict_table(entries: dict[str, ShortcutEntry], data: dict | None = None) -
                              f" (`dill probe --repr final --on suite --policy data/policy/{d}/confounded/policy.pt "
                              f"--run {d}` measures it)"))
     notes = [f"pairs: {'; '.join(f'{label(d)} against {label(c)}: {what}' for d, c, what in pairs)}",
-             "holds: on the means over training seeds; clearly: the two 95% t-intervals over seeds do not overlap (the "
+             "holds: on the means over training seeds (—: a number is missing, or the control shows no shortcut "
+             "to cut); clearly: the two 95% t-intervals over seeds do not overlap (the "
              "reverse, clearly: they do not overlap, DILL's on the wrong side)",
              *link_notes,
              "privileged rows see the simulator state through their lookahead target: a ceiling, not a method"]
