@@ -30,6 +30,14 @@ from typing import Any, Iterator
 
 from dill_cli.names import pipeline_base
 
+
+def _stage(run: str, stage: str, pipeline_stage: str, seed: int | None = None) -> str:
+    """The DVC stage that writes ``run``'s file: ``stage@<run>``, or for a pipeline row (``<variant>_pretrained``)
+    ``pipeline_stage@<variant>``; ``-<seed>`` for a seed stage's matrix entry."""
+    base = pipeline_base(run)
+    name = f"{stage}@{run}" if base is None else f"{pipeline_stage}@{base}"
+    return name if seed is None else f"{name}-{seed}"
+
 #: protocol -> the split its policies are tuned on
 PROTOCOL_SPLIT = {"shortcut": "confounded", "robustness": "original", "colour_view": "colour_view"}
 
@@ -159,7 +167,7 @@ class Inputs:
             hint = f"run `dill pretrain-policy --variant {variant}` (DVC stage pretrain-policy@{variant})"
         elif base is not None:
             hint = (f"run `dill finetune --variant {base} --split {name} --run {variant} --set finetune.init=pretrain` "
-                    f"(DVC stage finetune-pipeline@{base})")
+                    f"(DVC stage {_stage(variant, '', 'finetune-pipeline')})")
         else:
             hint = (f"run `dill finetune --variant {variant} --split {name}` "
                     f"(DVC stage finetune-{name.replace('_', '-')}@{variant})")
@@ -171,8 +179,7 @@ class Inputs:
             return self.first([f"eval/{variant}_{split}/{protocol}.json", f"eval/{variant}/{protocol}.json"],
                               f"run `dill evaluate --protocol {protocol} --policy data/policy/{variant}/{split}/"
                               f"policy.pt --run {variant}_{split}` (DVC stage evaluate-colour-view@{variant})")
-        base = pipeline_base(variant)
-        stage = f"evaluate-pipeline@{base}" if base is not None else f"evaluate-{protocol}@{variant}"
+        stage = _stage(variant, f"evaluate-{protocol}", "evaluate-pipeline")
         return self.first([f"eval/{variant}/{protocol}.json", f"eval/{variant}_{split}/{protocol}.json"],
                           f"run `dill evaluate --protocol {protocol} --policy data/policy/{variant}/{split}/policy.pt "
                           f"--run {variant}` (DVC stage {stage})")
@@ -183,7 +190,7 @@ class Inputs:
         base = pipeline_base(variant)
         how = (f"--variant {base} --run {variant} --set finetune.init=pretrain" if base is not None
                else f"--variant {variant}")
-        stage = f"finetune-pipeline-seeds@{base}-{seed}" if base is not None else f"finetune-confounded-seeds@{variant}-{seed}"
+        stage = _stage(variant, "finetune-confounded-seeds", "finetune-pipeline-seeds", seed)
         return self.read(f"policy_seeds/s{seed}/{variant}/confounded.json",
                          f"run `dill finetune --split confounded {how} --set finetune.seed={seed} --set "
                          f"finetune.out_dir=data/policy_seeds/s{seed} --set finetune.reports_dir=reports/policy_seeds/"
@@ -191,8 +198,7 @@ class Inputs:
 
     def seeded_evaluation(self, variant: str, seed: int) -> dict | None:
         """``eval_seeds/<variant>_s<seed>/shortcut.json``: the shortcut protocol of one training seed."""
-        base = pipeline_base(variant)
-        stage = f"evaluate-pipeline-seeds@{base}-{seed}" if base is not None else f"evaluate-shortcut-seeds@{variant}-{seed}"
+        stage = _stage(variant, "evaluate-shortcut-seeds", "evaluate-pipeline-seeds", seed)
         return self.read(f"eval_seeds/{variant}_s{seed}/shortcut.json",
                          f"run `dill evaluate --protocol shortcut --policy data/policy_seeds/s{seed}/{variant}/"
                          f"confounded/policy.pt --run {variant}_s{seed} --set evaluate.reports_dir=reports/eval_seeds` "

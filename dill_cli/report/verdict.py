@@ -14,14 +14,17 @@ from __future__ import annotations
 
 from typing import Any
 
+from dill_cli.names import PIPELINE_SUFFIX
 from dill_cli.report.tables import DASH, ShortcutEntry, fmt_rate, label, md_table, number, section
 
 #: (DILL's row, its control's row, what the pair is)
 PAIRS: tuple[tuple[str, str, str], ...] = (
-    ("dill_pretrained", "base_sa_pretrained", "the paper's pipeline: pretrained on the source collection with "
+    ("dill" + PIPELINE_SUFFIX, "base_sa" + PIPELINE_SUFFIX, "the paper's pipeline: pretrained on the source collection with "
                                               "source augmentation, then tuned on the confounded split"),
     ("dill", "base", "tuned from scratch on the confounded split"),
 )
+#: the numbers of a row of the verdict table, in its columns' order
+ROW_KEYS: tuple[str, ...] = ("in_dist", "center_ood", "counter_ood", "shortcut_degree", "shortcut_graded")
 #: rows shown beside the pairs, marked privileged (their targets see the simulator state)
 PRIVILEGED: tuple[str, ...] = ("dill_oracle",)
 #: the paper's bar for "cuts the shortcut": DILL's degree at most this share of the control's
@@ -80,6 +83,10 @@ def _holds(claim: dict) -> str:
     return _yes(claim["holds"]) + (" (the reverse, clearly)" if claim.get("reverse_clearly") else "")
 
 
+def _row(name: str, e: ShortcutEntry) -> list[str]:
+    return [name] + [fmt_rate(e.numbers.get(k)) for k in ROW_KEYS] + [e.seeds_cell()]
+
+
 def verdict_table(entries: dict[str, ShortcutEntry], data: dict | None = None) -> str:
     """"Does DILL cut the shortcut?": each pair's rows, the two claims and the links; ``data["verdict"]``
     gets the same (results.json). Empty when no pair has both rows."""
@@ -88,11 +95,7 @@ def verdict_table(entries: dict[str, ShortcutEntry], data: dict | None = None) -
         return ""
     rows, claim_rows, recorded = [], [], {}
     for d, c, what in pairs:
-        for v in (c, d):
-            e = entries[v]
-            rows.append([label(v)] + [fmt_rate(e.numbers.get(k)) for k in
-                                      ("in_dist", "center_ood", "counter_ood", "shortcut_degree", "shortcut_graded")]
-                        + [e.seeds_cell()])
+        rows += [_row(label(v), entries[v]) for v in (c, d)]
         got = claims(entries[d], entries[c])
         got["links"] = links((data or {}).get("target_probe"), d)
         recorded[d] = {"control": c, "pair": what, **got}
@@ -103,11 +106,7 @@ def verdict_table(entries: dict[str, ShortcutEntry], data: dict | None = None) -
         claim_rows.append(["", "higher counter-OOD success", fmt_rate(entries[d].numbers.get("counter_ood")),
                            fmt_rate(entries[c].numbers.get("counter_ood")), _holds(cnt), _yes(cnt["clearly"])])
     for v in (v for v in PRIVILEGED if v in entries):
-        e = entries[v]
-        name = label(v) if "privileged" in label(v) else f"{label(v)} (privileged)"
-        rows.append([name] + [fmt_rate(e.numbers.get(k)) for k in
-                                                    ("in_dist", "center_ood", "counter_ood", "shortcut_degree",
-                                                     "shortcut_graded")] + [e.seeds_cell()])
+        rows.append(_row(label(v) if "privileged" in label(v) else f"{label(v)} (privileged)", entries[v]))
     if data is not None:
         data["verdict"] = recorded
     link_notes = []
