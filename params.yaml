@@ -64,6 +64,7 @@ augment:
     domain_items: 2048
     cross_task_prob: 0.5
     max_parts: 2
+    task_view_prob: 0.0   # beyond the paper: share of task pairs whose positive is another camera
     holdout_per_task: 1
     transforms: null      # null: every transform type
 pretrain_encoder:         # Task-Domain Encoder, L_TDD (paper Eq. 6)

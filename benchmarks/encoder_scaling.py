@@ -65,6 +65,9 @@ def main() -> None:
     ap.add_argument("--extra-views", type=int, default=0,
                     help="augment.views.per_episode: cameras re-rendered per episode anywhere on the circle (a "
                          "robosuite scene records at most 8)")
+    ap.add_argument("--task-view-prob", type=float, default=0.0,
+                    help="augment.pairs.task_view_prob: share of task pairs whose positive is another camera "
+                         "(beyond the paper; 0: the paper's pairs)")
     args = ap.parse_args()
     from dill_cli.config import load_section
 
@@ -86,7 +89,8 @@ def main() -> None:
         if not enc.exists():
             row["augment_s"] = dill("augment", "--set", f"augment.data_dir={d}",
                                     "--set", f"augment.views.per_episode={args.extra_views}",
-                                    "--set", "augment.views.azimuth_range=[-180,180]")
+                                    "--set", "augment.views.azimuth_range=[-180,180]",
+                                    "--set", f"augment.pairs.task_view_prob={args.task_view_prob}")
             row["encoder_s"] = dill("pretrain-encoder", "--set", f"pretrain_encoder.data_dir={d}",
                                     "--set", f"pretrain_encoder.out_dir={d / 'encoder'}",
                                     "--set", f"pretrain_encoder.reports_dir={rep / 'encoder'}",
@@ -99,7 +103,7 @@ def main() -> None:
         with EpisodeStore(d / "source.h5") as s:
             row["source_episodes"] = len(s)
             row["source_frames"] = int(sum(i.num_steps * len(i.cameras) for i in s.infos))
-        row["steps"], row["extra_views"] = args.steps, args.extra_views
+        row["steps"], row["extra_views"], row["task_view_prob"] = args.steps, args.extra_views, args.task_view_prob
         row["probe"] = json.loads((rep / f"suite_n{n}.json").read_text())["latents"]
         results.append(row)
         print(json.dumps({k: v for k, v in row.items() if k != "probe"}), flush=True)

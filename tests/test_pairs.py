@@ -92,6 +92,28 @@ def test_items_share_what_they_should(store):
     np.testing.assert_array_equal(ds.domain_item(0), dom)  # pure
 
 
+def _camera(eta, anchor):
+    views = [p.param("camera") for p in eta.parts if p.type == "rendered_view"]
+    return views[0] if views else anchor
+
+
+def test_task_view_prob_puts_the_positive_at_another_camera(store):
+    bank = FrameBank([store], range(len(store)))
+    paper, xview = _manifest(store), _manifest(store)
+    xview.meta["task_view_prob"] = 1.0
+    ds0, ds1 = PairDataset(paper, bank), PairDataset(xview, bank)
+    same0 = same1 = 0
+    for i in range(len(paper)):
+        anchor = paper.cameras[paper.arrays["task_cam"][i]]
+        (a0, b0), (a1, b1) = ds0.task_conditions(i), ds1.task_conditions(i)
+        assert a0 == a1  # the anchor's condition is the paper's
+        same0 += _camera(a0, anchor) == _camera(b0, anchor)
+        same1 += _camera(a1, anchor) == _camera(b1, anchor)
+    assert same0 > len(paper) // 4  # the paper's pairs often share the camera ...
+    assert same1 == 0  # ... these never do
+    assert ds1.task_item(3).shape == ds0.task_item(3).shape
+
+
 def test_collate_flattens(store):
     m = _manifest(store)
     ds = PairDataset(m, FrameBank([store], range(len(store))))

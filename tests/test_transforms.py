@@ -220,6 +220,11 @@ def test_sample_condition_is_deterministic_and_mixes_families(pool):
         assert ranks == sorted(ranks)
     only = {t for _ in range(50) for t in sample_condition(rng, types=["jpeg", "fog"], max_parts=2).types}
     assert only == {"jpeg", "fog"}
+    req = [sample_condition(rng, max_parts=2, views=("cam0",), pool=pool, require="rendered_view") for _ in range(50)]
+    assert all(e.types[0] == "rendered_view" and len(set(e.types)) == len(e.types) for e in req)
+    assert any(len(e.parts) == 2 for e in req)
+    with pytest.raises(ValueError, match="needs views"):
+        sample_condition(rng, require="rendered_view")
 
 
 def test_composite_condition_applies_all_parts(pool):

@@ -38,6 +38,9 @@ class PairsConfig:
     domain_items: int = 2048
     cross_task_prob: float = 0.5  # domain source pairs: cross-task clips of one camera bucket vs same episode
     max_parts: int = 2  # transforms combined in one sampled domain condition
+    #: beyond the paper: the share of task-positive pairs whose positive is rendered from another
+    #: camera than the anchor's (0: the paper's pairs, where only a drawn rendered_view changes it)
+    task_view_prob: float = 0.0
     holdout_per_task: int = 1  # episodes per task kept out of the manifest, for the probes
     #: transform types to sample from (null: all)
     transforms: list[str] | None = None
@@ -62,6 +65,10 @@ class AugmentConfig:
         _require(self.pairs.task_items >= 1 and self.pairs.domain_items >= 1, "augment.pairs", "items must be >= 1")
         _require(0.0 <= self.pairs.cross_task_prob <= 1.0, "augment.pairs.cross_task_prob", "must be in [0, 1]")
         _require(self.pairs.max_parts >= 1, "augment.pairs.max_parts", "must be >= 1")
+        _require(0.0 <= self.pairs.task_view_prob <= 1.0, "augment.pairs.task_view_prob", "must be in [0, 1]")
+        _require(self.pairs.task_view_prob == 0 or self.pairs.transforms is None
+                 or "rendered_view" in self.pairs.transforms, "augment.pairs.task_view_prob",
+                 "needs rendered_view among augment.pairs.transforms")
         _require(min(self.textures.table, self.textures.floor, self.textures.wall) >= 1, "augment.textures",
                  "every region needs at least one texture")
         if self.pairs.transforms is not None:

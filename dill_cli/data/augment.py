@@ -154,6 +154,8 @@ def run_augment(cfg: AugmentConfig, progress=None, reports_dir: str | Path = "re
                                   p.chunk_len, p.frame_stride, p.cross_task_prob, cfg.seed)
             manifest.meta["holdout_episodes"] = hold
             manifest.meta["max_parts"] = p.max_parts
+            if p.task_view_prob > 0:  # absent at the paper's 0, so the default manifest is unchanged
+                manifest.meta["task_view_prob"] = p.task_view_prob
             manifest.save(data / "pairs.npz")
             summary.update(task_items=len(manifest), domain_items=int(len(manifest.arrays["dom_ep_a"])),
                            train_episodes=len(train), holdout_episodes=len(hold), transform_types=len(types))

@@ -187,11 +187,23 @@ class PairDataset:
         """The two domain conditions of task item ``i``."""
         from dill_cli.transforms import sample_condition
 
+        from dill_cli.transforms.registry import VIEW_TYPES
+
         a = self.m.arrays
         e, cam = int(a["task_ep"][i]), self.m.cameras[a["task_cam"][i]]
         views = self._views(e, cam)
-        return tuple(sample_condition(np.random.default_rng(int(s)), self.m.types, self.max_parts, views, self.pool)
-                     for s in a["task_eta_seed"][i])
+        s0, s1 = (int(s) for s in a["task_eta_seed"][i])
+        first = sample_condition(np.random.default_rng(s0), self.m.types, self.max_parts, views, self.pool)
+        # beyond the paper (augment.pairs.task_view_prob): the positive is seen from a camera the
+        # anchor is not, so the task latent must match one chunk across real views, not only across
+        # the half of the pairs whose conditions happen to draw rendered_view
+        p = float(self.m.meta.get("task_view_prob", 0.0))
+        if p > 0 and views and np.random.default_rng([s1, 1]).random() < p:
+            if any(sp.type in VIEW_TYPES for sp in first.parts):  # the anchor moved: the positive keeps its camera
+                return first, sample_condition(np.random.default_rng(s1), self.m.types, self.max_parts, (), self.pool)
+            return first, sample_condition(np.random.default_rng(s1), self.m.types, self.max_parts, views,
+                                           self.pool, require="rendered_view")
+        return first, sample_condition(np.random.default_rng(s1), self.m.types, self.max_parts, views, self.pool)
 
     def domain_conditions(self, i: int) -> tuple:
         """The four domain conditions (of four distinct types) of domain item ``i``."""

@@ -103,14 +103,16 @@ def sample_type_condition(rng: np.random.Generator, type_name: str, views: Seque
 
 
 def sample_condition(rng: np.random.Generator, types: Sequence[str] | None = None, max_parts: int = 2,
-                     views: Sequence[str] = (), pool: TexturePool | None = None) -> DomainCondition:
+                     views: Sequence[str] = (), pool: TexturePool | None = None,
+                     require: str | None = None) -> DomainCondition:
     """A random domain condition of 1..``max_parts`` distinct transform types from ``types``
     (default: all).
 
     Families are drawn first (uniformly among those with an allowed type, preferring families
     not used yet), then a type within the family: this balances the four families however many
     types each has, and makes multi-part conditions mix families as in the paper.
-    ``rendered_view`` is only possible when ``views`` names other cameras.
+    ``rendered_view`` is only possible when ``views`` names other cameras. ``require`` names a
+    type that is always part of the condition (its first part); the rest are drawn as above.
     """
     allowed = list(TRANSFORM_TYPES if types is None else types)
     check_types(allowed)
@@ -121,10 +123,13 @@ def sample_condition(rng: np.random.Generator, types: Sequence[str] | None = Non
         raise ValueError("no transform type to sample from (rendered_view alone needs views)")
     if max_parts < 1:
         raise ValueError(f"max_parts must be >= 1, got {max_parts}")
+    if require is not None and require not in allowed:
+        raise ValueError(f"required transform {require!r} is not among the allowed types"
+                         + (" (it needs views)" if require in VIEW_TYPES and not views else ""))
     ctx = _sample_ctx(views, pool)
     k = int(rng.integers(1, min(max_parts, len(allowed)) + 1))
-    chosen: list[str] = []
-    for _ in range(k):
+    chosen: list[str] = [] if require is None else [require]
+    for _ in range(k - len(chosen)):
         left = [t for t in allowed if t not in chosen]
         used = {REGISTRY[t].family for t in chosen}
         fams = [f for f in FAMILY_ORDER if any(REGISTRY[t].family == f and f not in used for t in left)]
