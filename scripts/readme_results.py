@@ -48,9 +48,17 @@ def repro_time(path: Path) -> tuple[str, str]:
     return (f"{secs / 60:.0f} min" if h_m_s else "—", f"{int(rss.group(1)) / 1024 ** 2:.2f} GiB" if rss else "—")
 
 
+def shortcut_rows(doc: dict) -> list[str]:
+    """The study's from-scratch variants, then its pipeline rows (``<variant>_pretrained``), those it has."""
+    from dill_cli.names import PIPELINE_SUFFIX
+
+    names = list(doc["study"]["variants"]) + [v + PIPELINE_SUFFIX for v in doc["study"].get("pipeline_variants", [])]
+    return [v for v in dict.fromkeys(names) if v in doc["shortcut"]]
+
+
 def shortcut_table(doc: dict) -> str:
     rows = []
-    for v in doc["study"]["variants"]:
+    for v in shortcut_rows(doc):
         e = doc["shortcut"][v]
         if e["seeds"] is None:
             runs = [("1 (one run)", e["row"])]
@@ -60,6 +68,26 @@ def shortcut_table(doc: dict) -> str:
         rows += [[e["label"] if i == 0 else "", seeds, *(fmt_rate(n.get(c)) for c, _ in CONDITIONS),
                   frac(n.get("shortcut_degree")), frac(n.get("shortcut_graded"))] for i, (seeds, n) in enumerate(runs)]
     return md_table(["variant", "seeds", *(c for _, c in CONDITIONS), "strict shortcut", "graded"], rows, "ll")
+
+
+def _claim(c: dict) -> str:
+    if c.get("holds") is None:
+        return "undecided"
+    return ("yes" + (", clearly" if c.get("clearly") else "")) if c["holds"] else \
+        ("no" + (", the reverse clearly" if c.get("reverse_clearly") else ""))
+
+
+def verdict_lines(doc: dict) -> list[str]:
+    """One line per pair of ``results.json``'s ``verdict``: the paper's two claims, as ``dill report`` judged them."""
+    lines = []
+    for d, v in (doc.get("verdict") or {}).items():
+        deg, cnt = v["shortcut_degree"], v["counter_ood"]
+        lab = {k: doc["shortcut"].get(k, {}).get("label", k) for k in (d, v["control"])}
+        lines.append(f"- {lab[d]} against {lab[v['control']]} ({v['pair']}): strict degree at most half the "
+                     f"control's: **{_claim(deg)}** ({fmt_float(deg['dill'])} against {fmt_float(deg['control'])}); "
+                     f"higher counter-OOD success: **{_claim(cnt)}** ({fmt_rate(cnt['dill'])} against "
+                     f"{fmt_rate(cnt['control'])}).")
+    return lines
 
 
 def robustness_table(doc: dict) -> str:
@@ -81,6 +109,8 @@ def block(doc: dict, time_file: Path) -> str:
              "Shortcut protocol (spatial suite; 50 episodes per condition; strict: share of counter-OOD "
              "episodes that went for the view's task; graded: Xing et al.'s 1 / 0.5 / 0):", "",
              shortcut_table(doc), "",
+             *(["The paper's shortcut claim, pair by pair (means over seeds; \"clearly\": the t-intervals do not "
+                "overlap):", "", *verdict_lines(doc), ""] if doc.get("verdict") else []),
              "Visual robustness (original split; success per category, every severity pooled):", "",
              robustness_table(doc), END]
     return "\n".join(lines)

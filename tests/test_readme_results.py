@@ -38,3 +38,17 @@ def test_repro_time_reads_elapsed_and_peak(tmp_path):
     f.write_text("\tElapsed (wall clock) time (h:mm:ss or m:ss): 1:32:06\n"
                  "\tMaximum resident set size (kbytes): 1782580\n")
     assert readme_results.repro_time(f) == ("92 min", "1.70 GiB")
+
+
+def test_the_block_shows_pipeline_rows_and_the_verdict():
+    row = {"in_dist": {"rate": 0.8}, "shortcut_degree": {"rate": 0.6, "low": 0.5, "high": 0.7}}
+    doc = {"study": {"variants": ["base"], "pipeline_variants": ["base_sa", "dill"]},
+           "shortcut": {v: {"label": v, "seeds": None, "row": row} for v in ("base", "base_sa_pretrained", "dill_pretrained")},
+           "verdict": {"dill_pretrained": {
+               "control": "base_sa_pretrained", "pair": "the pipeline",
+               "shortcut_degree": {"dill": 0.67, "control": 0.07, "holds": False, "clearly": False, "reverse_clearly": True},
+               "counter_ood": {"dill": 0.0, "control": 0.0, "holds": None}}}}
+    assert readme_results.shortcut_rows(doc) == ["base", "base_sa_pretrained", "dill_pretrained"]  # no dill row: absent
+    [line] = readme_results.verdict_lines(doc)
+    assert "**no, the reverse clearly** (0.67 against 0.07)" in line and "**undecided** (0% against 0%)" in line
+    assert "dill_pretrained" in readme_results.shortcut_table(doc)
