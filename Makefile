@@ -22,3 +22,7 @@ test: setup
 
 bench: setup
 	python benchmarks/sim_throughput.py
+
+# the LeRobot environment (.venv-lerobot): tests/test_lerobot_dataset.py, examples/lerobot_policy/ (docs/lerobot.md)
+lerobot-env:
+	@bash scripts/setup_lerobot.sh
