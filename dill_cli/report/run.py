@@ -21,7 +21,7 @@ from typing import Any
 from dill_cli.atomic import write_text_atomic
 from dill_cli.config import ReportConfig, StudyConfig
 from dill_cli.errors import DillError, DiskError
-from dill_cli.report import figures, paper, tables, verdict
+from dill_cli.report import external, figures, paper, tables, verdict
 from dill_cli.report.inputs import Inputs
 
 #: version of results.json's layout (docs/results-json.md): bumped when a key changes meaning or moves
@@ -100,6 +100,7 @@ def render(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, figs: list[tup
     finals = final_probe_variants(cfg, study)
     colour_view = getattr(study, "colour_view_variants", [])
     seeded = [v for v in study.variants if v in study.seed_variants]
+    externals = external.external_models(inputs)  # eval_external/<run>/: models trained outside dill
     parts = [
         "# DILL study results",
         "",
@@ -118,7 +119,8 @@ def render(cfg: ReportConfig, study: StudyConfig, inputs: Inputs, figs: list[tup
            "(their shortcut rows are means over the seeds); every other row is one training run."
            if seeded else "Every row is one training run."),
         "",
-        tables.shortcut_figure_table(entries),
+        tables.shortcut_figure_table(entries, externals),
+        *([t] if (t := external.external_table(externals, data)) else []),
         VERDICT_SLOT,
         tables.ablation_table(entries, data),
         tables.verb_outcome_table(inputs, study.variants, data),

@@ -230,7 +230,9 @@ def _merge(notes: list[str], more: Iterable[str]) -> None:
     notes.extend(n for n in more if n not in notes)
 
 
-def shortcut_figure_table(entries: dict[str, ShortcutEntry]) -> str:
+def shortcut_figure_table(entries: dict[str, ShortcutEntry], external: Sequence[Any] = ()) -> str:
+    """The figure's table: each paper variant's row (ours beside the paper's), then the ``external``
+    models' rows (:class:`dill_cli.report.external.ExternalModel`), as the paper's figure adds MiniVLA and π0."""
     ref = paper.SHORTCUT_FIGURE
     rows: list[list[str]] = []
     notes: list[str] = []
@@ -243,6 +245,11 @@ def shortcut_figure_table(entries: dict[str, ShortcutEntry]) -> str:
             rows.append([first, fmt_rate(o["shortcut_degree"]), fmt_rate(o["shortcut_graded"]),
                          fmt_paper(p["shortcut_degree"]) if i == 0 else "", fmt_rate(o["counter_ood"]),
                          fmt_paper(p["counter_ood"]) if i == 0 else "", seeds])
+    for m in external:
+        o = m.numbers
+        rows.append([m.label, fmt_rate(o.get("shortcut_degree")), fmt_rate(o.get("shortcut_graded")), DASH,
+                     fmt_rate(o.get("counter_ood")), DASH, m.seeds_cell()])
+        notes.append(f"{m.label}: {m.cost()}; in-dist and center-OOD in \"External models on the shortcut diagnostic\"")
     skipped = [label(v) for v in ref["rows"] if v not in entries]
     if skipped:
         notes.append(f"not in `study.variants`, so not run: {', '.join(skipped)}")
