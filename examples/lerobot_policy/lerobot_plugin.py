@@ -110,7 +110,7 @@ def make_policy() -> LeRobotChunkPolicy:
     """The plug-in factory: the policy in ``$LEROBOT_POLICY``, run by ``$LEROBOT_PYTHON``."""
     path = os.environ.get("LEROBOT_POLICY")
     if not path:
-        raise KeyError("set LEROBOT_POLICY to lerobot-train's pretrained_model directory")
+        raise RuntimeError("set LEROBOT_POLICY to lerobot-train's pretrained_model directory")
     python = os.environ.get("LEROBOT_PYTHON", str(REPO / ".venv-lerobot" / "bin" / "python"))
     replan = os.environ.get("LEROBOT_REPLAN_EVERY")
     return LeRobotChunkPolicy(path, python, int(replan) if replan else None)
