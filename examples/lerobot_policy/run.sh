@@ -11,8 +11,9 @@
 # audit), STORE (the confounded split's store; default data/confounded.h5, collected into WORK when
 # missing), REPORTS (the report tree whose eval_external/RUN/ gets shortcut.json and model.json;
 # default WORK/reports), RUN (default lerobot_act), STEPS, BATCH, SEED, EPISODES (shortcut episodes
-# per condition; default params.yaml's), PORT (default 8766, loopback), STAGES (any of
-# "export train evaluate serve", default all), PARAMS (default params.yaml).
+# per condition; default params.yaml's), SERVED_EPISODES (the served audit's, default EPISODES),
+# PORT (default 8766, loopback), STAGES (any of "export train evaluate serve", default all),
+# PARAMS (default params.yaml).
 set -euo pipefail
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 REPO="$(cd "$HERE/../.." && pwd)"
@@ -35,6 +36,10 @@ export HF_HUB_OFFLINE=1 HF_DATASETS_OFFLINE=1 HF_HOME="$WORK/hf" LEROBOT_PYTHON
 export LEROBOT_POLICY="$WORK/train/checkpoints/last/pretrained_model"
 EVAL_SET=(--params "$PARAMS")
 [ -n "${EPISODES:-}" ] && EVAL_SET+=(--set "evaluate.shortcut.episodes_per_condition=$EPISODES")
+# the served audit may be a subset: the first SERVED_EPISODES of each condition (default: all of them)
+SERVED_SET=(--params "$PARAMS")
+[ -n "${SERVED_EPISODES:-${EPISODES:-}}" ] && \
+  SERVED_SET+=(--set "evaluate.shortcut.episodes_per_condition=${SERVED_EPISODES:-$EPISODES}")
 has() { [[ " $STAGES " == *" $1 "* ]]; }
 log() { printf '\033[1;34m[lerobot-preset]\033[0m %s\n' "$*"; }
 
@@ -84,8 +89,8 @@ if has serve; then
   # checkpoint (seconds on a busy CPU) before the metadata goes out, hence connect_timeout
   trap 'kill $SERVER 2>/dev/null || true' EXIT
   "$DILL" evaluate --protocol shortcut --policy "ws://127.0.0.1:$PORT" --run "${RUN}_served" \
-    --set evaluate.reports_dir="$WORK/served" --set evaluate.external.wait_for_server=120 \
-    --set evaluate.external.connect_timeout=120 "${EVAL_SET[@]}"
+    --set evaluate.reports_dir="$WORK/served" --set evaluate.external.wait_for_server=300 \
+    --set evaluate.external.connect_timeout=120 "${SERVED_SET[@]}"
   kill $SERVER 2>/dev/null || true
   python3 "$HERE/compare_audits.py" "$REPORTS/eval_external/$RUN/shortcut_episodes.json" \
     "$WORK/served/${RUN}_served/shortcut_episodes.json" "$WORK/served/served_vs_in_process.json"
