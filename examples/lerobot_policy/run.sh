@@ -12,6 +12,7 @@
 # missing), REPORTS (the report tree whose eval_external/RUN/ gets shortcut.json and model.json;
 # default WORK/reports), RUN (default lerobot_act), STEPS, BATCH, SEED, EPISODES (shortcut episodes
 # per condition; default params.yaml's), SERVED_EPISODES (the served audit's, default EPISODES),
+# SAVE_FREQ (lerobot-train checkpoints every SAVE_FREQ steps; default: only at the end),
 # PORT (default 8766, loopback), STAGES (any of "export train evaluate serve", default all),
 # PARAMS (default params.yaml).
 set -euo pipefail
@@ -67,7 +68,7 @@ if has train; then
     --policy.chunk_size=8 --policy.n_action_steps=4 --policy.dim_model=256 --policy.dim_feedforward=1024 \
     --policy.n_encoder_layers=2 --policy.n_vae_encoder_layers=2 \
     --policy.optimizer_lr=1e-4 --policy.optimizer_lr_backbone=1e-4 \
-    --batch_size="$BATCH" --steps="$STEPS" --num_workers=1 --log_freq="$(( STEPS < 50 ? STEPS : 50 ))" --save_freq="$STEPS" \
+    --batch_size="$BATCH" --steps="$STEPS" --num_workers=1 --log_freq="$(( STEPS < 50 ? STEPS : 50 ))" --save_freq="${SAVE_FREQ:-$STEPS}" \
     --seed="$SEED" --wandb.enable=false --output_dir="$WORK/train" > "$WORK/train.log" 2>&1 \
     || { tail -n 30 "$WORK/train.log" >&2; log "lerobot-train failed; log: $WORK/train.log"; exit 1; }
   seconds=$((SECONDS - t0))
