@@ -16,34 +16,17 @@ PY="${PYTHON:-python3}"
 LEROBOT_VERSION=0.4.4
 TORCHVISION_VERSION=0.28.0
 log() { printf '\033[1;34m[setup-lerobot]\033[0m %s\n' "$*"; }
+. scripts/venv_lib.sh
 
-stamp_now=$(cat requirements-lerobot.lock scripts/setup_lerobot.sh examples/lerobot_policy/torchvision_cpu_shim.py \
+stamp_now=$(cat requirements-lerobot.lock scripts/setup_lerobot.sh scripts/venv_lib.sh examples/lerobot_policy/torchvision_cpu_shim.py \
   | sha256sum | cut -c1-16)
 if [ -x "$VENV/bin/python" ] && [ "$(cat "$VENV/.dill-stamp" 2>/dev/null)" = "$stamp_now" ]; then
   exit 0
 fi
 t0=$(date +%s)
 log "creating the LeRobot environment in $VENV"
-[ -x "$VENV/bin/python" ] || "$PY" -m venv "$VENV"
-PIP_LOG="$VENV/setup-pip.log"
-: > "$PIP_LOG"
-pip_() {
-  "$VENV/bin/python" -m pip --disable-pip-version-check "$@" >>"$PIP_LOG" 2>&1 \
-    || { tail -n 30 "$PIP_LOG" >&2; log "pip failed; full log: $PIP_LOG"; exit 1; }
-}
-if ! "$VENV/bin/python" -c 'import torch, sys; sys.exit(torch.__version__ != "2.13.0+cpu")' 2>/dev/null; then
-  wheel=$(ls /opt/wheels/torch-2.13.0+cpu-*.whl 2>/dev/null | head -n1 || true)
-  if [ -n "$wheel" ]; then
-    log "installing torch 2.13.0 (CPU) from $wheel"
-    pip_ install --no-deps "$wheel"
-  elif [ -n "${DILL_TORCH_INDEX_URL:-}" ]; then
-    log "installing torch 2.13.0 (CPU) from \$DILL_TORCH_INDEX_URL"
-    pip_ install --no-deps torch==2.13.0 --index-url "$DILL_TORCH_INDEX_URL"
-  else
-    log "no torch 2.13.0 CPU wheel in /opt/wheels: put one there, or set DILL_TORCH_INDEX_URL (see scripts/setup.sh)"
-    exit 1
-  fi
-fi
+venv_create
+install_cpu_torch --no-deps
 log "installing lerobot $LEROBOT_VERSION, torchvision $TORCHVISION_VERSION and the pinned dependencies"
 pip_ install --no-deps -r requirements-lerobot.lock "torchvision==$TORCHVISION_VERSION" "lerobot==$LEROBOT_VERSION"
 
