@@ -11,6 +11,9 @@ that a collection of that size holds: ``episode_seed`` depends on the episode in
 probe's numbers of the three latents) and ``<out>/scaling.png``.
 
     python benchmarks/encoder_scaling.py --sizes 3 6 12 --steps 600 --work data/encoder_scaling
+
+``--combine A/scaling.json B/scaling.json ... --png F`` draws the lookahead target's numbers of several
+such runs (task pairs, steps, L_dis) in one figure, training nothing: docs/img/encoder_scaling.png.
 """
 
 from __future__ import annotations
@@ -68,7 +71,16 @@ def main() -> None:
     ap.add_argument("--task-view-prob", type=float, default=0.0,
                     help="augment.pairs.task_view_prob: share of task pairs whose positive is another camera "
                          "(beyond the paper; 0: the paper's pairs)")
+    ap.add_argument("--dis-estimator", default="sigreg", choices=["sigreg", "cross_correlation"],
+                    help="pretrain_encoder.dis_estimator: L_dis of the encoder (sigreg: the paper's)")
+    ap.add_argument("--combine", type=Path, nargs="+", metavar="SCALING_JSON",
+                    help="only draw one figure (--png) of the E_task(o+) target from these scaling.json files, a "
+                         "line per setting (task pairs, steps); nothing is trained")
+    ap.add_argument("--png", type=Path, default=Path("docs/img/encoder_scaling.png"), help="--combine's figure")
     args = ap.parse_args()
+    if args.combine:
+        plot_settings(args.combine, args.png)
+        return
     from dill_cli.config import load_section
 
     base = load_section("collect", "params.yaml")
@@ -95,7 +107,8 @@ def main() -> None:
                                     "--set", f"pretrain_encoder.out_dir={d / 'encoder'}",
                                     "--set", f"pretrain_encoder.reports_dir={rep / 'encoder'}",
                                     "--set", f"pretrain_encoder.steps={args.steps}",
-                                    "--set", f"pretrain_encoder.threads={args.threads}")
+                                    "--set", f"pretrain_encoder.threads={args.threads}",
+                                    "--set", f"pretrain_encoder.dis_estimator={args.dis_estimator}")
         dill("probe", "--repr", "task", "--on", "suite", "--encoder", str(enc), "--run", f"n{n}",
              "--set", f"probe.data_dir={args.probe_data}", "--set", f"probe.reports_dir={rep}")
         from dill_cli.data.store import EpisodeStore
@@ -104,6 +117,7 @@ def main() -> None:
             row["source_episodes"] = len(s)
             row["source_frames"] = int(sum(i.num_steps * len(i.cameras) for i in s.infos))
         row["steps"], row["extra_views"], row["task_view_prob"] = args.steps, args.extra_views, args.task_view_prob
+        row["dis_estimator"] = args.dis_estimator
         row["probe"] = json.loads((rep / f"suite_n{n}.json").read_text())["latents"]
         results.append(row)
         print(json.dumps({k: v for k, v in row.items() if k != "probe"}), flush=True)
@@ -132,6 +146,44 @@ def plot(results: list[dict], path: Path) -> None:
     a.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
+
+
+def plot_settings(files: list[Path], path: Path) -> None:
+    """The lookahead target's gap and worse-way cross-view task accuracy against the source's suite
+    episodes, one line per (task pairs, encoder steps, L_dis) setting found in ``files``, with the bar."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    lines: dict[tuple[float, int, str], list[tuple[int, float, float]]] = {}
+    for f in files:
+        for r in json.loads(Path(f).read_text())["sizes"]:
+            if r.get("extra_views", 0):
+                continue  # re-rendered extra cameras are another dimension (study log), not this figure's
+            t = r["probe"]["task_future"]
+            key = (float(r.get("task_view_prob", 0.0)), int(r["steps"]), r.get("dis_estimator", "sigreg"))
+            lines.setdefault(key, []).append((r["suite_episodes_per_task"] * 8, t["gap"], min(t["cross_view_accuracy"])))
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8))
+    for (tvp, steps, est), pts in sorted(lines.items()):
+        pts = sorted(set(pts))
+        label = f"{'cross-view' if tvp else 'paper'} pairs, {steps} steps" + ("" if est == "sigreg" else f", {est}")
+        style = "s-" if tvp else "o--"
+        a.plot([p[0] for p in pts], [p[1] for p in pts], style, label=label)
+        b.plot([p[0] for p in pts], [p[2] for p in pts], style, label=label)
+    a.axhline(0, color="k", lw=0.8)
+    b.axhline(0.8, color="k", lw=0.8, ls="--")
+    b.axhline(0.5, color="grey", lw=0.6, ls=":")
+    a.set(xlabel="suite episodes in the source", ylabel="gap of E_task(o+) (> 0: follows the task)")
+    b.set(xlabel="suite episodes in the source", ylabel="cross-view task acc., worse way", ylim=(0, 1.05))
+    b.text(b.get_xlim()[0], 0.82, " bar", fontsize=8)
+    a.legend(fontsize=7)
+    fig.suptitle("Does the frozen lookahead target follow the task on the suite? (no episode of tasks 0 and 4 in the source)",
+                 fontsize=9)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    print(f"wrote {path}")
 
 
 if __name__ == "__main__":

@@ -118,3 +118,31 @@ def test_entangled_objective_trains_the_task_branch_only(smoke_augmented, tmp_pa
     assert dom and all(torch.equal(v, fresh.state_dict()[k]) for k, v in dom.items())
     bad = run_dill("pretrain-encoder", "--objective", "nope", "--params", str(SMOKE), cwd=tmp_path)
     assert bad.returncode == 2 and bad.stderr.strip().count("\n") == 0 and "objective" in bad.stderr
+
+
+def test_encoder_dis_estimator_sees_a_code_shared_by_the_branches():
+    # L_TDD's L_dis term on latents whose two branches share a low-rank code, against independent ones:
+    # the direct estimator rises clearly, as it does for a policy's z_curr (tests/test_losses.py)
+    from dill_cli.config import PretrainEncoderConfig
+    from dill_cli.errors import ConfigError
+    from dill_cli.train.encoder import tdd_terms
+
+    g = torch.Generator().manual_seed(0)
+    b, d = 16, 16
+
+    def emb(shared: bool) -> dict:
+        zt, zd = torch.randn(2 * b, 2, d, generator=g), torch.randn(4 * b, 2, d, generator=g)
+        dot, tod = torch.randn(2 * b, d, generator=g), torch.randn(4 * b, d, generator=g)
+        if shared:  # an 8-dim code in the first dimensions of both halves of every u_i
+            c1, c2 = 3 * torch.randn(2 * b, 8, generator=g), 3 * torch.randn(4 * b, 8, generator=g)
+            zt[:, 0, :8], dot[:, :8], tod[:, :8], zd[:, 0, :8] = c1, c1, c2, c2
+        return {"zt": zt, "zd": zd, "dom_of_task": dot, "task_of_dom": tod}
+
+    cfg = PretrainEncoderConfig(dis_estimator="cross_correlation")
+    free = tdd_terms(emb(False), cfg, torch.Generator().manual_seed(1))["dis"]
+    shared = tdd_terms(emb(True), cfg, torch.Generator().manual_seed(1))["dis"]
+    assert shared > 3 * free
+    paper = tdd_terms(emb(True), PretrainEncoderConfig(), torch.Generator().manual_seed(1))
+    assert torch.isfinite(paper["dis"]) and paper["loss"] > paper["task"] + paper["dom"]
+    with pytest.raises(ConfigError, match="dis_estimator"):
+        PretrainEncoderConfig(dis_estimator="hsic").validate()

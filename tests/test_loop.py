@@ -165,8 +165,7 @@ def test_loop_options_are_validated_and_recorded_only_when_on():
         expected = {k: v for k, v in to_dict(cfg).items() if k not in ("grad_clip", "ema")}
         if section == "pretrain_encoder":  # and the encoder keys that the section gained later, at their defaults
             expected["model"] = {k: v for k, v in expected["model"].items() if k not in _ENCODER_KEYS_ADDED_LATER}
-        if section != "pretrain_encoder":  # L_dis's estimator: a key the policy sections gained later
-            expected.pop("dis_estimator")
+        expected.pop("dis_estimator")  # L_dis's estimator: a key every section gained later
         if section == "finetune":  # per_split and start_dir: keys the section gained later, at their defaults
             expected.pop("per_split")
             expected.pop("start_dir")

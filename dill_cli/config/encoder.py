@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from dill_cli import names
-from dill_cli.config.loader import ADDED_LATER, _check_loop, _require, params_section
+from dill_cli.config.loader import ADDED_LATER, _check_loop, _require, added_later, params_section
 
 
 @dataclass(frozen=True)
@@ -80,6 +80,9 @@ class PretrainEncoderConfig:
     threads: int = 2
     grad_clip: float = 0.0  # max global gradient norm (0: no clipping)
     ema: float = 0.0  # decay of the weights' moving average that encoder.pt holds (0: none, the last weights)
+    #: L_dis's estimator of the dependence of z_task on z_dom: "sigreg" (the paper's SIGReg on [z_task; z_dom])
+    #: or "cross_correlation" (beyond the paper: their batch cross-correlation, ``dill_cli.losses``)
+    dis_estimator: str = field(default="sigreg", metadata=added_later(recorded_absent="sigreg"))
     model: EncoderConfig = field(default_factory=EncoderConfig)
 
     def validate(self) -> None:
@@ -91,3 +94,5 @@ class PretrainEncoderConfig:
         _require(self.tau > 0, "pretrain_encoder.tau", "must be > 0")
         _require(self.lr > 0, "pretrain_encoder.lr", "must be > 0")
         _check_loop("pretrain_encoder", self.grad_clip, self.ema)
+        _require(self.dis_estimator in names.DIS_ESTIMATORS, "pretrain_encoder.dis_estimator",
+                 f"must be one of {', '.join(names.DIS_ESTIMATORS)}")

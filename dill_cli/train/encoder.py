@@ -3,6 +3,10 @@
     L_TDD = l_task * InfoNCE(task pairs) + l_dom * InfoNCE(domain pairs)
           + l_dis * SIGReg([z_task; z_dom])
 
+``dis_estimator="cross_correlation"`` (beyond the paper) replaces SIGReg by the batch
+cross-correlation of z_task and z_dom, which measures their dependence directly (SIGReg's
+random directions hardly see a code the two halves share; ``dill_cli.losses``).
+
 ``objective="entangled"`` trains the *entangled* baseline encoder instead (the target of
 the ``entangled_la`` variant, our from-scratch stand-in for the paper's mean-pooled
 V-JEPA 2 features): the task branch alone, with a plain time-contrastive InfoNCE between
@@ -36,7 +40,7 @@ import torch
 from dill_cli.checkpoints import ENCODER_KIND, load_checkpoint, save_checkpoint
 from dill_cli.config import EncoderConfig, PretrainEncoderConfig
 from dill_cli.errors import ConfigError, DataError
-from dill_cli.losses import info_nce, sigreg
+from dill_cli.losses import cross_correlation, info_nce, sigreg
 from dill_cli.models.encoders import TaskDomainEncoder, build_encoder
 from dill_cli.train.distributed import Dist, distributed
 from dill_cli.train.loop import Step, recorded_config, train
@@ -89,7 +93,7 @@ def tdd_terms(emb: dict[str, torch.Tensor], cfg: PretrainEncoderConfig, generato
 
     ``gather`` (DDP: :meth:`~dill_cli.train.distributed.Dist.gather`) concatenates every
     rank's rows, so that InfoNCE's negatives and SIGReg's statistics are the global batch's.
-    SIGReg sees u = [z_task; z_dom] of the same clips: the anchors of both kinds of pair.
+    L_dis sees u = [z_task; z_dom] of the same clips: the anchors of both kinds of pair.
     """
     zt, zd = gather(emb["zt"].float()), gather(emb["zd"].float())
     l_task = info_nce(zt[:, 0], zt[:, 1], cfg.tau)
@@ -97,7 +101,10 @@ def tdd_terms(emb: dict[str, torch.Tensor], cfg: PretrainEncoderConfig, generato
     # the other branch on the anchors, so that every u_i pairs two latents of one clip
     u = torch.cat([torch.cat([zt[:, 0], gather(emb["dom_of_task"].float())], 1),
                    torch.cat([gather(emb["task_of_dom"].float()), zd[:, 0]], 1)], 0)
-    l_dis = sigreg(u, num_directions=cfg.sigreg_directions, sigma=cfg.sigreg_sigma, generator=generator)
+    if cfg.dis_estimator == "cross_correlation":
+        l_dis = cross_correlation(u[:, :zt.shape[-1]], u[:, zt.shape[-1]:])
+    else:
+        l_dis = sigreg(u, num_directions=cfg.sigreg_directions, sigma=cfg.sigreg_sigma, generator=generator)
     total = cfg.l_task * l_task + cfg.l_dom * l_dom + cfg.l_dis * l_dis
     return {"loss": total, "task": l_task, "dom": l_dom, "dis": l_dis}
 
