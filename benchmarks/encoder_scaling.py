@@ -71,6 +71,9 @@ def main() -> None:
     ap.add_argument("--task-view-prob", type=float, default=0.0,
                     help="augment.pairs.task_view_prob: share of task pairs whose positive is another camera "
                          "(beyond the paper; 0: the paper's pairs)")
+    ap.add_argument("--pair-items", type=int, default=2048,
+                    help="augment.pairs.task_items and domain_items: the pair manifest's size, which training cycles "
+                         "through (2048: the default, about 47 passes in 6000 steps)")
     ap.add_argument("--dis-estimator", default="sigreg", choices=["sigreg", "cross_correlation"],
                     help="pretrain_encoder.dis_estimator: L_dis of the encoder (sigreg: the paper's)")
     ap.add_argument("--combine", type=Path, nargs="+", metavar="SCALING_JSON",
@@ -102,7 +105,9 @@ def main() -> None:
             row["augment_s"] = dill("augment", "--set", f"augment.data_dir={d}",
                                     "--set", f"augment.views.per_episode={args.extra_views}",
                                     "--set", "augment.views.azimuth_range=[-180,180]",
-                                    "--set", f"augment.pairs.task_view_prob={args.task_view_prob}")
+                                    "--set", f"augment.pairs.task_view_prob={args.task_view_prob}",
+                                    "--set", f"augment.pairs.task_items={args.pair_items}",
+                                    "--set", f"augment.pairs.domain_items={args.pair_items}")
             row["encoder_s"] = dill("pretrain-encoder", "--set", f"pretrain_encoder.data_dir={d}",
                                     "--set", f"pretrain_encoder.out_dir={d / 'encoder'}",
                                     "--set", f"pretrain_encoder.reports_dir={rep / 'encoder'}",
@@ -117,7 +122,7 @@ def main() -> None:
             row["source_episodes"] = len(s)
             row["source_frames"] = int(sum(i.num_steps * len(i.cameras) for i in s.infos))
         row["steps"], row["extra_views"], row["task_view_prob"] = args.steps, args.extra_views, args.task_view_prob
-        row["dis_estimator"] = args.dis_estimator
+        row["dis_estimator"], row["pair_items"] = args.dis_estimator, args.pair_items
         row["probe"] = json.loads((rep / f"suite_n{n}.json").read_text())["latents"]
         results.append(row)
         print(json.dumps({k: v for k, v in row.items() if k != "probe"}), flush=True)
@@ -150,24 +155,26 @@ def plot(results: list[dict], path: Path) -> None:
 
 def plot_settings(files: list[Path], path: Path) -> None:
     """The lookahead target's gap and worse-way cross-view task accuracy against the source's suite
-    episodes, one line per (task pairs, encoder steps, L_dis) setting found in ``files``, with the bar."""
+    episodes, one line per (task pairs, encoder steps, L_dis, manifest size) setting found in ``files``, with the bar."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    lines: dict[tuple[float, int, str], list[tuple[int, float, float]]] = {}
+    lines: dict[tuple[float, int, str, int], list[tuple[int, float, float]]] = {}
     for f in files:
         for r in json.loads(Path(f).read_text())["sizes"]:
             if r.get("extra_views", 0):
                 continue  # re-rendered extra cameras are another dimension (study log), not this figure's
             t = r["probe"]["task_future"]
-            key = (float(r.get("task_view_prob", 0.0)), int(r["steps"]), r.get("dis_estimator", "sigreg"))
+            key = (float(r.get("task_view_prob", 0.0)), int(r["steps"]), r.get("dis_estimator", "sigreg"),
+                   int(r.get("pair_items", 2048)))
             lines.setdefault(key, []).append((r["suite_episodes_per_task"] * 8, t["gap"], min(t["cross_view_accuracy"])))
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8))
-    for (tvp, steps, est), pts in sorted(lines.items()):
+    for (tvp, steps, est, items), pts in sorted(lines.items()):
         pts = sorted(set(pts))
-        label = f"{'cross-view' if tvp else 'paper'} pairs, {steps} steps" + ("" if est == "sigreg" else f", {est}")
+        label = (f"{'cross-view' if tvp else 'paper'} pairs, {steps} steps" + ("" if est == "sigreg" else f", {est}")
+                 + ("" if items == 2048 else f", {items} items"))
         style = "s-" if tvp else "o--"
         a.plot([p[0] for p in pts], [p[1] for p in pts], style, label=label)
         b.plot([p[0] for p in pts], [p[2] for p in pts], style, label=label)
