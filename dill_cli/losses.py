@@ -54,7 +54,9 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-__all__ = ["info_nce", "sigreg"]
+from dill_cli.names import DIS_ESTIMATORS
+
+__all__ = ["cross_correlation", "dis_loss", "info_nce", "sigreg"]
 
 _KNOTS_PER_UNIT_SIGMA = 40  # intervals on [0, t_max] for sigma >= 1 (41 knots)
 _T_MAX_STD = 6.0  # t_max in units of the weight's standard deviation 1 / sigma
@@ -181,3 +183,20 @@ def cross_correlation(a: Tensor, b: Tensor, eps: float = 1e-5) -> Tensor:
     b = (b - b.mean(0)) / (b.std(0, unbiased=False) + eps)
     c = a.T @ b / a.shape[0]
     return (c * c).mean()
+
+
+def dis_loss(a: Tensor, b: Tensor, estimator: str = "sigreg", *, num_directions: int = 256, sigma: float = 1.0,
+             generator: torch.Generator | None = None) -> Tensor:
+    """L_dis between two latents of the same clips, ``a`` (B, Da) and ``b`` (B, Db): the one place that
+    turns the ``dis_estimator`` setting into a loss, for the encoder and for the policies alike.
+
+    ``sigreg`` (the paper's) asks the joint ``[a; b]`` to look N(0, I) along ``num_directions`` random
+    directions; ``cross_correlation`` (beyond the paper) is the batch cross-correlation of the halves.
+    Callers pass ``b`` detached where the paper stops its gradient.
+    """
+    if estimator == "cross_correlation":
+        return cross_correlation(a, b)
+    if estimator == "sigreg":
+        return sigreg(torch.cat([a, b.to(a.dtype)], dim=1), num_directions=num_directions, sigma=sigma,
+                      generator=generator)
+    raise ValueError(f"unknown L_dis estimator {estimator!r}; choose one of {', '.join(DIS_ESTIMATORS)}")

@@ -12,7 +12,7 @@ import torch
 import sys
 from pathlib import Path
 
-from dill_cli.losses import cross_correlation, info_nce, sigreg
+from dill_cli.losses import cross_correlation, dis_loss, info_nce, sigreg
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from ldis_sensitivity import estimates  # noqa: E402 - the shared-code batches, one definition
@@ -256,3 +256,17 @@ def test_cross_correlation_descent_removes_the_dependence_not_the_scale() -> Non
         opt.step()
     assert cross_correlation(a, b).item() < 0.2 * start
     assert a.detach().std(0).min().item() > 0.3  # standardised inside: shrinking a cannot help
+
+
+def test_dis_loss_is_the_chosen_estimator_of_the_two_halves() -> None:
+    """The encoder and the policies turn ``dis_estimator`` into L_dis through one function: SIGReg of the
+    joint [a; b] (same directions from the same generator) or the halves' cross-correlation."""
+    torch.manual_seed(0)
+    a, b = torch.randn(64, 8), torch.randn(64, 6)
+    g1, g2 = torch.Generator().manual_seed(3), torch.Generator().manual_seed(3)
+    want = sigreg(torch.cat([a, b], 1), num_directions=32, sigma=0.5, generator=g1)
+    got = dis_loss(a, b, "sigreg", num_directions=32, sigma=0.5, generator=g2)
+    assert torch.equal(got, want)
+    assert torch.equal(dis_loss(a, b, "cross_correlation"), cross_correlation(a, b))
+    with pytest.raises(ValueError, match="unknown L_dis estimator 'hsic'"):
+        dis_loss(a, b, "hsic")

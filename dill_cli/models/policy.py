@@ -32,7 +32,7 @@ from dill_cli.config import LossWeights, PolicyConfig  # PolicyConfig: the polic
 # LossWeights: L_policy's weights, defined once in dill_cli.config (the training sections' fields), re-exported
 from dill_cli.errors import ConfigError
 from dill_cli.interface import ACTION_DIM
-from dill_cli.losses import cross_correlation, info_nce, sigreg
+from dill_cli.losses import dis_loss, info_nce
 from dill_cli.models.heads import ActionHead, AttentiveLatentHead
 from dill_cli.models.vl_backbone import SmallVLBackbone
 from dill_cli.names import POLICY_BACKBONES  # the list lives in the leaf module dill_cli.config validates with
@@ -221,13 +221,9 @@ def policy_loss(
             raise ValueError("a domain latent was given but the policy has no Current Representation Head")
         z_curr = out["z_curr"]
         u = g(torch.cat([z_curr, target_domain_latent.detach().to(z_curr.dtype)], dim=1))
-        if weights.dis_estimator == "cross_correlation":
-            dis = cross_correlation(u[:, :z_curr.shape[1]], u[:, z_curr.shape[1]:])
-        elif weights.dis_estimator == "sigreg":
-            dis = sigreg(u, num_directions=weights.sigreg_directions, sigma=weights.sigreg_sigma, generator=generator)
-        else:
-            raise ValueError(f"unknown L_dis estimator {weights.dis_estimator!r}")
-        add("dis", weights.l_dis, dis)
+        add("dis", weights.l_dis, dis_loss(u[:, :z_curr.shape[1]], u[:, z_curr.shape[1]:], weights.dis_estimator,
+                                           num_directions=weights.sigreg_directions, sigma=weights.sigreg_sigma,
+                                           generator=generator))
     if weights.l_ground and target_ground is not None:
         if out.get("keypoints") is None:
             raise ValueError("a grounding target was given but the policy has no keypoints (policy.keypoints)")

@@ -40,7 +40,7 @@ import torch
 from dill_cli.checkpoints import ENCODER_KIND, load_checkpoint, save_checkpoint
 from dill_cli.config import EncoderConfig, PretrainEncoderConfig
 from dill_cli.errors import ConfigError, DataError
-from dill_cli.losses import cross_correlation, info_nce, sigreg
+from dill_cli.losses import dis_loss, info_nce
 from dill_cli.models.encoders import TaskDomainEncoder, build_encoder
 from dill_cli.train.distributed import Dist, distributed
 from dill_cli.train.loop import Step, recorded_config, train
@@ -101,10 +101,8 @@ def tdd_terms(emb: dict[str, torch.Tensor], cfg: PretrainEncoderConfig, generato
     # the other branch on the anchors, so that every u_i pairs two latents of one clip
     u = torch.cat([torch.cat([zt[:, 0], gather(emb["dom_of_task"].float())], 1),
                    torch.cat([gather(emb["task_of_dom"].float()), zd[:, 0]], 1)], 0)
-    if cfg.dis_estimator == "cross_correlation":
-        l_dis = cross_correlation(u[:, :zt.shape[-1]], u[:, zt.shape[-1]:])
-    else:
-        l_dis = sigreg(u, num_directions=cfg.sigreg_directions, sigma=cfg.sigreg_sigma, generator=generator)
+    l_dis = dis_loss(u[:, :zt.shape[-1]], u[:, zt.shape[-1]:], cfg.dis_estimator,
+                     num_directions=cfg.sigreg_directions, sigma=cfg.sigreg_sigma, generator=generator)
     total = cfg.l_task * l_task + cfg.l_dom * l_dom + cfg.l_dis * l_dis
     return {"loss": total, "task": l_task, "dom": l_dom, "dis": l_dis}
 
