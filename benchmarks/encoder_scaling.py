@@ -74,6 +74,8 @@ def main() -> None:
     ap.add_argument("--pair-items", type=int, default=2048,
                     help="augment.pairs.task_items and domain_items: the pair manifest's size, which training cycles "
                          "through (2048: the default, about 47 passes in 6000 steps)")
+    ap.add_argument("--encoder-seed", type=int, default=0,
+                    help="pretrain_encoder.seed: the encoder's initialisation and batch order (the manifest is augment's)")
     ap.add_argument("--dis-estimator", default="sigreg", choices=["sigreg", "cross_correlation"],
                     help="pretrain_encoder.dis_estimator: L_dis of the encoder (sigreg: the paper's)")
     ap.add_argument("--combine", type=Path, nargs="+", metavar="SCALING_JSON",
@@ -113,7 +115,8 @@ def main() -> None:
                                     "--set", f"pretrain_encoder.reports_dir={rep / 'encoder'}",
                                     "--set", f"pretrain_encoder.steps={args.steps}",
                                     "--set", f"pretrain_encoder.threads={args.threads}",
-                                    "--set", f"pretrain_encoder.dis_estimator={args.dis_estimator}")
+                                    "--set", f"pretrain_encoder.dis_estimator={args.dis_estimator}",
+                                    "--set", f"pretrain_encoder.seed={args.encoder_seed}")
         dill("probe", "--repr", "task", "--on", "suite", "--encoder", str(enc), "--run", f"n{n}",
              "--set", f"probe.data_dir={args.probe_data}", "--set", f"probe.reports_dir={rep}")
         from dill_cli.data.store import EpisodeStore
@@ -122,7 +125,7 @@ def main() -> None:
             row["source_episodes"] = len(s)
             row["source_frames"] = int(sum(i.num_steps * len(i.cameras) for i in s.infos))
         row["steps"], row["extra_views"], row["task_view_prob"] = args.steps, args.extra_views, args.task_view_prob
-        row["dis_estimator"], row["pair_items"] = args.dis_estimator, args.pair_items
+        row["dis_estimator"], row["pair_items"], row["encoder_seed"] = args.dis_estimator, args.pair_items, args.encoder_seed
         row["probe"] = json.loads((rep / f"suite_n{n}.json").read_text())["latents"]
         results.append(row)
         print(json.dumps({k: v for k, v in row.items() if k != "probe"}), flush=True)
