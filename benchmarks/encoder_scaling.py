@@ -78,6 +78,9 @@ def main() -> None:
                     help="pretrain_encoder.seed: the encoder's initialisation and batch order (the manifest is augment's)")
     ap.add_argument("--dis-estimator", default="sigreg", choices=["sigreg", "cross_correlation"],
                     help="pretrain_encoder.dis_estimator: L_dis of the encoder (sigreg: the paper's)")
+    ap.add_argument("--task-positives", default="clip", choices=["clip", "episode", "task"],
+                    help="pretrain_encoder.task_positives: L_task's positives (clip: the paper's; episode, task: "
+                         "every clip of the pair's episode / task in the batch, beyond the paper)")
     ap.add_argument("--combine", type=Path, nargs="+", metavar="SCALING_JSON",
                     help="only draw one figure (--png) of the E_task(o+) target from these scaling.json files, a "
                          "line per setting (task pairs, steps); nothing is trained")
@@ -116,7 +119,8 @@ def main() -> None:
                                     "--set", f"pretrain_encoder.steps={args.steps}",
                                     "--set", f"pretrain_encoder.threads={args.threads}",
                                     "--set", f"pretrain_encoder.dis_estimator={args.dis_estimator}",
-                                    "--set", f"pretrain_encoder.seed={args.encoder_seed}")
+                                    "--set", f"pretrain_encoder.seed={args.encoder_seed}",
+                                    "--set", f"pretrain_encoder.task_positives={args.task_positives}")
         dill("probe", "--repr", "task", "--on", "suite", "--encoder", str(enc), "--run", f"n{n}",
              "--set", f"probe.data_dir={args.probe_data}", "--set", f"probe.reports_dir={rep}")
         from dill_cli.data.store import EpisodeStore
@@ -126,6 +130,7 @@ def main() -> None:
             row["source_frames"] = int(sum(i.num_steps * len(i.cameras) for i in s.infos))
         row["steps"], row["extra_views"], row["task_view_prob"] = args.steps, args.extra_views, args.task_view_prob
         row["dis_estimator"], row["pair_items"], row["encoder_seed"] = args.dis_estimator, args.pair_items, args.encoder_seed
+        row["task_positives"] = args.task_positives
         row["probe"] = json.loads((rep / f"suite_n{n}.json").read_text())["latents"]
         results.append(row)
         print(json.dumps({k: v for k, v in row.items() if k != "probe"}), flush=True)
@@ -158,26 +163,27 @@ def plot(results: list[dict], path: Path) -> None:
 
 def plot_settings(files: list[Path], path: Path) -> None:
     """The lookahead target's gap and worse-way cross-view task accuracy against the source's suite
-    episodes, one line per (task pairs, encoder steps, L_dis, manifest size) setting found in ``files``, with the bar."""
+    episodes, one line per (task pairs, encoder steps, L_dis, manifest size, task positives) setting found in ``files``, with the bar."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    lines: dict[tuple[float, int, str, int], list[tuple[int, float, float]]] = {}
+    lines: dict[tuple[float, int, str, int, str], list[tuple[int, float, float]]] = {}
     for f in files:
         for r in json.loads(Path(f).read_text())["sizes"]:
             if r.get("extra_views", 0):
                 continue  # re-rendered extra cameras are another dimension (study log), not this figure's
             t = r["probe"]["task_future"]
             key = (float(r.get("task_view_prob", 0.0)), int(r["steps"]), r.get("dis_estimator", "sigreg"),
-                   int(r.get("pair_items", 2048)))
+                   int(r.get("pair_items", 2048)), r.get("task_positives", "clip"))
             lines.setdefault(key, []).append((r["suite_episodes_per_task"] * 8, t["gap"], min(t["cross_view_accuracy"])))
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8))
-    for (tvp, steps, est, items), pts in sorted(lines.items()):
+    for (tvp, steps, est, items, positives), pts in sorted(lines.items()):
         pts = sorted(set(pts))
         label = (f"{'cross-view' if tvp else 'paper'} pairs, {steps} steps" + ("" if est == "sigreg" else f", {est}")
-                 + ("" if items == 2048 else f", {items} items"))
+                 + ("" if items == 2048 else f", {items} items")
+                 + ("" if positives == "clip" else f", {positives} positives"))
         style = "s-" if tvp else "o--"
         a.plot([p[0] for p in pts], [p[1] for p in pts], style, label=label)
         b.plot([p[0] for p in pts], [p[2] for p in pts], style, label=label)

@@ -63,18 +63,24 @@ _T_MAX_STD = 6.0  # t_max in units of the weight's standard deviation 1 / sigma
 _NORM_EPS = 1e-8  # guards the L2 normalisation of all-zero latents
 
 
-def info_nce(z: Tensor, z_pos: Tensor, tau: float) -> Tensor:
+def info_nce(z: Tensor, z_pos: Tensor, tau: float, groups: Tensor | None = None) -> Tensor:
     """InfoNCE of paper Eq. 3 with in-batch negatives, anchors -> positives.
 
     ``-1/B sum_i log( exp(sim(z_i, z+_i)/tau) / sum_k exp(sim(z_i, z+_k)/tau) )`` with
     ``sim`` the cosine similarity. Only one direction is used (the paper's sum runs over
     the positives ``z+_k``), so it is not the symmetric CLIP loss.
 
+    ``groups`` (beyond the paper) makes it multi-positive: every ``z+_k`` of anchor i's group
+    is a positive, ``-log( sum_{k: g_k = g_i} exp(s_ik) / sum_k exp(s_ik) )`` (the "sum inside the
+    log" form of supervised contrastive learning), so rows of one group (one episode, one task)
+    are no longer pushed apart. Distinct groups (or ``None``) give Eq. 3 exactly.
+
     Args:
         z: anchors, shape (B, D).
         z_pos: positives, shape (B, D); row i is the positive of ``z[i]``, the other rows
             are its negatives.
         tau: temperature, > 0.
+        groups: optional integer labels, shape (B,), of the pairs.
 
     Returns:
         The mean loss over the batch, a scalar tensor.
@@ -85,10 +91,16 @@ def info_nce(z: Tensor, z_pos: Tensor, tau: float) -> Tensor:
         raise ValueError(f"info_nce temperature must be > 0, got {tau}")
     z_n = F.normalize(z, dim=1, eps=_NORM_EPS)
     p_n = F.normalize(z_pos, dim=1, eps=_NORM_EPS)
-    logits = z_n @ p_n.T / tau
-    targets = torch.arange(z.shape[0], device=z.device)
-    # cross_entropy applies a stable log-softmax over each row: exactly Eq. 3's ratio.
-    return F.cross_entropy(logits.float(), targets)
+    logits = (z_n @ p_n.T / tau).float()
+    if groups is None:
+        targets = torch.arange(z.shape[0], device=z.device)
+        # cross_entropy applies a stable log-softmax over each row: exactly Eq. 3's ratio.
+        return F.cross_entropy(logits, targets)
+    if groups.shape != (z.shape[0],):
+        raise ValueError(f"info_nce groups must have shape ({z.shape[0]},), got {tuple(groups.shape)}")
+    same = groups.to(z.device)[:, None] == groups.to(z.device)[None, :]  # the diagonal is always a positive
+    positives = logits.masked_fill(~same, float("-inf"))
+    return (torch.logsumexp(logits, 1) - torch.logsumexp(positives, 1)).mean()
 
 
 def _random_directions(m: int, d: int, generator: torch.Generator | None) -> Tensor:

@@ -51,6 +51,9 @@ PROBE_NOISES: tuple[str, ...] = ("clean", "sensor_noise", "gaussian_blur", "moti
 
 #: L_dis's estimators (dill_cli.losses): the paper's SIGReg, and the direct cross-correlation beyond it
 DIS_ESTIMATORS: tuple[str, ...] = ("sigreg", "cross_correlation")
+#: the encoder's task positives (pretrain_encoder.task_positives): the paper's one clip under two conditions,
+#: or beyond it every clip of the pair's episode / task in the batch
+TASK_POSITIVES: tuple[str, ...] = ("clip", "episode", "task")
 
 
 def is_run_name(run: str) -> bool:

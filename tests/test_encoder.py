@@ -146,3 +146,27 @@ def test_encoder_dis_estimator_sees_a_code_shared_by_the_branches():
     assert torch.isfinite(paper["dis"]) and paper["loss"] > paper["task"] + paper["dom"]
     with pytest.raises(ConfigError, match="dis_estimator"):
         PretrainEncoderConfig(dis_estimator="hsic").validate()
+
+
+def test_task_positives_label_the_global_batch_by_episode_or_task(smoke_augmented):
+    # beyond the paper: pretrain_encoder.task_positives labels each task pair of a step's *global*
+    # batch (two per item, in the gathered order) by its episode or task; "clip" (the paper's) adds none
+    from dill_cli.config import PretrainEncoderConfig
+    from dill_cli.errors import ConfigError
+    from dill_cli.train.encoder import _batch, _open_data
+    from dill_cli.transforms.pairs import batch_indices
+
+    cfg = PretrainEncoderConfig(data_dir=str(smoke_augmented), task_batch=4, domain_batch=1)
+    ds = _open_data(cfg)
+    assert "task_groups" not in _batch(ds, 3, cfg)
+    every = batch_indices(len(ds), cfg.task_batch, 3, cfg.seed)
+    episodes = ds.m.arrays["task_ep"][every]
+    cfg.task_positives = "episode"
+    groups = _batch(ds, 3, cfg, shard=lambda idx: idx[:2])["task_groups"].numpy()  # rank 0 of two: still global
+    assert groups.tolist() == np.repeat(episodes, 2).tolist()
+    cfg.task_positives = "task"
+    groups = _batch(ds, 3, cfg)["task_groups"].numpy()
+    tasks = [ds.bank.task[int(e)] for e in np.repeat(episodes, 2)]
+    assert all((groups[i] == groups[j]) == (tasks[i] == tasks[j]) for i in range(len(tasks)) for j in range(len(tasks)))
+    with pytest.raises(ConfigError, match="task_positives"):
+        PretrainEncoderConfig(task_positives="layout").validate()

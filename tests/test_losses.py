@@ -270,3 +270,18 @@ def test_dis_loss_is_the_chosen_estimator_of_the_two_halves() -> None:
     assert torch.equal(dis_loss(a, b, "cross_correlation"), cross_correlation(a, b))
     with pytest.raises(ValueError, match="unknown L_dis estimator 'hsic'"):
         dis_loss(a, b, "hsic")
+
+
+def test_grouped_info_nce_is_eq3_for_distinct_groups_and_spares_a_code_of_the_group():
+    # beyond the paper (pretrain_encoder.task_positives): with one group per pair it is Eq. 3 exactly;
+    # a latent that codes only the group (4 groups of 4 pairs, one orthogonal vector each) costs Eq. 3
+    # at least log 4 (it cannot tell a group's pairs apart) and the grouped loss almost nothing
+    g = torch.Generator().manual_seed(0)
+    z, zp = torch.randn(16, 8, generator=g), torch.randn(16, 8, generator=g)
+    torch.testing.assert_close(info_nce(z, zp, 0.1, torch.arange(16)), info_nce(z, zp, 0.1))
+    groups = torch.arange(16) // 4
+    code = torch.eye(8)[groups]
+    assert info_nce(code, code, 0.1) > math.log(4) - 1e-3
+    assert info_nce(code, code, 0.1, groups) < 1e-3
+    with pytest.raises(ValueError, match="groups"):
+        info_nce(z, zp, 0.1, torch.arange(8))

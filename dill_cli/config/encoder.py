@@ -83,6 +83,9 @@ class PretrainEncoderConfig:
     #: L_dis's estimator of the dependence of z_task on z_dom: "sigreg" (the paper's SIGReg on [z_task; z_dom])
     #: or "cross_correlation" (beyond the paper: their batch cross-correlation, ``dill_cli.losses``)
     dis_estimator: str = field(default="sigreg", metadata=added_later(recorded_absent="sigreg"))
+    #: L_task's positives: "clip" (the paper's: one clip under two domain conditions; its other windows
+    #: are negatives) or, beyond the paper, every clip of the same "episode" or the same "task" in the batch
+    task_positives: str = field(default="clip", metadata=added_later(recorded_absent="clip"))
     model: EncoderConfig = field(default_factory=EncoderConfig)
 
     def validate(self) -> None:
@@ -96,3 +99,5 @@ class PretrainEncoderConfig:
         _check_loop("pretrain_encoder", self.grad_clip, self.ema)
         _require(self.dis_estimator in names.DIS_ESTIMATORS, "pretrain_encoder.dis_estimator",
                  f"must be one of {', '.join(names.DIS_ESTIMATORS)}")
+        _require(self.task_positives in names.TASK_POSITIVES, "pretrain_encoder.task_positives",
+                 f"must be one of {', '.join(names.TASK_POSITIVES)}")

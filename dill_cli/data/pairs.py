@@ -145,6 +145,9 @@ class FrameBank:
     def __init__(self, stores: Sequence[EpisodeStore], episodes: Sequence[int]):
         self.rgb: dict[tuple[int, str], np.ndarray] = {}
         self.seg: dict[tuple[int, str], np.ndarray] = {}
+        #: episode -> (simulator, task id): the labels of pretrain_encoder.task_positives="task"
+        self.task: dict[int, tuple[str, str]] = {e: (stores[0].infos[e].simulator, stores[0].infos[e].task_id)
+                                                 for e in episodes} if stores else {}
         for store in stores:
             for e in episodes:
                 for cam in store.infos[e].cameras:
@@ -182,6 +185,18 @@ class PairDataset:
 
     def _views(self, episode: int, anchor: str) -> list[str]:
         return [c for c in self.bank.cameras(episode) if c != anchor]
+
+    def task_group(self, i: int, by: str) -> int:
+        """The label of task item ``i`` under pretrain_encoder.task_positives ``by``: its episode
+        ("episode") or the index of its (simulator, task) among the bank's ("task")."""
+        e = int(self.m.arrays["task_ep"][i])
+        if by == "episode":
+            return e
+        if by == "task":
+            if not hasattr(self, "_task_index"):
+                self._task_index = {t: k for k, t in enumerate(sorted(set(self.bank.task.values())))}
+            return self._task_index[self.bank.task[e]]
+        raise ValueError(f"no task group {by!r} (episode | task)")
 
     def task_conditions(self, i: int) -> tuple:
         """The two domain conditions of task item ``i``."""

@@ -7,6 +7,10 @@
 cross-correlation of z_task and z_dom, which measures their dependence directly (SIGReg's
 random directions hardly see a code the two halves share; ``dill_cli.losses``).
 
+``task_positives`` other than "clip" (beyond the paper) makes L_task multi-positive: every
+clip of the pair's episode, or of its task, in the batch is a positive (:func:`~dill_cli.losses.info_nce`'s
+groups), so the task latent is no longer rewarded for telling the moments of one episode apart.
+
 ``objective="entangled"`` trains the *entangled* baseline encoder instead (the target of
 the ``entangled_la`` variant, our from-scratch stand-in for the paper's mean-pooled
 V-JEPA 2 features): the task branch alone, with a plain time-contrastive InfoNCE between
@@ -88,15 +92,18 @@ def _same(x: torch.Tensor) -> torch.Tensor:
 
 
 def tdd_terms(emb: dict[str, torch.Tensor], cfg: PretrainEncoderConfig, generator: torch.Generator,
-              gather: Callable[[torch.Tensor], torch.Tensor] = _same) -> dict[str, torch.Tensor]:
+              gather: Callable[[torch.Tensor], torch.Tensor] = _same,
+              task_groups: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
     """The three terms of L_TDD and their weighted sum, in float32, from :func:`tdd_embeddings`.
 
     ``gather`` (DDP: :meth:`~dill_cli.train.distributed.Dist.gather`) concatenates every
     rank's rows, so that InfoNCE's negatives and SIGReg's statistics are the global batch's.
     L_dis sees u = [z_task; z_dom] of the same clips: the anchors of both kinds of pair.
+    ``task_groups`` (the global batch's pair labels, ``task_positives`` other than "clip")
+    makes every pair of one group a positive of L_task.
     """
     zt, zd = gather(emb["zt"].float()), gather(emb["zd"].float())
-    l_task = info_nce(zt[:, 0], zt[:, 1], cfg.tau)
+    l_task = info_nce(zt[:, 0], zt[:, 1], cfg.tau, task_groups)
     l_dom = info_nce(zd[:, 0], zd[:, 1], cfg.tau)
     # the other branch on the anchors, so that every u_i pairs two latents of one clip
     u = torch.cat([torch.cat([zt[:, 0], gather(emb["dom_of_task"].float())], 1),
@@ -186,13 +193,17 @@ def _batch(ds, step: int, cfg: PretrainEncoderConfig, objective: str = "tdd",
 
     shard = shard or (lambda idx: idx)
     # the entangled encoder sees as many clips per step as L_TDD's task pairs do
-    ti = shard(batch_indices(len(ds), cfg.task_batch * (2 if objective == "entangled" else 1), step, cfg.seed))
+    every = batch_indices(len(ds), cfg.task_batch * (2 if objective == "entangled" else 1), step, cfg.seed)
+    ti = shard(every)
     if objective == "entangled":
         return {"pairs": torch.from_numpy(np.ascontiguousarray(
             np.stack([ds.window_pair(int(i)) for i in ti]).transpose(0, 1, 2, 5, 3, 4)))}
     di = shard(batch_indices(ds.num_domain_items, cfg.domain_batch, step, cfg.seed + 1))
-    return {"task": stack_pairs([ds.task_item(int(i)) for i in ti]),
-            "domain": stack_pairs([ds.domain_item(int(i)) for i in di])}
+    batch = {"task": stack_pairs([ds.task_item(int(i)) for i in ti]),
+             "domain": stack_pairs([ds.domain_item(int(i)) for i in di])}
+    if cfg.task_positives != "clip":  # the labels of the *global* batch's pairs, in the gathered order
+        batch["task_groups"] = torch.from_numpy(np.repeat([ds.task_group(int(i), cfg.task_positives) for i in every], 2))
+    return batch
 
 
 def output_dirs(cfg: PretrainEncoderConfig, objective: str = "tdd") -> tuple[Path, Path]:
@@ -234,7 +245,7 @@ def _train(cfg: PretrainEncoderConfig, resume: bool, on_step: Callable[[int, dic
         # on the global batch (gathered; see Dist.gather for the gradients)
         if objective == "entangled":
             return entangled_terms(emb, cfg, dist.gather)
-        return tdd_terms(emb, cfg, gen, dist.gather)
+        return tdd_terms(emb, cfg, gen, dist.gather, batch.get("task_groups"))
 
     # the entangled objective never runs the domain branch: DDP must not wait for its gradients
     step = Step(lambda i: _batch(ds, i, cfg, objective, dist.shard), _Objective(model, objective), losses,
