@@ -13,7 +13,9 @@ and the probe stage and its numbers are untouched.
 
     python benchmarks/probe_noise.py data/encoder_scaling_xc12_tp_task/n12/encoder/encoder.pt ... --draws 100
 
-``--out F`` also writes the numbers as JSON.
+``--out F`` also writes the numbers as JSON; ``--combine A.json B.json ... --png F`` draws such files'
+encoders in one figure (one point per encoder seed, grouped by setting, with its 5-95 % range), embedding
+nothing.
 """
 
 from __future__ import annotations
@@ -52,15 +54,93 @@ def bootstrap(z: np.ndarray, task: np.ndarray, view: np.ndarray, ep: np.ndarray,
     return out
 
 
+def within_view_accuracy(z: np.ndarray, task: np.ndarray, view: np.ndarray, ep: np.ndarray, cs) -> list[float]:
+    """The task read-out fit and tested at one view ([left, right]): fit on half of each task's
+    episodes and tested on the other half, both ways, averaged. Beside the cross-view accuracy it
+    tells a view at which the two tasks are hard to tell apart at all from one at which their
+    direction turns with the camera."""
+    from dill_cli.probe.linear import probe_accuracy
+
+    half = np.zeros(len(ep), bool)
+    for k in np.unique(task):
+        eps = np.unique(ep[task == k])
+        half |= np.isin(ep, eps[::2])
+    out = []
+    for v in (0, 1):
+        at = view == v
+        accs = [probe_accuracy(z[at & a], task[at & a], z[at & ~a], task[at & ~a], cs)["accuracy"] for a in (half, ~half)]
+        out.append(float(np.mean(accs)))
+    return out
+
+
+def setting_of(ck: dict) -> tuple[str, int]:
+    """(the encoder's setting as a label, its seed) from its checkpoint and its pair manifest."""
+    c = ck["config"]
+    label = f"{c.get('task_positives', 'clip')} positives"
+    pairs = Path(c["data_dir"]) / "pairs.npz"
+    if pairs.exists():
+        with np.load(pairs) as m:
+            items = len(m["task_ep"])
+        label += "" if items == 2048 else f", {items} items"
+    return label, int(c["seed"])
+
+
+def plot(report: dict, path: Path, title: str) -> None:
+    """Gap and worse-way cross-view accuracy of each encoder, seeds side by side within a setting."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    settings = sorted({r["setting"] for r in report.values()})
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8))
+    for k, name in enumerate(settings):
+        rows = sorted((r for r in report.values() if r["setting"] == name), key=lambda r: r["seed"])
+        for j, r in enumerate(rows):
+            x = k + (j - (len(rows) - 1) / 2) * 0.12
+            worse = min(r["cross_view_accuracy"])
+            kw = dict(fmt="o", color=f"C{k}", capsize=3, label=name if j == 0 else None)
+            a.errorbar(x, r["gap"], [[r["gap"] - r["gap_5_95"][0]], [r["gap_5_95"][1] - r["gap"]]], **kw)
+            b.errorbar(x, worse, [[max(worse - r["worse_way_5_95"][0], 0)], [max(r["worse_way_5_95"][1] - worse, 0)]], **kw)
+            b.annotate(f"s{r['seed']}", (x, worse), textcoords="offset points", xytext=(4, 4), fontsize=7)
+    for ax in (a, b):
+        ax.set_xticks(range(len(settings)), settings, fontsize=7, rotation=10)
+    a.axhline(0, color="k", lw=0.8)
+    b.axhline(0.8, color="k", lw=0.8, ls="--")
+    b.axhline(0.5, color="grey", lw=0.6, ls=":")
+    a.set(ylabel="gap of E_task(o+) (> 0: follows the task)")
+    b.set(ylabel="cross-view task acc., worse way", ylim=(0.3, 1.0))
+    b.text(0.01, 0.81, "bar", fontsize=8, transform=b.get_yaxis_transform())
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    print(f"wrote {path}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("encoders", type=Path, nargs="+", help="encoder.pt files")
+    ap.add_argument("encoders", type=Path, nargs="*", help="encoder.pt files")
     ap.add_argument("--probe-data", type=Path, default=Path("data"), help="the folder of suite_probe.h5")
     ap.add_argument("--draws", type=int, default=100)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--combine", type=Path, nargs="+", metavar="JSON", help="draw these --out files, embedding nothing")
+    ap.add_argument("--png", type=Path, default=None)
+    ap.add_argument("--title", default="Suite probe of E_task(o+) per encoder seed, 5-95 % over episode bootstraps")
     args = ap.parse_args()
+    if args.combine:
+        report = {k: v for f in args.combine for k, v in json.loads(f.read_text()).items()}
+        for path, row in report.items():  # files written before rows named their setting
+            if "setting" not in row:
+                from dill_cli.train.encoder import load_encoder
+
+                row["setting"], row["seed"] = setting_of(load_encoder(path)[1])
+        plot(report, args.png or Path("docs/img/encoder_seeds.png"), args.title)
+        return
+    if not args.encoders:
+        ap.error("give encoder.pt files, or --combine JSON files")
 
     import torch
 
@@ -74,7 +154,7 @@ def main() -> None:
     cfg = load_section("probe", "params.yaml")
     report = {}
     for path in args.encoders:
-        model, _ = load_encoder(path)
+        model, ck = load_encoder(path)
         chunk_len, stride = _chunk_geometry(str(path))
         with EpisodeStore(args.probe_data / "suite_probe.h5") as store:
             data = load_suite_samples(store, chunk_len, stride, cfg.suite.every, _training_seeds(args.probe_data))
@@ -88,14 +168,19 @@ def main() -> None:
                "gap_5_95": lo_hi([d["gap"] for d in draws]),
                "cross_view_5_95": [lo_hi(cv[:, 0]), lo_hi(cv[:, 1])],
                "worse_way_5_95": lo_hi(cv.min(1)), "draws": args.draws}
+        row["setting"], row["seed"] = setting_of(ck)
+        row["within_view_accuracy"] = within_view_accuracy(z, data.task, data.view, s.ep, cfg.suite.probe_cs)
         report[str(path)] = row
         (a, b), (a_lo, a_hi), (b_lo, b_hi) = row["cross_view_accuracy"], *row["cross_view_5_95"]
         print(f"{path}: gap {row['gap']:+.2f} (5-95 % {row['gap_5_95'][0]:+.2f} to {row['gap_5_95'][1]:+.2f}); "
               f"cross-view {a:.0%} ({a_lo:.0%}-{a_hi:.0%}) / {b:.0%} ({b_lo:.0%}-{b_hi:.0%}); worse way 5-95 % "
-              f"{row['worse_way_5_95'][0]:.0%}-{row['worse_way_5_95'][1]:.0%}", flush=True)
+              f"{row['worse_way_5_95'][0]:.0%}-{row['worse_way_5_95'][1]:.0%}; within one view "
+              f"{row['within_view_accuracy'][0]:.0%} / {row['within_view_accuracy'][1]:.0%}", flush=True)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(report, indent=2) + "\n")
+    if args.png:
+        plot(report, args.png, args.title)
 
 
 if __name__ == "__main__":

@@ -116,3 +116,23 @@ def test_suite_probe_of_an_encoder_and_a_policy(smoke_encoders, tmp_path):
     pol = json.loads((reports / "suite_tiny.json").read_text())
     assert set(pol["latents"]) == {"z_look", "z_curr"} and pol["samples"] == enc["samples"]
     assert "other task" in r.stdout and "confound" in r.stdout
+
+
+def test_probe_noise_tells_a_read_out_that_turns_with_the_view_from_one_that_cannot_tell_the_tasks():
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from probe_noise import bootstrap, within_view_accuracy
+
+    task, view, episode, step, group = _design(episodes_per_task=8)
+    rng = np.random.default_rng(1)
+    dirs = rng.normal(size=(2, 2, 16))  # (view, task) -> its own direction: the task's direction turns with the camera
+    turning = dirs[view, (task == 4).astype(int)] + 0.3 * rng.normal(size=(len(task), 16))
+    assert all(a > 0.95 for a in within_view_accuracy(turning, task, view, episode, (1.0,)))
+    view_only = _latent(view)
+    assert all(a <= 0.75 for a in within_view_accuracy(view_only, task, view, episode, (1.0,)))
+
+    task_only = _latent((task == 4).astype(int))
+    draws = bootstrap(task_only, task, view, episode, draws=5, seed=0, cs=(1.0,))
+    assert len(draws) == 5 and all(min(d["cross_view_accuracy"]) > 0.95 and d["gap"] > 0.3 for d in draws)
