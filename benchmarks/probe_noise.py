@@ -122,7 +122,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("encoders", type=Path, nargs="*", help="encoder.pt files")
     ap.add_argument("--probe-data", type=Path, default=Path("data"), help="the folder of suite_probe.h5")
-    ap.add_argument("--draws", type=int, default=100)
+    ap.add_argument("--draws", type=int, default=100, help="bootstraps (0: the whole collection's numbers only)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--out", type=Path, default=None)
@@ -162,8 +162,8 @@ def main() -> None:
         s = data.samples
         whole = suite_metrics(z, data.task, data.view, s.ep, s.t, data.group, cfg.suite.probe_cs)
         draws = bootstrap(z, data.task, data.view, s.ep, args.draws, args.seed, cfg.suite.probe_cs)
-        lo_hi = lambda v: [float(np.percentile(v, 5)), float(np.percentile(v, 95))]  # noqa: E731
-        cv = np.asarray([d["cross_view_accuracy"] for d in draws])
+        lo_hi = lambda v: [float(np.percentile(v, 5)), float(np.percentile(v, 95))] if len(v) else [float("nan")] * 2  # noqa: E731
+        cv = np.asarray([d["cross_view_accuracy"] for d in draws]).reshape(-1, 2)
         row = {"gap": whole["gap"], "cross_view_accuracy": whole["cross_view_accuracy"],
                "gap_5_95": lo_hi([d["gap"] for d in draws]),
                "cross_view_5_95": [lo_hi(cv[:, 0]), lo_hi(cv[:, 1])],
@@ -172,10 +172,12 @@ def main() -> None:
         row["within_view_accuracy"] = within_view_accuracy(z, data.task, data.view, s.ep, cfg.suite.probe_cs)
         report[str(path)] = row
         (a, b), (a_lo, a_hi), (b_lo, b_hi) = row["cross_view_accuracy"], *row["cross_view_5_95"]
-        print(f"{path}: gap {row['gap']:+.2f} (5-95 % {row['gap_5_95'][0]:+.2f} to {row['gap_5_95'][1]:+.2f}); "
-              f"cross-view {a:.0%} ({a_lo:.0%}-{a_hi:.0%}) / {b:.0%} ({b_lo:.0%}-{b_hi:.0%}); worse way 5-95 % "
-              f"{row['worse_way_5_95'][0]:.0%}-{row['worse_way_5_95'][1]:.0%}; within one view "
-              f"{row['within_view_accuracy'][0]:.0%} / {row['within_view_accuracy'][1]:.0%}", flush=True)
+        ranges = args.draws > 0
+        print(f"{path}: gap {row['gap']:+.2f}" + (f" (5-95 % {row['gap_5_95'][0]:+.2f} to {row['gap_5_95'][1]:+.2f})" if ranges else "")
+              + f"; cross-view {a:.0%}" + (f" ({a_lo:.0%}-{a_hi:.0%})" if ranges else "") + f" / {b:.0%}"
+              + (f" ({b_lo:.0%}-{b_hi:.0%}); worse way 5-95 % {row['worse_way_5_95'][0]:.0%}-{row['worse_way_5_95'][1]:.0%}"
+                 if ranges else "")
+              + f"; within one view {row['within_view_accuracy'][0]:.0%} / {row['within_view_accuracy'][1]:.0%}", flush=True)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(report, indent=2) + "\n")
