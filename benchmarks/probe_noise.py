@@ -81,7 +81,10 @@ def setting_of(ck: dict) -> tuple[str, int]:
     if pairs.exists():
         with np.load(pairs) as m:
             items = len(m["task_ep"])
+            meta = json.loads(str(m["meta"]))
         label += "" if items == 2048 else f", {items} items"
+        extra = len(meta["cameras"]) - len(meta["anchor_cameras"])  # cameras re-rendered by augment.views
+        label += f", +{extra} views" if extra else ""
     return label, int(c["seed"])
 
 
