@@ -35,22 +35,17 @@ def bootstrap(z: np.ndarray, task: np.ndarray, view: np.ndarray, ep: np.ndarray,
     computes them) on ``draws`` resamples of the episodes, each task's drawn with replacement. An
     episode drawn twice keeps its id, so the cosine cells (pairs of *other* episodes) never pair a
     sample with its own copy."""
-    from dill_cli.probe.linear import probe_accuracy
-    from dill_cli.probe.suite import _pair_means
+    from dill_cli.probe.suite import task_or_view
 
     rng = np.random.default_rng(seed)
     by_task = {k: np.unique(ep[task == k]) for k in np.unique(task)}
     rows = {int(e): np.flatnonzero(ep == e) for e in np.unique(ep)}
-    unit = z / np.maximum(np.linalg.norm(z, axis=1, keepdims=True), 1e-12)
     out = []
     for _ in range(draws):
         picked = [int(e) for eps in by_task.values() for e in rng.choice(eps, size=len(eps), replace=True)]
         i = np.concatenate([rows[e] for e in picked])
-        cells = _pair_means(unit[i] @ unit[i].T, task[i], view[i], ep[i])
-        zi, ti, vi = z[i], task[i], view[i]
-        cross = [probe_accuracy(zi[vi == a], ti[vi == a], zi[vi == b], ti[vi == b], cs)["accuracy"]
-                 for a, b in ((0, 1), (1, 0))]
-        out.append({"gap": cells["same_task_other_view"] - cells["other_task_same_view"], "cross_view_accuracy": cross})
+        split = task_or_view(z[i], task[i], view[i], ep[i], cs)
+        out.append({"gap": split["gap"], "cross_view_accuracy": split["cross_view_accuracy"]})
     return out
 
 

@@ -62,6 +62,22 @@ def _pair_means(sim: np.ndarray, task: np.ndarray, view: np.ndarray, episode: np
     return out
 
 
+def task_or_view(z: np.ndarray, task: np.ndarray, view: np.ndarray, episode: np.ndarray,
+                 cs: Sequence[float] = DEFAULT_CS, sim: np.ndarray | None = None) -> dict:
+    """Does ``z`` follow the task or the view? The four cosine cells (pairs of other episodes), the
+    task-centric gap (same task, other view minus same view, other task) and the cross-view task
+    accuracy (a read-out fit at one view, tested at the other, both ways). ``sim``: the samples'
+    cosine matrix, when the caller already has it."""
+    if sim is None:
+        unit = z / np.maximum(np.linalg.norm(z, axis=1, keepdims=True), 1e-12)
+        sim = unit @ unit.T
+    cells = _pair_means(sim, task, view, episode)
+    cross_view = [probe_accuracy(z[view == a], task[view == a], z[view == b], task[view == b], cs)["accuracy"]
+                  for a, b in ((0, 1), (1, 0))]
+    return {"cells": cells, "gap": cells["same_task_other_view"] - cells["other_task_same_view"],
+            "cross_view_accuracy": cross_view}
+
+
 def suite_metrics(z: np.ndarray, task: np.ndarray, view: np.ndarray, episode: np.ndarray, step: np.ndarray,
                   group: np.ndarray, cs: Sequence[float] = DEFAULT_CS) -> dict:
     """The suite probe's numbers for one latent.
@@ -78,7 +94,8 @@ def suite_metrics(z: np.ndarray, task: np.ndarray, view: np.ndarray, episode: np
         raise DataError("the suite probe needs at least two tasks seen at both views")
     unit = z / np.maximum(np.linalg.norm(z, axis=1, keepdims=True), 1e-12)
     sim = unit @ unit.T
-    cells = _pair_means(sim, task, view, episode)
+    split = task_or_view(z, task, view, episode, cs, sim)
+    cells = split["cells"]
     moment = (episode[:, None] == episode[None, :]) & (step[:, None] == step[None, :]) & (view[:, None] != view[None, :])
     cells["same_moment_other_view"] = float(sim[moment].mean()) if moment.any() else float("nan")
 
@@ -91,17 +108,15 @@ def suite_metrics(z: np.ndarray, task: np.ndarray, view: np.ndarray, episode: np
             if mask.any():
                 matrix[i, j] = sim[mask].mean()
 
-    cross_view = [probe_accuracy(z[view == a], task[view == a], z[view == b], task[view == b], cs)["accuracy"]
-                  for a, b in ((0, 1), (1, 0))]
     confounded = ((group == "L") & (view == 0)) | ((group == "R") & (view == 1))
     transfer = probe_accuracy(z[confounded], task[confounded], z[~confounded], task[~confounded], cs)["accuracy"]
     view_acc = [probe_accuracy(z[group == a], view[group == a], z[group == b], view[group == b], cs)["accuracy"]
                 for a, b in (("L", "R"), ("R", "L"))]
     return {
-        "gap": cells["same_task_other_view"] - cells["other_task_same_view"],
+        "gap": split["gap"],
         "cells": cells,
         "cell_matrix": {"labels": [f"task {t} @ {VIEWS[v]}" for t, v in labels], "mean_cosine": matrix.tolist()},
-        "cross_view_accuracy": cross_view,
+        "cross_view_accuracy": split["cross_view_accuracy"],
         "confound_transfer_accuracy": transfer,
         "cross_task_view_accuracy": view_acc,
         "samples": int(len(z)),
