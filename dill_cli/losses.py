@@ -98,7 +98,8 @@ def info_nce(z: Tensor, z_pos: Tensor, tau: float, groups: Tensor | None = None)
         return F.cross_entropy(logits, targets)
     if groups.shape != (z.shape[0],):
         raise ValueError(f"info_nce groups must have shape ({z.shape[0]},), got {tuple(groups.shape)}")
-    same = groups.to(z.device)[:, None] == groups.to(z.device)[None, :]  # the diagonal is always a positive
+    g = groups.to(z.device)
+    same = g[:, None] == g[None, :]  # the diagonal is always a positive
     positives = logits.masked_fill(~same, float("-inf"))
     return (torch.logsumexp(logits, 1) - torch.logsumexp(positives, 1)).mean()
 

@@ -18,6 +18,7 @@ The pieces that need no store (windows, the held-out split, batching) are in
 
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -186,6 +187,10 @@ class PairDataset:
     def _views(self, episode: int, anchor: str) -> list[str]:
         return [c for c in self.bank.cameras(episode) if c != anchor]
 
+    @functools.cached_property
+    def _task_index(self) -> dict:
+        return {t: k for k, t in enumerate(sorted(set(self.bank.task.values())))}
+
     def task_group(self, i: int, by: str) -> int:
         """The label of task item ``i`` under pretrain_encoder.task_positives ``by``: its episode
         ("episode") or the index of its (simulator, task) among the bank's ("task")."""
@@ -193,8 +198,6 @@ class PairDataset:
         if by == "episode":
             return e
         if by == "task":
-            if not hasattr(self, "_task_index"):
-                self._task_index = {t: k for k, t in enumerate(sorted(set(self.bank.task.values())))}
             return self._task_index[self.bank.task[e]]
         raise ValueError(f"no task group {by!r} (episode | task)")
 
