@@ -7,7 +7,9 @@ script embeds the probe collection with each given encoder exactly as the probe 
 accuracies on ``--draws`` episode bootstraps: each draw resamples the episodes of every task with
 replacement (an episode keeps both its views and all its steps) and scores the resample with the
 probe's own cells and read-out. It prints, per encoder, the probe's value on the whole
-collection and the bootstrap's 5-95 % range of the gap and of both cross-view accuracies. Compare
+collection and the bootstrap's 5-95 % range of the gap and of both cross-view accuracies, the task
+read-out within one view, and the cross-view read-out's ROC AUC: an AUC near 1 beside an accuracy
+near 50 % is a task direction shared by both views but shifted along itself by the view. Compare
 the width of those ranges with the spread across encoder seeds of one setting. Nothing is trained,
 and the probe stage and its numbers are untouched.
 
@@ -91,7 +93,7 @@ def plot(report: dict, path: Path, title: str) -> None:
     import matplotlib.pyplot as plt
 
     settings = sorted({r["setting"] for r in report.values()})
-    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8))
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.4))
     for k, name in enumerate(settings):
         rows = sorted((r for r in report.values() if r["setting"] == name), key=lambda r: r["seed"])
         for j, r in enumerate(rows):
@@ -102,7 +104,7 @@ def plot(report: dict, path: Path, title: str) -> None:
             b.errorbar(x, worse, [[max(worse - r["worse_way_5_95"][0], 0)], [max(r["worse_way_5_95"][1] - worse, 0)]], **kw)
             b.annotate(f"s{r['seed']}", (x, worse), textcoords="offset points", xytext=(4, 4), fontsize=7)
     for ax in (a, b):
-        ax.set_xticks(range(len(settings)), settings, fontsize=7, rotation=10)
+        ax.set_xticks(range(len(settings)), settings, fontsize=7, rotation=25, ha="right")
     a.axhline(0, color="k", lw=0.8)
     b.axhline(0.8, color="k", lw=0.8, ls="--")
     b.axhline(0.5, color="grey", lw=0.6, ls=":")
@@ -144,7 +146,7 @@ def main() -> None:
 
     from dill_cli.config import load_section
     from dill_cli.data.store import EpisodeStore
-    from dill_cli.probe.suite import _training_seeds, encoder_latents, load_suite_samples, suite_metrics
+    from dill_cli.probe.suite import _training_seeds, encoder_latents, load_suite_samples, suite_metrics, task_or_view
     from dill_cli.train.encoder import load_encoder
     from dill_cli.train.policy import _chunk_geometry
 
@@ -168,6 +170,7 @@ def main() -> None:
                "worse_way_5_95": lo_hi(cv.min(1)), "draws": args.draws}
         row["setting"], row["seed"] = setting_of(ck)
         row["within_view_accuracy"] = within_view_accuracy(z, data.task, data.view, s.ep, cfg.suite.probe_cs)
+        row["cross_view_auc"] = task_or_view(z, data.task, data.view, s.ep, cfg.suite.probe_cs, auc=True)["cross_view_auc"]
         report[str(path)] = row
         (a, b), (a_lo, a_hi), (b_lo, b_hi) = row["cross_view_accuracy"], *row["cross_view_5_95"]
         ranges = args.draws > 0
@@ -175,7 +178,8 @@ def main() -> None:
               + f"; cross-view {a:.0%}" + (f" ({a_lo:.0%}-{a_hi:.0%})" if ranges else "") + f" / {b:.0%}"
               + (f" ({b_lo:.0%}-{b_hi:.0%}); worse way 5-95 % {row['worse_way_5_95'][0]:.0%}-{row['worse_way_5_95'][1]:.0%}"
                  if ranges else "")
-              + f"; within one view {row['within_view_accuracy'][0]:.0%} / {row['within_view_accuracy'][1]:.0%}", flush=True)
+              + f"; within one view {row['within_view_accuracy'][0]:.0%} / {row['within_view_accuracy'][1]:.0%}"
+              + f"; cross-view AUC {row['cross_view_auc'][0]:.2f} / {row['cross_view_auc'][1]:.2f}", flush=True)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(report, indent=2) + "\n")

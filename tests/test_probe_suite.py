@@ -136,3 +136,21 @@ def test_probe_noise_tells_a_read_out_that_turns_with_the_view_from_one_that_can
     task_only = _latent((task == 4).astype(int))
     draws = bootstrap(task_only, task, view, episode, draws=5, seed=0, cs=(1.0,))
     assert len(draws) == 5 and all(min(d["cross_view_accuracy"]) > 0.95 and d["gap"] > 0.3 for d in draws)
+
+
+def test_the_cross_view_auc_tells_a_task_direction_shifted_by_the_view_from_one_that_does_not_carry():
+    from dill_cli.probe.suite import task_or_view
+
+    task, view, episode, step, group = _design(episodes_per_task=8)
+    rng = np.random.default_rng(2)
+    along = rng.normal(size=16)
+    along /= np.linalg.norm(along)
+    # one task direction at both cameras, but the right camera moves every sample far along it
+    shifted = np.outer(np.where(task == 4, 1.0, -1.0) + 4.0 * view, along) + 0.3 * rng.normal(size=(len(task), 16))
+    m = task_or_view(shifted, task, view, episode, (1.0,), auc=True)
+    assert all(a <= 0.6 for a in m["cross_view_accuracy"])  # the threshold is the wrong one at the other view
+    assert all(a > 0.95 for a in m["cross_view_auc"])  # but the order of the tasks carries
+    dirs = rng.normal(size=(2, 2, 16))  # (view, task) -> its own direction
+    turning = dirs[view, (task == 4).astype(int)] + 0.3 * rng.normal(size=(len(task), 16))
+    assert min(task_or_view(turning, task, view, episode, (1.0,), auc=True)["cross_view_auc"]) < 0.9
+    assert "cross_view_auc" not in task_or_view(shifted, task, view, episode, (1.0,))

@@ -30,11 +30,15 @@ def chance_accuracy(y_test: np.ndarray) -> float:
 
 
 def probe_accuracy(x_train: np.ndarray, y_train: np.ndarray, x_test: np.ndarray, y_test: np.ndarray,
-                   cs: Sequence[float] = DEFAULT_CS) -> dict:
+                   cs: Sequence[float] = DEFAULT_CS, auc: bool = False) -> dict:
     """Test accuracy of a logistic regression fit on (x_train, y_train), the chance reference and
     the inverse L2 strength used: the best of ``cs`` by stratified k-fold cross-validation (log
     loss) on the training set, k = min(3, the rarest class's count) — or ``cs``'s middle value
-    when there is one value or too few samples (k < 2)."""
+    when there is one value or too few samples (k < 2).
+
+    ``auc``: also the test set's ROC AUC of the read-out's score (two classes only; NaN
+    otherwise). It does not depend on the read-out's threshold, so beside the accuracy it tells
+    a direction that carries to the test set but is shifted along itself from one that does not."""
     from sklearn.linear_model import LogisticRegression, LogisticRegressionCV
     from sklearn.pipeline import make_pipeline
     from sklearn.preprocessing import StandardScaler
@@ -47,6 +51,7 @@ def probe_accuracy(x_train: np.ndarray, y_train: np.ndarray, x_test: np.ndarray,
     cs = sorted(float(c) for c in cs)
     folds = min(3, int(counts.min()))
     c = cs[len(cs) // 2]
+    score = None
     if len(classes) < 2:  # nothing to learn: the one class seen is the prediction
         predicted = np.full(len(y_test), classes[0])
     else:
@@ -61,10 +66,18 @@ def probe_accuracy(x_train: np.ndarray, y_train: np.ndarray, x_test: np.ndarray,
             warnings.simplefilter("ignore")
             model.fit(np.asarray(x_train, np.float64), y_train)
             predicted = model.predict(np.asarray(x_test, np.float64))
+            if auc and len(classes) == 2:
+                score = model.decision_function(np.asarray(x_test, np.float64))
         if isinstance(head, LogisticRegressionCV):
             c = float(np.ravel(head.C_)[0])
-    return {"accuracy": float(np.mean(predicted == y_test)), "chance": chance_accuracy(y_test), "C": c,
-            "train": int(len(x_train)), "test": int(len(x_test))}
+    out = {"accuracy": float(np.mean(predicted == y_test)), "chance": chance_accuracy(y_test), "C": c,
+           "train": int(len(x_train)), "test": int(len(x_test))}
+    if auc:
+        from sklearn.metrics import roc_auc_score
+
+        both = score is not None and len(np.unique(y_test)) == 2
+        out["auc"] = float(roc_auc_score(y_test == classes[1], score)) if both else float("nan")
+    return out
 
 
 def cross_task_probe(x: np.ndarray, y: np.ndarray, groups: np.ndarray, cs: Sequence[float] = DEFAULT_CS) -> dict:

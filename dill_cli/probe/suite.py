@@ -63,19 +63,23 @@ def _pair_means(sim: np.ndarray, task: np.ndarray, view: np.ndarray, episode: np
 
 
 def task_or_view(z: np.ndarray, task: np.ndarray, view: np.ndarray, episode: np.ndarray,
-                 cs: Sequence[float] = DEFAULT_CS, sim: np.ndarray | None = None) -> dict:
+                 cs: Sequence[float] = DEFAULT_CS, sim: np.ndarray | None = None, auc: bool = False) -> dict:
     """Does ``z`` follow the task or the view? The four cosine cells (pairs of other episodes), the
     task-centric gap (same task, other view minus same view, other task) and the cross-view task
     accuracy (a read-out fit at one view, tested at the other, both ways). ``sim``: the samples'
-    cosine matrix, when the caller already has it."""
+    cosine matrix, when the caller already has it; ``auc``: also the cross-view read-outs' ROC AUC
+    (``cross_view_auc``, see :func:`~dill_cli.probe.linear.probe_accuracy`)."""
     if sim is None:
         unit = z / np.maximum(np.linalg.norm(z, axis=1, keepdims=True), 1e-12)
         sim = unit @ unit.T
     cells = _pair_means(sim, task, view, episode)
-    cross_view = [probe_accuracy(z[view == a], task[view == a], z[view == b], task[view == b], cs)["accuracy"]
-                  for a, b in ((0, 1), (1, 0))]
-    return {"cells": cells, "gap": cells["same_task_other_view"] - cells["other_task_same_view"],
-            "cross_view_accuracy": cross_view}
+    probes = [probe_accuracy(z[view == a], task[view == a], z[view == b], task[view == b], cs, auc)
+              for a, b in ((0, 1), (1, 0))]
+    out = {"cells": cells, "gap": cells["same_task_other_view"] - cells["other_task_same_view"],
+           "cross_view_accuracy": [p["accuracy"] for p in probes]}
+    if auc:
+        out["cross_view_auc"] = [p["auc"] for p in probes]
+    return out
 
 
 def suite_metrics(z: np.ndarray, task: np.ndarray, view: np.ndarray, episode: np.ndarray, step: np.ndarray,
