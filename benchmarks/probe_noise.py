@@ -146,7 +146,7 @@ def main() -> None:
 
     from dill_cli.config import load_section
     from dill_cli.data.store import EpisodeStore
-    from dill_cli.probe.suite import _training_seeds, encoder_latents, load_suite_samples, suite_metrics, task_or_view
+    from dill_cli.probe.suite import _training_seeds, encoder_latents, load_suite_samples, task_or_view
     from dill_cli.train.encoder import load_encoder
     from dill_cli.train.policy import _chunk_geometry
 
@@ -160,17 +160,18 @@ def main() -> None:
             data = load_suite_samples(store, chunk_len, stride, cfg.suite.every, _training_seeds(args.probe_data))
             z = encoder_latents(model, store, data, cfg.suite.batch)[LATENT]
         s = data.samples
-        whole = suite_metrics(z, data.task, data.view, s.ep, s.t, data.group, cfg.suite.probe_cs)
+        # the probe's own gap and cross-view read-outs (as suite_metrics computes them), with their AUC
+        whole = task_or_view(z, data.task, data.view, s.ep, cfg.suite.probe_cs, auc=True)
         draws = bootstrap(z, data.task, data.view, s.ep, args.draws, args.seed, cfg.suite.probe_cs)
         lo_hi = lambda v: [float(np.percentile(v, 5)), float(np.percentile(v, 95))] if len(v) else [float("nan")] * 2  # noqa: E731
         cv = np.asarray([d["cross_view_accuracy"] for d in draws]).reshape(-1, 2)
         row = {"gap": whole["gap"], "cross_view_accuracy": whole["cross_view_accuracy"],
+               "cross_view_auc": whole["cross_view_auc"],
                "gap_5_95": lo_hi([d["gap"] for d in draws]),
                "cross_view_5_95": [lo_hi(cv[:, 0]), lo_hi(cv[:, 1])],
                "worse_way_5_95": lo_hi(cv.min(1)), "draws": args.draws}
         row["setting"], row["seed"] = setting_of(ck)
         row["within_view_accuracy"] = within_view_accuracy(z, data.task, data.view, s.ep, cfg.suite.probe_cs)
-        row["cross_view_auc"] = task_or_view(z, data.task, data.view, s.ep, cfg.suite.probe_cs, auc=True)["cross_view_auc"]
         report[str(path)] = row
         (a, b), (a_lo, a_hi), (b_lo, b_hi) = row["cross_view_accuracy"], *row["cross_view_5_95"]
         ranges = args.draws > 0

@@ -32,6 +32,12 @@ def _latent(code: np.ndarray, dim: int = 16, noise: float = 0.3, seed: int = 0) 
     return direction[code] + noise * rng.normal(size=(len(code), dim))
 
 
+def _turning_latent(task: np.ndarray, view: np.ndarray, rng: np.random.Generator, dim: int = 16) -> np.ndarray:
+    """A latent whose task direction turns with the camera: each (view, task) has its own direction."""
+    dirs = rng.normal(size=(2, 2, dim))
+    return dirs[view, (task == 4).astype(int)] + 0.3 * rng.normal(size=(len(task), dim))
+
+
 def test_a_view_only_latent_scores_as_the_view():
     task, view, episode, step, group = _design()
     m = suite_metrics(_latent(view), task, view, episode, step, group)
@@ -126,9 +132,7 @@ def test_probe_noise_tells_a_read_out_that_turns_with_the_view_from_one_that_can
     from probe_noise import bootstrap, within_view_accuracy
 
     task, view, episode, step, group = _design(episodes_per_task=8)
-    rng = np.random.default_rng(1)
-    dirs = rng.normal(size=(2, 2, 16))  # (view, task) -> its own direction: the task's direction turns with the camera
-    turning = dirs[view, (task == 4).astype(int)] + 0.3 * rng.normal(size=(len(task), 16))
+    turning = _turning_latent(task, view, np.random.default_rng(1))
     assert all(a > 0.95 for a in within_view_accuracy(turning, task, view, episode, (1.0,)))
     view_only = _latent(view)
     assert all(a <= 0.75 for a in within_view_accuracy(view_only, task, view, episode, (1.0,)))
@@ -150,7 +154,6 @@ def test_the_cross_view_auc_tells_a_task_direction_shifted_by_the_view_from_one_
     m = task_or_view(shifted, task, view, episode, (1.0,), auc=True)
     assert all(a <= 0.6 for a in m["cross_view_accuracy"])  # the threshold is the wrong one at the other view
     assert all(a > 0.95 for a in m["cross_view_auc"])  # but the order of the tasks carries
-    dirs = rng.normal(size=(2, 2, 16))  # (view, task) -> its own direction
-    turning = dirs[view, (task == 4).astype(int)] + 0.3 * rng.normal(size=(len(task), 16))
+    turning = _turning_latent(task, view, rng)
     assert min(task_or_view(turning, task, view, episode, (1.0,), auc=True)["cross_view_auc"]) < 0.9
     assert "cross_view_auc" not in task_or_view(shifted, task, view, episode, (1.0,))
