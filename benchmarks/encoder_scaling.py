@@ -40,14 +40,16 @@ def dill(*args: str) -> float:
 
 def prefix_store(full: Path, out: Path, base_tasks: int, base_episodes: int, n: int) -> int:
     """Write the source ``out`` holding, of ``full``, every non-suite episode and the first ``n`` of
-    each suite task (jobs are task-major); returns the episode count."""
+    each suite task, fixed layouts and random ones (jobs are task-major); returns the episode count."""
     from dill_cli.data.store import EpisodeStore, EpisodeWriter
 
     out.parent.mkdir(parents=True, exist_ok=True)
     with EpisodeStore(full) as store:
         meta = dict(store.meta)
         meta["collect"] = json.loads(json.dumps(meta.get("collect", {})))
-        meta["collect"].setdefault("source", {})["suite_episodes_per_task"] = n
+        source = meta["collect"].setdefault("source", {})
+        source["suite_episodes_per_task"] = n
+        source["suite_random_layouts"] = min(n, int(source.get("suite_random_layouts", 0)))
         head = base_tasks * base_episodes
         keep = list(range(head)) + [i for i in range(head, len(store)) if int(store.infos[i].extra["episode"]) < n]
         with EpisodeWriter(out, meta) as w:
@@ -81,6 +83,11 @@ def main() -> None:
     ap.add_argument("--task-positives", default="clip", choices=["clip", "episode", "task"],
                     help="pretrain_encoder.task_positives: L_task's positives (clip: the paper's; episode, task: "
                          "every clip of the pair's episode / task in the batch, beyond the paper)")
+    ap.add_argument("--random-layouts", type=int, default=0,
+                    help="collect.source.suite_random_layouts: beyond the fixed layouts, episodes of each suite task "
+                         "from a random layout (the target within --layout-spread of its place, clear of the "
+                         "protocol tasks' places)")
+    ap.add_argument("--layout-spread", type=float, default=0.08, help="collect.source.suite_layout_spread (m)")
     ap.add_argument("--combine", type=Path, nargs="+", metavar="SCALING_JSON",
                     help="only draw one figure (--png) of the E_task(o+) target from these scaling.json files, a "
                          "line per setting (task pairs, steps); nothing is trained")
@@ -93,7 +100,9 @@ def main() -> None:
 
     base = load_section("collect", "params.yaml")
     sizes = sorted(args.sizes)
-    src = [f"collect.source.suite_tasks={SUITE_TASKS}", f"collect.source.azimuths={args.azimuths}"]
+    src = [f"collect.source.suite_tasks={SUITE_TASKS}", f"collect.source.azimuths={args.azimuths}",
+           f"collect.source.suite_random_layouts={args.random_layouts}",
+           f"collect.source.suite_layout_spread={args.layout_spread}"]
     full = args.work / f"n{sizes[-1]}"
     results = []
     if not (full / "source.h5").exists():
@@ -131,6 +140,7 @@ def main() -> None:
         row["steps"], row["extra_views"], row["task_view_prob"] = args.steps, args.extra_views, args.task_view_prob
         row["dis_estimator"], row["pair_items"], row["encoder_seed"] = args.dis_estimator, args.pair_items, args.encoder_seed
         row["task_positives"] = args.task_positives
+        row["random_layouts"], row["layout_spread"] = args.random_layouts, args.layout_spread
         row["probe"] = json.loads((rep / f"suite_n{n}.json").read_text())["latents"]
         results.append(row)
         print(json.dumps({k: v for k, v in row.items() if k != "probe"}), flush=True)

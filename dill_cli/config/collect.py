@@ -24,6 +24,12 @@ class SourceCollectConfig:
     suite_tasks: list[int] = field(default_factory=list, metadata=ADDED_LATER)
     #: episodes of each of those (None: episodes_per_task)
     suite_episodes_per_task: int | None = field(default=None, metadata=ADDED_LATER)
+    #: beyond those, episodes of each suite task from a random layout (the spatial suite's
+    #: ``RandomLayout``): the target anywhere within ``suite_layout_spread`` m of its task's place but
+    #: clear of the protocol tasks' places, the second cube anywhere else; the instruction (the task
+    #: label) stays the task's
+    suite_random_layouts: int = field(default=0, metadata=ADDED_LATER)
+    suite_layout_spread: float = field(default=0.08, metadata=ADDED_LATER)
 
 
 @dataclass
@@ -117,6 +123,11 @@ class CollectConfig:
                  "collect.source.suite_tasks", f"must be distinct task ids in 0..{names.SUITE_TASK_COUNT - 1}")
         _require(self.source.suite_episodes_per_task is None or self.source.suite_episodes_per_task >= 1,
                  "collect.source.suite_episodes_per_task", "must be >= 1 (or null)")
+        _require(self.source.suite_random_layouts >= 0, "collect.source.suite_random_layouts", "must be >= 0")
+        _require(0.0 < self.source.suite_layout_spread <= 0.15, "collect.source.suite_layout_spread",
+                 "must be in (0, 0.15] m")
+        _require(not self.source.suite_random_layouts or self.suite == "spatial", "collect.source.suite_random_layouts",
+                 f"needs collect.suite=spatial (the {self.suite} suite has no random layouts)")
         protocol = self.protocol_tasks()
         _require(not protocol & set(self.source.suite_tasks), "collect.source.suite_tasks",
                  f"must not hold the protocol's tasks {sorted(protocol & set(self.source.suite_tasks))} "

@@ -58,6 +58,8 @@ class Job:
     render_backend: str = "cpu"  # ManiSkill rendering: "cpu" or "gpu" (resolve_sim_backend)
     #: the spatial suite's fixed training initial states, one per attempt (None: hashed seeds)
     fixed_seeds: tuple[int, ...] | None = None
+    #: a suite source episode's random layout (the spatial suite's ``RandomLayout``; None: the task's own)
+    layout: object = None
 
 
 @dataclass
@@ -155,7 +157,8 @@ def _plan_suite_source(cfg: CollectConfig, suite, az: tuple[float, ...], names: 
                        common: dict) -> list[Job]:
     """The source's suite part (the paper's MimicGen part): ``collect.source.suite_tasks`` of ``suite``
     (``collect.suite``'s), seen by the source cameras, from hashed initial states; refuses a task of the
-    protocol named in ``source.tasks``."""
+    protocol named in ``source.tasks``; then ``source.suite_random_layouts`` episodes of each task from a
+    random layout that keeps clear of the protocol tasks' places."""
     src = cfg.source
     protocol = {suite.source_name(k) for k in cfg.protocol_tasks()}
     named = sorted(protocol & set(src.tasks))
@@ -163,8 +166,14 @@ def _plan_suite_source(cfg: CollectConfig, suite, az: tuple[float, ...], names: 
         raise ConfigError(f"collect.source.tasks holds {', '.join(named)}, a task of the protocol "
                           "(collect.confounded.tasks / original.tasks): the encoder's source never sees them")
     n = src.suite_episodes_per_task if src.suite_episodes_per_task is not None else src.episodes_per_task
-    return [Job("source", suite.source_name(k), len(src.tasks) + i, e, az, names, src.elevation, **common)
+    jobs = [Job("source", suite.source_name(k), len(src.tasks) + i, e, az, names, src.elevation, **common)
             for i, k in enumerate(src.suite_tasks) for e in range(n)]
+    if src.suite_random_layouts:  # after the fixed ones, with task positions (so seeds) of their own
+        layout = suite.module.RandomLayout(float(src.suite_layout_spread), tuple(sorted(cfg.protocol_tasks())))
+        first = len(src.tasks) + len(src.suite_tasks)
+        jobs += [Job("source", suite.source_name(k), first + i, e, az, names, src.elevation, **common, layout=layout)
+                 for i, k in enumerate(src.suite_tasks) for e in range(src.suite_random_layouts)]
+    return jobs
 
 
 def _plan_colour_view(cfg: CollectConfig, suite, common: dict) -> list[Job]:
@@ -201,6 +210,8 @@ def run_job(job: Job) -> JobResult:
     """Generate one stored-quality episode, retrying failed expert runs with new seeds."""
     t0 = time.perf_counter()
     source = cached_source(job.source, job.render_backend)
+    if hasattr(source, "layout"):  # a suite's source: this job's layout (a cached source keeps the last one's)
+        source.layout = job.layout
     cameras = {n: source.camera_pose(a, elevation=job.elevation) for n, a in zip(job.camera_names, job.azimuths)}
     failed: list[int] = []
     for attempt in range(job.max_retries + 1):

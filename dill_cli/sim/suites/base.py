@@ -72,6 +72,9 @@ class Suite:
     #: whether episodes start from fixed per-task lists of initial states (then the subclass
     #: implements ``train_seed`` and ``eval_seed``)
     fixed_initial_states: ClassVar[bool] = False
+    #: whether source episodes can start from random layouts (then the subclass's scene reads
+    #: ``SuiteScene.layout`` and its ``make_expert`` takes ``layout``)
+    random_layouts: ClassVar[bool] = False
 
     def __init__(self, tasks: Sequence[TaskRecord]):
         self.tasks: list = list(tasks)
@@ -168,6 +171,14 @@ class SuiteTaskSource(ExpertSource):
         self.task_id, self.instruction = self.task.name, self.task.instruction
         self.max_steps = suite.max_steps[self.task.verb]
         self.settle_steps = suite.settle_steps
+        #: the random layout of the next episodes (None: the task's own layout); set by the caller
+        self.layout = None
+
+    def generate(self, seed: int, cameras: dict[str, CameraPose], resolution: int):
+        if self.layout is not None and not self.suite.random_layouts:
+            raise ValueError(f"the {self.suite.name} suite has no random layouts")
+        self.adapter_for(cameras, resolution).layout = self.layout
+        return super().generate(seed, cameras, resolution)
 
     def camera_pose(self, azimuth: float, elevation: float | None = None, distance: float | None = None,
                     roll: float = 0.0) -> CameraPose:
@@ -183,13 +194,17 @@ class SuiteTaskSource(ExpertSource):
     def _expert(self) -> Callable:
         from dill_cli.interface import RecedingHorizon
 
-        controller = RecedingHorizon(self.suite.make_expert(), replan_every=1)
+        expert = self.suite.make_expert(layout=self.layout) if self.layout is not None else self.suite.make_expert()
+        controller = RecedingHorizon(expert, replan_every=1)
         controller.reset()
         return controller.act
 
     def _episode_attrs(self, env) -> dict:
         executed = env.executed_task()
-        return {"executed_task": -1 if executed is None else int(executed), "task_index": self.task.index}
+        attrs = {"executed_task": -1 if executed is None else int(executed), "task_index": self.task.index}
+        if self.layout is not None:  # a fixed layout's episodes keep the attributes they always had
+            attrs["layout_spread"] = float(self.layout.spread)
+        return attrs
 
 
 class SuiteScene:
@@ -206,6 +221,8 @@ class SuiteScene:
     suite: ClassVar[Suite]
     task: TaskRecord
     detector: object
+    #: the random layout of the next resets (None: the commanded task's own; suites with ``random_layouts``)
+    layout: object = None
 
     def set_task(self, task: int | str) -> None:
         """Command another task in the same scene (no rebuild; a new layout appears at the next reset)."""

@@ -17,6 +17,10 @@ the blue box and place it on the plate"), as LIBERO-Spatial names its bowls' pla
   disjoint list of 50 evaluation ones (seeds 1000..1049): the layout jittered by up to
   +-:data:`JITTER` m in x and y and +-:data:`MAX_YAW` rad of yaw per cube, a pure function of
   (task, seed) (:func:`initial_state`), as LIBERO's init files jitter theirs by a few cm.
+* **Random layouts** (source episodes only, :class:`RandomLayout`): the target starts anywhere
+  within ``spread`` of its task's place, never within :data:`AVOID_MARGIN` of the places named in
+  ``avoid`` (the protocol's tasks, whose cubes it must not stand in for), and the second cube
+  anywhere else on the table; the instruction, and so the task label, stays the commanded task's.
 * **Detector** (:class:`SpatialDetector`): which task an episode *went for*, from the whole
   episode: a cube placed on the plate (completed) beats a cube lifted, which beats a grasp at
   a task's place (the gripper down at table height there, whether or not a cube is there: a
@@ -66,6 +70,15 @@ PLACES: tuple[tuple[str, tuple[float, float], str], ...] = (
 )
 JITTER = 0.015
 MAX_YAW = 0.1
+#: random layouts: the table region a cube may start in (world x, y), the clearance of a cube's centre
+#: from the plate's and a landmark box's, and a target's from an avoided place (a cube's width plus the
+#: avoided task's own jitter: its cube's footprint is never covered)
+TABLE_REGION = ((-0.19, 0.16), (-0.25, 0.25))
+PLATE_CLEARANCE = 0.10
+BOX_CLEARANCE = 0.08
+AVOID_MARGIN = 0.07
+CUBE_CLEARANCE = 0.08  # between the two cubes' centres
+TARGET_RADIUS = 0.05  # the expert takes the cube within this of the commanded place (fixed layouts)
 TRAIN_SEEDS = tuple(range(50))
 EVAL_SEEDS = tuple(range(1000, 1050))
 
@@ -90,6 +103,24 @@ NOMINAL_AZIMUTH = 40.0
 MAX_STEPS = {"place": 80}
 SETTLE_STEPS = 2
 CUBES = ("cube_1", "cube_2")  # cube_1 starts at the commanded task's place, cube_2 at the distractor's
+
+
+@dataclass(frozen=True)
+class RandomLayout:
+    """A source episode's random layout: the target within ``spread`` m of its task's place, at least
+    :data:`AVOID_MARGIN` from the places of the tasks in ``avoid``; the second cube anywhere else."""
+
+    spread: float
+    avoid: tuple[int, ...] = ()
+
+    def __post_init__(self):
+        if not 0.0 < self.spread <= 0.15:
+            raise ValueError(f"a random layout's spread must be in (0, 0.15] m, got {self.spread}")
+
+    @property
+    def target_radius(self) -> float:
+        """How far from the commanded place the expert looks for the target."""
+        return self.spread + 0.01
 
 
 @dataclass(frozen=True)
@@ -127,15 +158,18 @@ class SpatialSuite(Suite):
                                                                      CAMERA_DISTANCE, CAMERA_FOVY)
     nominal_azimuth = NOMINAL_AZIMUTH
     fixed_initial_states = True
+    random_layouts = True
 
     def make_env(self, task: int | str = 0, resolution: int = 64,
                  cameras: dict[str, CameraPose] | None = None) -> "SpatialEnv":
         """A live spatial scene (a :class:`~dill_cli.sim.robosuite.adapter.RobosuiteAdapter`)."""
         return SpatialEnv(task, resolution=resolution, cameras=cameras)
 
-    def make_expert(self, chunk_size: int = 1) -> "SpatialExpert":
-        """The spatial suite's scripted expert (a :class:`~dill_cli.interface.ChunkPolicy`)."""
-        return SpatialExpert(chunk_size=chunk_size)
+    def make_expert(self, chunk_size: int = 1, layout: RandomLayout | None = None) -> "SpatialExpert":
+        """The spatial suite's scripted expert (a :class:`~dill_cli.interface.ChunkPolicy`); with a
+        random ``layout`` it looks for the target as far from the commanded place as the layout puts it."""
+        return SpatialExpert(chunk_size=chunk_size,
+                             target_radius=TARGET_RADIUS if layout is None else layout.target_radius)
 
     @staticmethod
     def train_seed(episode: int, attempt: int = 0) -> int:
@@ -173,12 +207,47 @@ def distractor_of(task: int) -> int:
     return paired_task(group[(group.index(task) + 1) % len(group)])
 
 
-def initial_state(task: int, seed: int) -> np.ndarray:
-    """(2, 3) array of (x, y, yaw) of cube_1 (the target) and cube_2, a pure function of (task, seed)."""
+def initial_state(task: int, seed: int, layout: RandomLayout | None = None) -> np.ndarray:
+    """(2, 3) array of (x, y, yaw) of cube_1 (the target) and cube_2, a pure function of (task, seed)
+    (and the random ``layout``, if any: :func:`random_initial_state`)."""
+    if layout is not None:
+        return random_initial_state(task, seed, layout)
     rng = np.random.default_rng([int(seed), int(task), 0x5A7])
     nominal = np.array([SUITE_TASKS[task].place, SUITE_TASKS[distractor_of(task)].place])
     jitter = rng.uniform(-JITTER, JITTER, size=(2, 2))
     return np.column_stack([nominal + jitter, rng.uniform(-MAX_YAW, MAX_YAW, size=2)])
+
+
+def _clear_of_scenery(xy: np.ndarray) -> bool:
+    (x0, x1), (y0, y1) = TABLE_REGION
+    return bool(x0 <= xy[0] <= x1 and y0 <= xy[1] <= y1
+                and np.linalg.norm(xy - np.asarray(PLATE_XY)) >= PLATE_CLEARANCE
+                and all(np.linalg.norm(xy - np.asarray(b)) >= BOX_CLEARANCE for b, _ in LANDMARKS.values()))
+
+
+def random_initial_state(task: int, seed: int, layout: RandomLayout) -> np.ndarray:
+    """A random layout of ``task`` (:class:`RandomLayout`), a pure function of (task, seed, layout):
+    rejection sampling, the target uniform in the disc of radius ``spread`` around its place, the
+    second cube uniform on the table farther from the commanded place than the expert looks."""
+    rng = np.random.default_rng([int(seed), int(task), 0x1A7])
+    place = np.asarray(SUITE_TASKS[task].place)
+    avoided = [np.asarray(SUITE_TASKS[k].place) for k in layout.avoid]
+    for _ in range(10_000):
+        r, a = layout.spread * np.sqrt(rng.uniform()), rng.uniform(0, 2 * np.pi)
+        target = place + r * np.array([np.cos(a), np.sin(a)])
+        if _clear_of_scenery(target) and all(np.linalg.norm(target - p) >= AVOID_MARGIN for p in avoided):
+            break
+    else:
+        raise ValueError(f"no random layout of task {task} clears the scenery and the avoided places")
+    (x0, x1), (y0, y1) = TABLE_REGION
+    for _ in range(10_000):
+        other = rng.uniform([x0, y0], [x1, y1])
+        if (_clear_of_scenery(other) and np.linalg.norm(other - target) >= CUBE_CLEARANCE
+                and np.linalg.norm(other - place) > layout.target_radius + 0.02):
+            break
+    else:
+        raise ValueError(f"no place for the second cube of task {task}'s random layout")
+    return np.column_stack([np.stack([target, other]), rng.uniform(-MAX_YAW, MAX_YAW, size=2)])
 
 
 # --- which task an episode went for ----------------------------------------------------------------
@@ -260,6 +329,10 @@ class SpatialExpert(SuiteExpert):
     it runs the same program at the empty place: descend, close on nothing, lift, carry.
     """
 
+    def __init__(self, chunk_size: int = 1, target_radius: float = TARGET_RADIUS):
+        self.target_radius = float(target_radius)
+        super().__init__(chunk_size=chunk_size)
+
     def reset(self) -> None:
         super().reset()
         self._target: str | None = None
@@ -273,8 +346,9 @@ class SpatialExpert(SuiteExpert):
         if self._key != instruction:
             self._key, self._phase, self._count, self._grip_offset = instruction, "approach", 0, None
             starts = {c: np.asarray(p[f"{c}_pos"], np.float64) for c in CUBES}
-            near = [c for c, s in starts.items() if np.linalg.norm(s[:2] - np.asarray(task.place)) <= 0.05]
-            self._target = near[0] if near else None
+            dist = {c: float(np.linalg.norm(s[:2] - np.asarray(task.place))) for c, s in starts.items()}
+            near = min(dist, key=dist.get)
+            self._target = near if dist[near] <= self.target_radius else None
             if self._target is not None:
                 self._yaw = self._target_yaw(p, self._target, ee_quat)
             else:  # an empty place: the nominal cube's yaw (0), the closest mod 90 deg to the current one
@@ -301,13 +375,14 @@ class SpatialExpert(SuiteExpert):
 # --- the robosuite scene ---------------------------------------------------------------------------
 def _scene_class():
     """robosuite environment class of the spatial scene (built lazily: importing robosuite is slow):
-    table, Panda, two cubes placed by :func:`initial_state` of the env's ``task_index`` and
-    ``layout_seed``, a plate and two landmark boxes fixed in the model."""
+    table, Panda, two cubes placed by :func:`initial_state` of the env's ``task_index``,
+    ``layout_seed`` and ``random_layout``, a plate and two landmark boxes fixed in the model."""
     import_robosuite()
     from robosuite.models.objects import BoxObject, CylinderObject
 
     def build(env) -> list:
         env.task_index, env.layout_seed = getattr(env, "task_index", 0), getattr(env, "layout_seed", 0)
+        env.random_layout = getattr(env, "random_layout", None)
         env.cubes = [BoxObject(name=c, size=[CUBE_HALF] * 3, rgba=CUBE_RGBA) for c in CUBES]
         env.plate = CylinderObject(name="plate", size=[PLATE_RADIUS, PLATE_HALF], rgba=PLATE_RGBA, joints=None)
         env.boxes = [BoxObject(name=f"{side}_box", size=list(BOX_HALF), rgba=rgba, joints=None)
@@ -319,7 +394,8 @@ def _scene_class():
         return env.cubes + [env.plate] + env.boxes
 
     def place(env) -> None:
-        for (x, y, yaw), cube in zip(initial_state(env.task_index, env.layout_seed), env.cubes):
+        for (x, y, yaw), cube in zip(initial_state(env.task_index, env.layout_seed, env.random_layout),
+                                        env.cubes):
             set_free_pose(env, cube, x, y, TABLE_TOP_Z + CUBE_HALF, yaw)
 
     return tabletop_scene_class("SpatialScene", TABLE_TOP_Z, build, place)
@@ -347,7 +423,8 @@ class SpatialEnv(SuiteScene, RobosuiteAdapter):
         self.detector = SpatialDetector()
 
     def _lay_out(self, seed: int) -> None:
-        self.env.task_index, self.env.layout_seed = self.task.index, seed  # the commanded task's initial state
+        # the commanded task's initial state (fixed or random)
+        self.env.task_index, self.env.layout_seed, self.env.random_layout = self.task.index, seed, self.layout
 
     def _reset_detector(self) -> None:
         self.detector.reset(self.task.index)
