@@ -142,3 +142,21 @@ def test_source_suite_part_never_holds_the_protocols_tasks():
     named = load_section("collect", "params.yaml", ["collect.source.tasks=[spatial/yellow_behind]"])
     with pytest.raises(ConfigError, match="yellow_behind"):
         plan_jobs(named, "source")
+
+
+def test_source_random_layouts_follow_the_fixed_ones_with_seeds_of_their_own_and_avoid_the_protocol():
+    from dill_cli.errors import ConfigError
+    from dill_cli.sim.suites.spatial import RandomLayout
+
+    sets = ["collect.source.suite_tasks=[1,2,3,5,6,7,8,9]", "collect.source.suite_episodes_per_task=2",
+            "collect.source.suite_random_layouts=3", "collect.source.suite_layout_spread=0.06"]
+    jobs = [j for j in plan_jobs(load_section("collect", "params.yaml", sets), "source") if j.source.startswith("spatial/")]
+    fixed, rand = jobs[:16], jobs[16:]
+    assert len(rand) == 24 and all(j.layout is None for j in fixed)
+    assert {j.layout for j in rand} == {RandomLayout(0.06, (0, 4))}  # clear of the protocol's tasks 0 and 4
+    assert not {j.task_pos for j in fixed} & {j.task_pos for j in rand}  # other seeds than the fixed episodes'
+    for bad, match in ((["collect.source.suite_random_layouts=-1"], ">= 0"),
+                       (["collect.source.suite_layout_spread=0.3"], r"\(0, 0.15\]"),
+                       (["collect.suite=colour", "collect.source.suite_random_layouts=2"], "collect.suite=spatial")):
+        with pytest.raises(ConfigError, match=match):
+            load_section("collect", "params.yaml", bad)

@@ -53,6 +53,25 @@ def test_initial_states_are_fixed_jittered_and_train_eval_disjoint():
     assert spatial.eval_seed(0, 0) == spatial.eval_seed(0, 9) != spatial.eval_seed(0, 10)
 
 
+def test_random_layouts_spread_the_target_keep_clear_of_avoided_places_and_are_pure():
+    layout = spatial.RandomLayout(0.08, avoid=(0, 4))
+    for k in (1, 3, 6):  # blue_behind, blue_edge (next to the avoided blue_front), yellow_front
+        place = np.asarray(spatial.SUITE_TASKS[k].place)
+        states = np.stack([spatial.initial_state(k, s, layout) for s in range(200)])
+        np.testing.assert_array_equal(states, np.stack([spatial.random_initial_state(k, s, layout) for s in range(200)]))
+        target, other = states[:, 0, :2], states[:, 1, :2]
+        off = np.linalg.norm(target - place, axis=1)
+        assert off.max() <= 0.08 and off.max() > 0.06  # the whole disc, far beyond the fixed layouts' jitter
+        for a in layout.avoid:
+            assert np.linalg.norm(target - np.asarray(spatial.SUITE_TASKS[a].place), axis=1).min() >= spatial.AVOID_MARGIN
+        assert np.linalg.norm(target - spatial.PLATE_XY, axis=1).min() >= spatial.PLATE_CLEARANCE
+        assert np.linalg.norm(other - place, axis=1).min() > layout.target_radius  # the expert finds one cube only
+        assert np.linalg.norm(other - target, axis=1).min() >= spatial.CUBE_CLEARANCE
+    assert not np.array_equal(spatial.initial_state(1, 3, layout), spatial.initial_state(1, 3))
+    with pytest.raises(ValueError, match="spread"):
+        spatial.RandomLayout(0.0)
+
+
 # --- the detector on synthetic state sequences -----------------------------------------------------
 def _state(tip, cube1, cube2):
     return {"ee_pos": np.asarray(tip, float), "cube_1_pos": np.asarray(cube1, float),
@@ -165,6 +184,19 @@ def test_hesitator_commits_to_nothing(env):
     env.set_task(4)
     o = _run(env, Hesitator(), spatial.EVAL_SEEDS[1])
     assert o.went_for is None and o.stage in ("none", "approached")
+
+
+def test_the_expert_completes_a_random_layout_whose_target_is_far_from_its_place():
+    layout, k = spatial.RandomLayout(0.08, avoid=(0, 4)), spatial.task_by_name("yellow_between").index
+    seed = next(s for s in range(100)  # a target the fixed layouts' 5 cm look-up would miss
+                if np.linalg.norm(spatial.initial_state(k, s, layout)[0, :2] - spatial.SUITE_TASKS[k].place) > 0.06)
+    src = get_suite("spatial").module.make_source("yellow_between")
+    src.layout = layout
+    try:
+        rec = src.generate(seed, {"main": src.camera_pose(40.0)}, 32)
+    finally:
+        src.close()
+    assert rec.success and rec.attrs["executed_task"] == k and rec.attrs["layout_spread"] == 0.08
 
 
 def test_source_records_a_demo_from_a_training_initial_state():
