@@ -83,6 +83,9 @@ def main() -> None:
     ap.add_argument("--task-positives", default="clip", choices=["clip", "episode", "task"],
                     help="pretrain_encoder.task_positives: L_task's positives (clip: the paper's; episode, task: "
                          "every clip of the pair's episode / task in the batch, beyond the paper)")
+    ap.add_argument("--l-view", type=float, default=0.0,
+                    help="pretrain_encoder.l_view: weight of the within-task camera term of E_task (beyond the paper; "
+                         "needs --task-positives episode or task)")
     ap.add_argument("--random-layouts", type=int, default=0,
                     help="collect.source.suite_random_layouts: beyond the fixed layouts, episodes of each suite task "
                          "from a random layout (the target within --layout-spread of its place, clear of the "
@@ -122,14 +125,17 @@ def main() -> None:
                                     "--set", f"augment.pairs.task_view_prob={args.task_view_prob}",
                                     "--set", f"augment.pairs.task_items={args.pair_items}",
                                     "--set", f"augment.pairs.domain_items={args.pair_items}")
-            row["encoder_s"] = dill("pretrain-encoder", "--set", f"pretrain_encoder.data_dir={d}",
+            # an interrupted run (its last.pt) continues; resume refuses one of other settings
+            resume = ["--resume"] if (d / "encoder" / "last.pt").exists() else []
+            row["encoder_s"] = dill("pretrain-encoder", *resume, "--set", f"pretrain_encoder.data_dir={d}",
                                     "--set", f"pretrain_encoder.out_dir={d / 'encoder'}",
                                     "--set", f"pretrain_encoder.reports_dir={rep / 'encoder'}",
                                     "--set", f"pretrain_encoder.steps={args.steps}",
                                     "--set", f"pretrain_encoder.threads={args.threads}",
                                     "--set", f"pretrain_encoder.dis_estimator={args.dis_estimator}",
                                     "--set", f"pretrain_encoder.seed={args.encoder_seed}",
-                                    "--set", f"pretrain_encoder.task_positives={args.task_positives}")
+                                    "--set", f"pretrain_encoder.task_positives={args.task_positives}",
+                                    "--set", f"pretrain_encoder.l_view={args.l_view}")
         dill("probe", "--repr", "task", "--on", "suite", "--encoder", str(enc), "--run", f"n{n}",
              "--set", f"probe.data_dir={args.probe_data}", "--set", f"probe.reports_dir={rep}")
         from dill_cli.data.store import EpisodeStore
@@ -141,6 +147,7 @@ def main() -> None:
         row["dis_estimator"], row["pair_items"], row["encoder_seed"] = args.dis_estimator, args.pair_items, args.encoder_seed
         row["task_positives"] = args.task_positives
         row["random_layouts"], row["layout_spread"] = args.random_layouts, args.layout_spread
+        row["l_view"] = args.l_view
         row["probe"] = json.loads((rep / f"suite_n{n}.json").read_text())["latents"]
         results.append(row)
         print(json.dumps({k: v for k, v in row.items() if k != "probe"}), flush=True)

@@ -82,6 +82,14 @@ def setting_of(ck: dict) -> tuple[str, int]:
         label += "" if items == 2048 else f", {items} items"
         extra = len(meta["cameras"]) - len(meta["anchor_cameras"])  # cameras re-rendered by augment.views
         label += f", +{extra} views" if extra else ""
+    source = Path(c["data_dir"]) / "source.h5"
+    if source.exists():
+        from dill_cli.data.store import EpisodeStore
+
+        with EpisodeStore(source) as store:
+            random = store.meta.get("collect", {}).get("source", {}).get("suite_random_layouts", 0)
+        label += f", +{random} random layouts" if random else ""
+    label += f", l_view {c['l_view']}" if c.get("l_view") else ""
     return label, int(c["seed"])
 
 

@@ -198,6 +198,27 @@ def cross_correlation(a: Tensor, b: Tensor, eps: float = 1e-5) -> Tensor:
     return (c * c).mean()
 
 
+def view_offset(z: Tensor, groups: Tensor, cameras: Tensor) -> Tensor:
+    """How far the camera moves the latents ``z`` (B, D) of one group, beyond the paper.
+
+    Each row is centred on the batch mean of its group (``groups`` (B,), e.g. the task), so what is
+    left is where a clip sits within its task; the result is the :func:`cross_correlation` of those
+    residuals with the indicators of the row's camera (``cameras`` (B,), -1: unknown, left out). A
+    latent whose every task is shifted by the camera along one direction scores high; one in which
+    the camera says nothing beyond the task scores ~1/B. Differentiable in ``z``.
+    """
+    keep = cameras >= 0
+    z, groups, cameras = z[keep], groups[keep], cameras[keep]
+    if len(z) < 2:
+        return z.sum() * 0.0
+    _, g = torch.unique(groups, return_inverse=True)
+    _, c = torch.unique(cameras, return_inverse=True)
+    count = torch.zeros(int(g.max()) + 1, device=z.device, dtype=z.dtype).index_add_(0, g, torch.ones_like(g, dtype=z.dtype))
+    mean = torch.zeros(len(count), z.shape[1], device=z.device, dtype=z.dtype).index_add_(0, g, z) / count[:, None]
+    indicators = torch.nn.functional.one_hot(c).to(z.dtype)
+    return cross_correlation(z - mean[g], indicators)
+
+
 def dis_loss(a: Tensor, b: Tensor, estimator: str = "sigreg", *, num_directions: int = 256, sigma: float = 1.0,
              generator: torch.Generator | None = None) -> Tensor:
     """L_dis between two latents of the same clips, ``a`` (B, Da) and ``b`` (B, Db): the one place that

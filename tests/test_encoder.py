@@ -170,3 +170,35 @@ def test_task_positives_label_the_global_batch_by_episode_or_task(smoke_augmente
     assert all((groups[i] == groups[j]) == (tasks[i] == tasks[j]) for i in range(len(tasks)) for j in range(len(tasks)))
     with pytest.raises(ConfigError, match="task_positives"):
         PretrainEncoderConfig(task_positives="layout").validate()
+
+
+def test_l_view_labels_the_anchors_by_their_camera_and_adds_its_term(smoke_augmented):
+    # beyond the paper: pretrain_encoder.l_view > 0 labels each task pair's anchor with its recorded
+    # camera (-1 where its condition re-renders it from another), and L_TDD gains the weighted term
+    from dill_cli.config import PretrainEncoderConfig
+    from dill_cli.errors import ConfigError
+    from dill_cli.train.encoder import _batch, _open_data, tdd_terms
+    from dill_cli.transforms.pairs import batch_indices
+    from dill_cli.transforms.registry import VIEW_TYPES
+
+    cfg = PretrainEncoderConfig(data_dir=str(smoke_augmented), task_batch=8, domain_batch=1, task_positives="task")
+    ds = _open_data(cfg)
+    assert "task_cameras" not in _batch(ds, 2, cfg)
+    cfg.l_view = 0.5
+    every = batch_indices(len(ds), cfg.task_batch, 2, cfg.seed)
+    cams = _batch(ds, 2, cfg)["task_cameras"].numpy()
+    moved = [any(sp.type in VIEW_TYPES for sp in ds.task_conditions(int(i))[0].parts) for i in every]
+    want = np.where(moved, -1, ds.m.arrays["task_cam"][every])
+    assert cams.tolist() == np.repeat(want, 2).tolist() and (cams >= 0).any()
+    z = torch.randn(len(cams), 2, 16, generator=torch.Generator().manual_seed(0))
+    emb = {"zt": z, "zd": torch.randn(4, 2, 16), "dom_of_task": torch.randn(len(cams), 16),
+           "task_of_dom": torch.randn(4, 16)}
+    groups = torch.from_numpy(np.repeat([ds.task_group(int(i), "task") for i in every], 2))
+    with_view = tdd_terms(emb, cfg, torch.Generator().manual_seed(1), task_groups=groups,
+                          task_cameras=torch.from_numpy(cams))
+    cfg.l_view = 0.0
+    without = tdd_terms(emb, cfg, torch.Generator().manual_seed(1), task_groups=groups)
+    assert "view" not in without and with_view["view"] > 0
+    assert torch.isclose(with_view["loss"], without["loss"] + 0.5 * with_view["view"])
+    with pytest.raises(ConfigError, match="l_view"):
+        PretrainEncoderConfig(l_view=0.5).validate()  # clip positives: no groups to centre on

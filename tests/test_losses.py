@@ -12,7 +12,7 @@ import torch
 import sys
 from pathlib import Path
 
-from dill_cli.losses import cross_correlation, dis_loss, info_nce, sigreg
+from dill_cli.losses import cross_correlation, dis_loss, info_nce, sigreg, view_offset
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from ldis_sensitivity import estimates  # noqa: E402 - the shared-code batches, one definition
@@ -285,3 +285,23 @@ def test_grouped_info_nce_is_eq3_for_distinct_groups_and_spares_a_code_of_the_gr
     assert info_nce(code, code, 0.1, groups) < 1e-3
     with pytest.raises(ValueError, match="groups"):
         info_nce(z, zp, 0.1, torch.arange(8))
+
+
+def test_view_offset_sees_a_camera_shift_shared_by_every_task_and_not_the_task_itself():
+    # beyond the paper (pretrain_encoder.l_view): 6 tasks x 4 cameras; a latent that is its task's
+    # code alone scores ~1/B, one whose every task the camera moves along one direction scores far more,
+    # the task code (not centred away, whatever its size) adds nothing, and unknown cameras (-1) are left out
+    g = torch.Generator().manual_seed(0)
+    task, cam = torch.arange(6).repeat_interleave(16), torch.arange(4).repeat(24)
+    code = 3.0 * torch.randn(6, 32, generator=g)
+    noise = 0.3 * torch.randn(96, 32, generator=g)
+    clean = code[task] + noise
+    shifted = clean + torch.outer((cam - 1.5) / 1.5, torch.randn(32, generator=g))
+    free, moved = view_offset(clean, task, cam), view_offset(shifted, task, cam)
+    assert free < 0.05 and moved > 5 * free
+    assert torch.isclose(view_offset(clean + 10 * code[task], task, cam), free, rtol=1e-3)
+    hidden = torch.where(torch.arange(96) % 2 == 0, cam, -1)
+    assert torch.isclose(view_offset(shifted, task, hidden), view_offset(shifted[::2], task[::2], cam[::2]))
+    z = shifted.clone().requires_grad_(True)
+    view_offset(z, task, cam).backward()
+    assert torch.isfinite(z.grad).all() and z.grad.abs().sum() > 0

@@ -86,6 +86,10 @@ class PretrainEncoderConfig:
     #: L_task's positives: "clip" (the paper's: one clip under two domain conditions; its other windows
     #: are negatives) or, beyond the paper, every clip of the same "episode" or the same "task" in the batch
     task_positives: str = field(default="clip", metadata=added_later(recorded_absent="clip"))
+    #: beyond the paper: weight of L_view, the within-task cross-correlation of E_task of the task pairs'
+    #: anchors with their camera (``dill_cli.losses.view_offset``), which pays each source task's mean for
+    #: being the same at every recorded camera (0: none; needs task_positives episode or task, its groups)
+    l_view: float = field(default=0.0, metadata=ADDED_LATER)
     model: EncoderConfig = field(default_factory=EncoderConfig)
 
     def validate(self) -> None:
@@ -101,3 +105,6 @@ class PretrainEncoderConfig:
                  f"must be one of {', '.join(names.DIS_ESTIMATORS)}")
         _require(self.task_positives in names.TASK_POSITIVES, "pretrain_encoder.task_positives",
                  f"must be one of {', '.join(names.TASK_POSITIVES)}")
+        _require(self.l_view >= 0, "pretrain_encoder.l_view", "must be >= 0")
+        _require(self.l_view == 0 or self.task_positives != "clip", "pretrain_encoder.l_view",
+                 "needs pretrain_encoder.task_positives episode or task (its groups centre the latents)")

@@ -201,6 +201,15 @@ class PairDataset:
             return self._task_index[self.bank.task[e]]
         raise ValueError(f"no task group {by!r} (episode | task)")
 
+    def task_camera(self, i: int) -> int:
+        """The index (among the manifest's cameras) of the camera that task item ``i``'s anchor clips
+        are seen from, or -1 when the anchor's condition re-renders them from another camera: the
+        labels of pretrain_encoder.l_view."""
+        from dill_cli.transforms.registry import VIEW_TYPES
+
+        first = self.task_conditions(i)[0]
+        return -1 if any(sp.type in VIEW_TYPES for sp in first.parts) else int(self.m.arrays["task_cam"][i])
+
     def task_conditions(self, i: int) -> tuple:
         """The two domain conditions of task item ``i``."""
         from dill_cli.transforms import sample_condition

@@ -44,7 +44,7 @@ import torch
 from dill_cli.checkpoints import ENCODER_KIND, load_checkpoint, save_checkpoint
 from dill_cli.config import EncoderConfig, PretrainEncoderConfig
 from dill_cli.errors import ConfigError, DataError
-from dill_cli.losses import dis_loss, info_nce
+from dill_cli.losses import dis_loss, info_nce, view_offset
 from dill_cli.models.encoders import TaskDomainEncoder, build_encoder
 from dill_cli.train.distributed import Dist, distributed
 from dill_cli.train.loop import Step, recorded_config, train
@@ -93,14 +93,16 @@ def _same(x: torch.Tensor) -> torch.Tensor:
 
 def tdd_terms(emb: dict[str, torch.Tensor], cfg: PretrainEncoderConfig, generator: torch.Generator,
               gather: Callable[[torch.Tensor], torch.Tensor] = _same,
-              task_groups: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+              task_groups: torch.Tensor | None = None,
+              task_cameras: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
     """The three terms of L_TDD and their weighted sum, in float32, from :func:`tdd_embeddings`.
 
     ``gather`` (DDP: :meth:`~dill_cli.train.distributed.Dist.gather`) concatenates every
     rank's rows, so that InfoNCE's negatives and SIGReg's statistics are the global batch's.
     L_dis sees u = [z_task; z_dom] of the same clips: the anchors of both kinds of pair.
     ``task_groups`` (the global batch's pair labels, ``task_positives`` other than "clip")
-    makes every pair of one group a positive of L_task.
+    makes every pair of one group a positive of L_task; with ``task_cameras`` (the anchors' camera
+    indices, ``l_view`` > 0) the sum also holds ``l_view`` times L_view of the anchors.
     """
     zt, zd = gather(emb["zt"].float()), gather(emb["zd"].float())
     l_task = info_nce(zt[:, 0], zt[:, 1], cfg.tau, task_groups)
@@ -111,7 +113,11 @@ def tdd_terms(emb: dict[str, torch.Tensor], cfg: PretrainEncoderConfig, generato
     l_dis = dis_loss(u[:, :zt.shape[-1]], u[:, zt.shape[-1]:], cfg.dis_estimator,
                      num_directions=cfg.sigreg_directions, sigma=cfg.sigreg_sigma, generator=generator)
     total = cfg.l_task * l_task + cfg.l_dom * l_dom + cfg.l_dis * l_dis
-    return {"loss": total, "task": l_task, "dom": l_dom, "dis": l_dis}
+    terms = {"task": l_task, "dom": l_dom, "dis": l_dis}
+    if cfg.l_view > 0:
+        terms["view"] = view_offset(zt[:, 0], task_groups, task_cameras)
+        total = total + cfg.l_view * terms["view"]
+    return {"loss": total, **terms}
 
 
 def tdd_loss(model: TaskDomainEncoder, task: torch.Tensor, domain: torch.Tensor, cfg: PretrainEncoderConfig,
@@ -203,6 +209,8 @@ def _batch(ds, step: int, cfg: PretrainEncoderConfig, objective: str = "tdd",
              "domain": stack_pairs([ds.domain_item(int(i)) for i in di])}
     if cfg.task_positives != "clip":  # the labels of the *global* batch's pairs, in the gathered order
         batch["task_groups"] = torch.from_numpy(np.repeat([ds.task_group(int(i), cfg.task_positives) for i in every], 2))
+    if cfg.l_view > 0:  # the anchors' cameras, in the same order
+        batch["task_cameras"] = torch.from_numpy(np.repeat([ds.task_camera(int(i)) for i in every], 2))
     return batch
 
 
@@ -245,7 +253,7 @@ def _train(cfg: PretrainEncoderConfig, resume: bool, on_step: Callable[[int, dic
         # on the global batch (gathered; see Dist.gather for the gradients)
         if objective == "entangled":
             return entangled_terms(emb, cfg, dist.gather)
-        return tdd_terms(emb, cfg, gen, dist.gather, batch.get("task_groups"))
+        return tdd_terms(emb, cfg, gen, dist.gather, batch.get("task_groups"), batch.get("task_cameras"))
 
     # the entangled objective never runs the domain branch: DDP must not wait for its gradients
     step = Step(lambda i: _batch(ds, i, cfg, objective, dist.shard), _Objective(model, objective), losses,
