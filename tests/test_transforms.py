@@ -205,6 +205,13 @@ def test_sampling_without_views_never_gives_rendered_view(pool):
     assert "rendered_view" in with_views
 
 
+def test_moves_camera_marks_exactly_the_conditions_that_re_render(pool):
+    rng = np.random.default_rng(3)
+    etas = [sample_condition(rng, max_parts=3, views=("cam0",), pool=pool) for _ in range(200)]
+    assert [e.moves_camera for e in etas] == ["rendered_view" in e.types for e in etas]
+    assert any(e.moves_camera for e in etas) and not all(e.moves_camera for e in etas)
+
+
 # ----------------------------------------------------------------------------- sampling
 
 def test_sample_condition_is_deterministic_and_mixes_families(pool):

@@ -29,6 +29,7 @@ import numpy as np
 from dill_cli.atomic import atomic_output
 from dill_cli.errors import DataError
 from dill_cli.data.store import EpisodeStore
+from dill_cli.transforms import Chunk, DomainCondition, apply, sample_condition, sample_type_condition
 from dill_cli.transforms.pairs import NUM_DOMAIN_TYPES, two_windows, window_span
 
 MANIFEST_VERSION = 1
@@ -159,8 +160,6 @@ class FrameBank:
 
     def chunk(self, episode: int, camera: str, start: int, chunk_len: int, stride: int, views: Sequence[str] = ()):
         """The clip of ``camera`` at ``start`` with the same timesteps of ``views`` attached."""
-        from dill_cli.transforms import Chunk
-
         sl = slice(start, start + (chunk_len - 1) * stride + 1, stride)
         return Chunk(rgb=self.rgb[(episode, camera)][sl], seg=self.seg[(episode, camera)][sl], camera=camera,
                      views={v: (self.rgb[(episode, v)][sl], self.seg[(episode, v)][sl]) for v in views})
@@ -204,29 +203,29 @@ class PairDataset:
     def task_camera(self, i: int) -> int:
         """The index (among the manifest's cameras) of the camera that task item ``i``'s anchor clips
         are seen from, or -1 when the anchor's condition re-renders them from another camera: the
-        labels of pretrain_encoder.l_view."""
-        from dill_cli.transforms.registry import VIEW_TYPES
+        labels of pretrain_encoder.l_view. (Only the anchor's condition is drawn, a few random
+        numbers: no clip is read.)"""
+        return -1 if self._first_condition(i).moves_camera else int(self.m.arrays["task_cam"][i])
 
-        first = self.task_conditions(i)[0]
-        return -1 if any(sp.type in VIEW_TYPES for sp in first.parts) else int(self.m.arrays["task_cam"][i])
+    def _first_condition(self, i: int) -> DomainCondition:
+        a = self.m.arrays
+        e, cam = int(a["task_ep"][i]), self.m.cameras[a["task_cam"][i]]
+        return sample_condition(np.random.default_rng(int(a["task_eta_seed"][i][0])), self.m.types,
+                                self.max_parts, self._views(e, cam), self.pool)
 
     def task_conditions(self, i: int) -> tuple:
         """The two domain conditions of task item ``i``."""
-        from dill_cli.transforms import sample_condition
-
-        from dill_cli.transforms.registry import VIEW_TYPES
-
         a = self.m.arrays
         e, cam = int(a["task_ep"][i]), self.m.cameras[a["task_cam"][i]]
         views = self._views(e, cam)
-        s0, s1 = (int(s) for s in a["task_eta_seed"][i])
-        first = sample_condition(np.random.default_rng(s0), self.m.types, self.max_parts, views, self.pool)
+        s1 = int(a["task_eta_seed"][i][1])
+        first = self._first_condition(i)
         # beyond the paper (augment.pairs.task_view_prob): the positive is seen from a camera the
         # anchor is not, so the task latent must match one chunk across real views, not only across
         # the half of the pairs whose conditions happen to draw rendered_view
         p = float(self.m.meta.get("task_view_prob", 0.0))
         if p > 0 and views and np.random.default_rng([s1, 1]).random() < p:
-            if any(sp.type in VIEW_TYPES for sp in first.parts):  # the anchor moved: the positive keeps its camera
+            if first.moves_camera:  # the anchor moved: the positive keeps its camera
                 return first, sample_condition(np.random.default_rng(s1), self.m.types, self.max_parts, (), self.pool)
             return first, sample_condition(np.random.default_rng(s1), self.m.types, self.max_parts, views,
                                            self.pool, require="rendered_view")
@@ -234,8 +233,6 @@ class PairDataset:
 
     def domain_conditions(self, i: int) -> tuple:
         """The four domain conditions (of four distinct types) of domain item ``i``."""
-        from dill_cli.transforms import sample_type_condition
-
         a = self.m.arrays
         cam = self.m.cameras[a["dom_cam"][i]]
         # a shared rendered view must exist for both clips: recorded cameras are common to all episodes
@@ -244,8 +241,6 @@ class PairDataset:
                      for t, s in zip(a["dom_types"][i], a["dom_eta_seed"][i]))
 
     def task_item(self, i: int) -> np.ndarray:
-        from dill_cli.transforms import apply
-
         a = self.m.arrays
         e, cam = int(a["task_ep"][i]), self.m.cameras[a["task_cam"][i]]
         etas = self.task_conditions(i)
@@ -266,8 +261,6 @@ class PairDataset:
                            for k in ("task_start_a", "task_start_b")])
 
     def domain_item(self, i: int) -> np.ndarray:
-        from dill_cli.transforms import apply
-
         a = self.m.arrays
         cam = self.m.cameras[a["dom_cam"][i]]
         views = [c for c in self.m.meta["anchor_cameras"] if c != cam]

@@ -126,6 +126,11 @@ class DomainCondition:
         return tuple(p.type for p in self.parts)
 
     @property
+    def moves_camera(self) -> bool:
+        """Whether the condition shows the clip from another camera (re-renders it)."""
+        return any(p.type in _FIRST_IN_FAMILY for p in self.parts)
+
+    @property
     def families(self) -> tuple[str, ...]:
         """The distinct families involved, in canonical order."""
         return tuple(f for f in FAMILY_ORDER if any(p.family == f for p in self.parts))
