@@ -95,9 +95,13 @@ def main() -> None:
                     help="only draw one figure (--png) of the E_task(o+) target from these scaling.json files, a "
                          "line per setting (task pairs, steps); nothing is trained")
     ap.add_argument("--png", type=Path, default=Path("docs/img/encoder_scaling.png"), help="--combine's figure")
+    ap.add_argument("--by", choices=["suite-episodes", "random-layouts"], default="suite-episodes",
+                    help="--combine's x axis: the source's suite episodes (a line per setting, no extra views), or "
+                         "its random-layout episodes (the runs with 8 extra views, task positives and no l_view, a "
+                         "point per encoder seed)")
     args = ap.parse_args()
     if args.combine:
-        plot_settings(args.combine, args.png)
+        (plot_settings if args.by == "suite-episodes" else plot_layouts)(args.combine, args.png)
         return
     from dill_cli.config import load_section
 
@@ -213,6 +217,49 @@ def plot_settings(files: list[Path], path: Path) -> None:
     a.legend(fontsize=7)
     fig.suptitle("Does the frozen lookahead target follow the task on the suite? (no episode of tasks 0 and 4 in the source)",
                  fontsize=9)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    print(f"wrote {path}")
+
+
+def plot_layouts(files: list[Path], path: Path) -> None:
+    """The lookahead target's gap and worse-way cross-view task accuracy against the source's random-layout
+    episodes, a point per encoder seed and the seeds' mean, for the runs of ``files`` with 8 re-rendered views,
+    ``task`` positives and no L_view (the setting the random layouts were added to)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pts: dict[int, dict[int, tuple[float, float]]] = {}
+    for f in files:
+        for r in json.loads(Path(f).read_text())["sizes"]:
+            if (r.get("extra_views", 0) != 8 or r.get("task_positives", "clip") != "task" or r.get("l_view", 0.0)
+                    or r.get("suite_episodes_per_task") != 12):
+                continue
+            t = r["probe"]["task_future"]
+            x = int(r.get("random_layouts", 0)) * len(json.loads(SUITE_TASKS))
+            pts.setdefault(x, {})[int(r.get("encoder_seed", 0))] = (t["gap"], min(t["cross_view_accuracy"]))
+    if not pts:
+        raise SystemExit("no run with 8 extra views, task positives and no l_view in the given files")
+    xs = sorted(pts)
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
+    for k, (ax, label) in enumerate(zip(axes, ("gap of E_task(o+) (> 0: follows the task)",
+                                               "cross-view task acc., worse way"))):
+        for x in xs:
+            for seed, v in sorted(pts[x].items()):
+                ax.plot(x + 3 * (seed - 1), v[k], "o", color=f"C{seed}", label=f"encoder seed {seed}" if x == xs[0] else None)
+        ax.plot(xs, [sum(v[k] for v in pts[x].values()) / len(pts[x]) for x in xs], "k-", lw=1, label="mean over seeds")
+        ax.set(xlabel="random-layout suite episodes in the source", ylabel=label, xticks=xs)
+    axes[0].axhline(0, color="k", lw=0.8)
+    axes[1].axhline(0.8, color="k", lw=0.8, ls="--")
+    axes[1].axhline(0.5, color="grey", lw=0.6, ls=":")
+    axes[1].set_ylim(0.3, 1.0)
+    axes[1].text(axes[1].get_xlim()[0], 0.81, " bar", fontsize=8)
+    axes[0].legend(fontsize=7)
+    fig.suptitle("E_task(o+) on the suite probe against the source's random layouts "
+                 "(96 fixed-layout suite episodes, 8 + 8 views, task positives)", fontsize=9)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
