@@ -83,6 +83,8 @@ def main() -> None:
     ap.add_argument("--task-positives", default="clip", choices=["clip", "episode", "task"],
                     help="pretrain_encoder.task_positives: L_task's positives (clip: the paper's; episode, task: "
                          "every clip of the pair's episode / task in the batch, beyond the paper)")
+    ap.add_argument("--task-batch", type=int, default=16,
+                    help="pretrain_encoder.task_batch: task items per step, 2 pairs each (16: the default)")
     ap.add_argument("--l-view", type=float, default=0.0,
                     help="pretrain_encoder.l_view: weight of the within-task camera term of E_task (beyond the paper; "
                          "needs --task-positives episode or task)")
@@ -139,7 +141,8 @@ def main() -> None:
                                     "--set", f"pretrain_encoder.dis_estimator={args.dis_estimator}",
                                     "--set", f"pretrain_encoder.seed={args.encoder_seed}",
                                     "--set", f"pretrain_encoder.task_positives={args.task_positives}",
-                                    "--set", f"pretrain_encoder.l_view={args.l_view}")
+                                    "--set", f"pretrain_encoder.l_view={args.l_view}",
+                                    "--set", f"pretrain_encoder.task_batch={args.task_batch}")
         dill("probe", "--repr", "task", "--on", "suite", "--encoder", str(enc), "--run", f"n{n}",
              "--set", f"probe.data_dir={args.probe_data}", "--set", f"probe.reports_dir={rep}")
         from dill_cli.data.store import EpisodeStore
@@ -151,7 +154,7 @@ def main() -> None:
         row["dis_estimator"], row["pair_items"], row["encoder_seed"] = args.dis_estimator, args.pair_items, args.encoder_seed
         row["task_positives"] = args.task_positives
         row["random_layouts"], row["layout_spread"] = args.random_layouts, args.layout_spread
-        row["l_view"] = args.l_view
+        row["l_view"], row["task_batch"] = args.l_view, args.task_batch
         row["probe"] = json.loads((rep / f"suite_n{n}.json").read_text())["latents"]
         results.append(row)
         print(json.dumps({k: v for k, v in row.items() if k != "probe"}), flush=True)
@@ -236,7 +239,7 @@ def plot_layouts(files: list[Path], path: Path) -> None:
     for f in files:
         for r in json.loads(Path(f).read_text())["sizes"]:
             if (r.get("extra_views", 0) != 8 or r.get("task_positives", "clip") != "task" or r.get("l_view", 0.0)
-                    or r.get("suite_episodes_per_task") != 12):
+                    or r.get("suite_episodes_per_task") != 12 or r.get("task_batch", 16) != 16):
                 continue
             t = r["probe"]["task_future"]
             x = int(r.get("random_layouts", 0)) * len(json.loads(SUITE_TASKS))

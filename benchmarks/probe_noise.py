@@ -90,6 +90,7 @@ def setting_of(ck: dict) -> tuple[str, int]:
             random = store.meta.get("collect", {}).get("source", {}).get("suite_random_layouts", 0)
         label += f", +{random} random layouts" if random else ""
     label += f", l_view {c['l_view']}" if c.get("l_view") else ""
+    label += f", task batch {c['task_batch']}" if c.get("task_batch", 16) != 16 else ""
     return label, int(c["seed"])
 
 
