@@ -20,9 +20,11 @@ from dill_cli.errors import ConfigError
 #: blur/noise/compression act on the final picture the camera would deliver.
 FAMILY_ORDER: tuple[str, ...] = ("viewpoint", "appearance", "camera", "degradation")
 
+#: types that show the clip from another camera (they need ``chunk.views``, only sampled when views are given)
+VIEW_TYPES: tuple[str, ...] = ("rendered_view",)
 #: Within the viewpoint family, a re-rendered view replaces the source image, so it must come
 #: before any image-space warp of that view.
-_FIRST_IN_FAMILY = ("rendered_view",)
+_FIRST_IN_FAMILY = VIEW_TYPES
 
 
 def _normalise_value(value: Any) -> Any:
@@ -128,7 +130,7 @@ class DomainCondition:
     @property
     def moves_camera(self) -> bool:
         """Whether the condition shows the clip from another camera (re-renders it)."""
-        return any(p.type in _FIRST_IN_FAMILY for p in self.parts)
+        return any(p.type in VIEW_TYPES for p in self.parts)
 
     @property
     def families(self) -> tuple[str, ...]:

@@ -10,7 +10,7 @@ from dill_cli.errors import ConfigError
 from dill_cli.transforms import appearance, camera, degradation, viewpoint
 from dill_cli.transforms._common import ApplyContext, SampleContext, TransformDef
 from dill_cli.transforms.chunk import Chunk
-from dill_cli.transforms.eta import FAMILY_ORDER, DomainCondition, TransformSpec
+from dill_cli.transforms.eta import FAMILY_ORDER, VIEW_TYPES, DomainCondition, TransformSpec
 from dill_cli.transforms.textures import DEFAULT_COUNTS, TexturePool
 
 _ALL: tuple[TransformDef, ...] = viewpoint.TRANSFORMS + appearance.TRANSFORMS + camera.TRANSFORMS + degradation.TRANSFORMS
@@ -23,8 +23,6 @@ FAMILIES: dict[str, tuple[str, ...]] = {f: tuple(d.name for d in _ALL if d.famil
 TRANSFORM_TYPES: tuple[str, ...] = tuple(d.name for d in _ALL)
 #: types whose output depends on ``TransformSpec.seed`` (noise patterns, crop position, ...)
 SEEDED_TYPES: tuple[str, ...] = tuple(d.name for d in _ALL if d.seeded)
-#: types that need ``chunk.views`` (only sampled when views are given)
-VIEW_TYPES: tuple[str, ...] = ("rendered_view",)
 
 
 def check_types(names: Sequence[str]) -> None:
