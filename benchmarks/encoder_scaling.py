@@ -38,9 +38,20 @@ def dill(*args: str) -> float:
     return time.perf_counter() - t0
 
 
-def prefix_store(full: Path, out: Path, base_tasks: int, base_episodes: int, n: int) -> int:
-    """Write the source ``out`` holding, of ``full``, every non-suite episode and the first ``n`` of
-    each suite task, fixed layouts and random ones (jobs are task-major); returns the episode count."""
+def colour_source_tasks() -> list[str]:
+    """The colour suite's tasks outside the colour-view protocol (its red and blue targets): the suite
+    simulator's other tabletop tasks, which an encoder's source may hold."""
+    from dill_cli.data.collect import COLOUR_VIEW_TASKS
+    from dill_cli.sim.suites import get_suite
+
+    colour = get_suite("colour")
+    protocol = {colour.tasks[k].target for ks in COLOUR_VIEW_TASKS.values() for k in ks}  # red, blue
+    return [colour.source_name(t.index) for t in colour.tasks if t.target not in protocol]
+
+
+def prefix_store(full: Path, out: Path, n: int) -> int:
+    """Write the source ``out`` holding, of ``full``, every episode outside the spatial suite and the
+    first ``n`` of each spatial task, fixed layouts and random ones; returns the episode count."""
     from dill_cli.data.store import EpisodeStore, EpisodeWriter
 
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -50,8 +61,8 @@ def prefix_store(full: Path, out: Path, base_tasks: int, base_episodes: int, n: 
         source = meta["collect"].setdefault("source", {})
         source["suite_episodes_per_task"] = n
         source["suite_random_layouts"] = min(n, int(source.get("suite_random_layouts", 0)))
-        head = base_tasks * base_episodes
-        keep = list(range(head)) + [i for i in range(head, len(store)) if int(store.infos[i].extra["episode"]) < n]
+        keep = [i for i, info in enumerate(store.infos)
+                if not info.extra["source"].startswith("spatial/") or int(info.extra["episode"]) < n]
         with EpisodeWriter(out, meta) as w:
             for i in keep:
                 w.append(store.episode(i))
@@ -93,6 +104,10 @@ def main() -> None:
                          "from a random layout (the target within --layout-spread of its place, clear of the "
                          "protocol tasks' places)")
     ap.add_argument("--layout-spread", type=float, default=0.08, help="collect.source.suite_layout_spread (m)")
+    ap.add_argument("--colour-tasks", type=int, default=0,
+                    help="episodes of each colour-suite task outside the colour-view protocol (pick / point the "
+                         "green, yellow and purple cubes), added to collect.source.tasks: the suite simulator's "
+                         "other tabletop tasks, beside the spatial suite's (0: none)")
     ap.add_argument("--combine", type=Path, nargs="+", metavar="SCALING_JSON",
                     help="only draw one figure (--png) of the E_task(o+) target from these scaling.json files, a "
                          "line per setting (task pairs, steps); nothing is trained")
@@ -112,6 +127,10 @@ def main() -> None:
     src = [f"collect.source.suite_tasks={SUITE_TASKS}", f"collect.source.azimuths={args.azimuths}",
            f"collect.source.suite_random_layouts={args.random_layouts}",
            f"collect.source.suite_layout_spread={args.layout_spread}"]
+    if args.colour_tasks:
+        colour = colour_source_tasks()
+        src += [f"collect.source.tasks=[{','.join(base.source.tasks + colour)}]",
+                "collect.source.task_episodes={" + ", ".join(f"{t}: {args.colour_tasks}" for t in colour) + "}"]
     full = args.work / f"n{sizes[-1]}"
     results = []
     if not (full / "source.h5").exists():
@@ -120,7 +139,7 @@ def main() -> None:
     for n in sizes:
         d = args.work / f"n{n}"
         if n != sizes[-1] and not (d / "source.h5").exists():
-            prefix_store(full / "source.h5", d / "source.h5", len(base.source.tasks), base.source.episodes_per_task, n)
+            prefix_store(full / "source.h5", d / "source.h5", n)
         rep = args.out / f"n{n}"
         enc = d / "encoder" / "encoder.pt"
         row: dict = {"suite_episodes_per_task": n}
@@ -155,6 +174,7 @@ def main() -> None:
         row["task_positives"] = args.task_positives
         row["random_layouts"], row["layout_spread"] = args.random_layouts, args.layout_spread
         row["l_view"], row["task_batch"] = args.l_view, args.task_batch
+        row["colour_tasks"] = args.colour_tasks
         row["probe"] = json.loads((rep / f"suite_n{n}.json").read_text())["latents"]
         results.append(row)
         print(json.dumps({k: v for k, v in row.items() if k != "probe"}), flush=True)

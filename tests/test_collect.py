@@ -144,6 +144,29 @@ def test_source_suite_part_never_holds_the_protocols_tasks():
         plan_jobs(named, "source")
 
 
+def test_source_task_episodes_counts_named_tasks_and_refuses_the_colour_view_protocol():
+    """collect.source.task_episodes gives named source tasks their own episode count (the colour suite's
+    other tabletop tasks); the colour-view protocol's tasks never enter the encoder's source."""
+    from dill_cli.errors import ConfigError
+
+    tasks = "[maniskill/PickCube-v1,suite/pick_green,suite/point_purple]"
+    cfg = load_section("collect", "params.yaml", [f"collect.source.tasks={tasks}",
+                                                   "collect.source.task_episodes={suite/pick_green: 3}"])
+    jobs = plan_jobs(cfg, "source")
+    per = {s: sum(j.source == s for j in jobs) for s in cfg.source.tasks}
+    assert per == {"maniskill/PickCube-v1": cfg.source.episodes_per_task, "suite/pick_green": 3,
+                   "suite/point_purple": cfg.source.episodes_per_task}
+    assert len({(j.task_pos, j.episode) for j in jobs}) == len(jobs)  # every episode its own seed
+    with pytest.raises(ConfigError, match="not in collect.source.tasks"):
+        load_section("collect", "params.yaml", ["collect.source.task_episodes={suite/pick_green: 3}"])
+    with pytest.raises(ConfigError, match="int >= 1"):
+        load_section("collect", "params.yaml", [f"collect.source.tasks={tasks}",
+                                                 "collect.source.task_episodes={suite/pick_green: 0}"])
+    held = load_section("collect", "params.yaml", ["collect.source.tasks=[suite/pick_green,suite/point_blue]"])
+    with pytest.raises(ConfigError, match="point_blue, a task of the colour-view protocol"):
+        plan_jobs(held, "source")
+
+
 def test_source_random_layouts_follow_the_fixed_ones_with_seeds_of_their_own_and_avoid_the_protocol():
     from dill_cli.errors import ConfigError
     from dill_cli.sim.suites.spatial import RandomLayout

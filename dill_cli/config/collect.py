@@ -14,6 +14,9 @@ class SourceCollectConfig:
 
     tasks: list[str] = field(default_factory=lambda: ["maniskill/PickCube-v1", "robosuite/Lift"])
     episodes_per_task: int = 4
+    #: episodes of named ``tasks`` instead of ``episodes_per_task`` (e.g. the colour suite's tasks, the
+    #: suite simulator's other tabletop tasks, in larger numbers than the ManiSkill ones)
+    task_episodes: dict[str, int] = field(default_factory=dict, metadata=ADDED_LATER)
     #: one camera per azimuth; every episode is rendered from all of them
     azimuths: list[float] = field(default_factory=lambda: [0.0, 30.0, 60.0, 90.0])
     #: None: the scene's default elevation
@@ -118,6 +121,10 @@ class CollectConfig:
         _require(len(self.source.azimuths) >= 1, "collect.source.azimuths", "needs at least one camera")
         _require(len(self.source.tasks) + len(self.source.suite_tasks) >= 1, "collect.source.tasks",
                  "needs at least one task")
+        for name, n in self.source.task_episodes.items():
+            _require(name in self.source.tasks, "collect.source.task_episodes",
+                     f"names {name}, which is not in collect.source.tasks")
+            _require(isinstance(n, int) and n >= 1, "collect.source.task_episodes", f"{name}: must be an int >= 1")
         st = self.source.suite_tasks
         _require(len(set(st)) == len(st) and all(0 <= k < names.SUITE_TASK_COUNT for k in st),
                  "collect.source.suite_tasks", f"must be distinct task ids in 0..{names.SUITE_TASK_COUNT - 1}")

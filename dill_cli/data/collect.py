@@ -116,8 +116,13 @@ def plan_jobs(cfg: CollectConfig, split: str) -> list[Job]:
         names = tuple(f"az{int(round(a)):03d}" for a in az)
         if len(set(names)) != len(names):
             raise DillError("collect.source.azimuths must be distinct whole degrees")
+        colour = get_suite("colour")  # the colour-view protocol runs in every study, whatever collect.suite is
+        held = sorted(set(cfg.source.tasks) & {colour.source_name(k) for ks in COLOUR_VIEW_TASKS.values() for k in ks})
+        if held:
+            raise ConfigError(f"collect.source.tasks holds {', '.join(held)}, a task of the colour-view protocol "
+                              "(collect.colour_view): the encoder's source never sees them")
         for t, src in enumerate(cfg.source.tasks):
-            for e in range(cfg.source.episodes_per_task):
+            for e in range(cfg.source.task_episodes.get(src, cfg.source.episodes_per_task)):
                 jobs.append(Job(split, src, t, e, az, names, cfg.source.elevation, **common))
         jobs += _plan_suite_source(cfg, suite, az, names, common)
         from dill_cli.sim.robosuite.adapter import NUM_CAMERA_SLOTS  # MuJoCo scenes' offscreen camera slots
