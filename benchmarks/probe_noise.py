@@ -87,8 +87,11 @@ def setting_of(ck: dict) -> tuple[str, int]:
         from dill_cli.data.store import EpisodeStore
 
         with EpisodeStore(source) as store:
-            random = store.meta.get("collect", {}).get("source", {}).get("suite_random_layouts", 0)
+            src = store.meta.get("collect", {}).get("source", {})
+        random = src.get("suite_random_layouts", 0)
         label += f", +{random} random layouts" if random else ""
+        colour = [t for t in src.get("tasks", []) if t.startswith("suite/")]  # the colour suite's tasks
+        label += f", +{len(colour)} colour tasks" if colour else ""
     label += f", l_view {c['l_view']}" if c.get("l_view") else ""
     label += f", task batch {c['task_batch']}" if c.get("task_batch", 16) != 16 else ""
     return label, int(c["seed"])
