@@ -116,11 +116,6 @@ def plan_jobs(cfg: CollectConfig, split: str) -> list[Job]:
         names = tuple(f"az{int(round(a)):03d}" for a in az)
         if len(set(names)) != len(names):
             raise DillError("collect.source.azimuths must be distinct whole degrees")
-        colour = get_suite("colour")  # the colour-view protocol runs in every study, whatever collect.suite is
-        held = sorted(set(cfg.source.tasks) & {colour.source_name(k) for ks in COLOUR_VIEW_TASKS.values() for k in ks})
-        if held:
-            raise ConfigError(f"collect.source.tasks holds {', '.join(held)}, a task of the colour-view protocol "
-                              "(collect.colour_view): the encoder's source never sees them")
         for t, src in enumerate(cfg.source.tasks):
             for e in range(cfg.source.task_episodes.get(src, cfg.source.episodes_per_task)):
                 jobs.append(Job(split, src, t, e, az, names, cfg.source.elevation, **common))
@@ -162,14 +157,20 @@ def _plan_suite_source(cfg: CollectConfig, suite, az: tuple[float, ...], names: 
                        common: dict) -> list[Job]:
     """The source's suite part (the paper's MimicGen part): ``collect.source.suite_tasks`` of ``suite``
     (``collect.suite``'s), seen by the source cameras, from hashed initial states; refuses a task of the
-    protocol named in ``source.tasks``; then ``source.suite_random_layouts`` episodes of each task from a
+    protocol (or of the colour-view one) named in ``source.tasks``; then ``source.suite_random_layouts`` episodes of each task from a
     random layout that keeps clear of the protocol tasks' places."""
+    from dill_cli.sim.suites import get_suite
+
     src = cfg.source
-    protocol = {suite.source_name(k) for k in cfg.protocol_tasks()}
-    named = sorted(protocol & set(src.tasks))
-    if named:
-        raise ConfigError(f"collect.source.tasks holds {', '.join(named)}, a task of the protocol "
-                          "(collect.confounded.tasks / original.tasks): the encoder's source never sees them")
+    colour = get_suite("colour")  # the colour-view protocol runs in every study, whatever collect.suite is
+    for protocol, where in (({suite.source_name(k) for k in cfg.protocol_tasks()},
+                             "the protocol (collect.confounded.tasks / original.tasks)"),
+                            ({colour.source_name(k) for ks in COLOUR_VIEW_TASKS.values() for k in ks},
+                             "the colour-view protocol (collect.colour_view)")):
+        named = sorted(protocol & set(src.tasks))
+        if named:
+            raise ConfigError(f"collect.source.tasks holds {', '.join(named)}, a task of {where}: the encoder's "
+                              "source never sees them")
     n = src.suite_episodes_per_task if src.suite_episodes_per_task is not None else src.episodes_per_task
     jobs = [Job("source", suite.source_name(k), len(src.tasks) + i, e, az, names, src.elevation, **common)
             for i, k in enumerate(src.suite_tasks) for e in range(n)]
