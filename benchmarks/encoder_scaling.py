@@ -99,6 +99,9 @@ def main() -> None:
     ap.add_argument("--l-view", type=float, default=0.0,
                     help="pretrain_encoder.l_view: weight of the within-task camera term of E_task (beyond the paper; "
                          "needs --task-positives episode or task)")
+    ap.add_argument("--l-action", type=float, default=0.0,
+                    help="pretrain_encoder.l_action: weight of the read-out of each clip's actions from E_task "
+                         "(beyond the paper; 0: off)")
     ap.add_argument("--random-layouts", type=int, default=0,
                     help="collect.source.suite_random_layouts: beyond the fixed layouts, episodes of each suite task "
                          "from a random layout (the target within --layout-spread of its place, clear of the "
@@ -161,6 +164,7 @@ def main() -> None:
                                     "--set", f"pretrain_encoder.seed={args.encoder_seed}",
                                     "--set", f"pretrain_encoder.task_positives={args.task_positives}",
                                     "--set", f"pretrain_encoder.l_view={args.l_view}",
+                                    "--set", f"pretrain_encoder.l_action={args.l_action}",
                                     "--set", f"pretrain_encoder.task_batch={args.task_batch}")
         dill("probe", "--repr", "task", "--on", "suite", "--encoder", str(enc), "--run", f"n{n}",
              "--set", f"probe.data_dir={args.probe_data}", "--set", f"probe.reports_dir={rep}")
@@ -173,7 +177,7 @@ def main() -> None:
         row["dis_estimator"], row["pair_items"], row["encoder_seed"] = args.dis_estimator, args.pair_items, args.encoder_seed
         row["task_positives"] = args.task_positives
         row["random_layouts"], row["layout_spread"] = args.random_layouts, args.layout_spread
-        row["l_view"], row["task_batch"] = args.l_view, args.task_batch
+        row["l_view"], row["task_batch"], row["l_action"] = args.l_view, args.task_batch, args.l_action
         row["colour_tasks"] = args.colour_tasks
         row["probe"] = json.loads((rep / f"suite_n{n}.json").read_text())["latents"]
         results.append(row)
@@ -259,7 +263,8 @@ def plot_layouts(files: list[Path], path: Path) -> None:
     for f in files:
         for r in json.loads(Path(f).read_text())["sizes"]:
             if (r.get("extra_views", 0) != 8 or r.get("task_positives", "clip") != "task" or r.get("l_view", 0.0)
-                    or r.get("suite_episodes_per_task") != 12 or r.get("task_batch", 16) != 16):
+                    or r.get("l_action", 0.0) or r.get("suite_episodes_per_task") != 12
+                    or r.get("task_batch", 16) != 16):
                 continue
             t = r["probe"]["task_future"]
             x = int(r.get("random_layouts", 0)) * len(json.loads(SUITE_TASKS))

@@ -93,6 +93,7 @@ def setting_of(ck: dict) -> tuple[str, int]:
         colour = [t for t in src.get("tasks", []) if t.startswith("suite/")]  # the colour suite's tasks
         label += f", +{len(colour)} colour tasks" if colour else ""
     label += f", l_view {c['l_view']}" if c.get("l_view") else ""
+    label += f", l_action {c['l_action']}" if c.get("l_action") else ""
     label += f", task batch {c['task_batch']}" if c.get("task_batch", 16) != 16 else ""
     return label, int(c["seed"])
 

@@ -202,3 +202,64 @@ def test_l_view_labels_the_anchors_by_their_camera_and_adds_its_term(smoke_augme
     assert torch.isclose(with_view["loss"], without["loss"] + 0.5 * with_view["view"])
     with pytest.raises(ConfigError, match="l_view"):
         PretrainEncoderConfig(l_view=0.5).validate()  # clip positives: no groups to centre on
+
+
+def test_l_action_reads_each_clips_actions_and_its_head_stays_out_of_encoder_pt(smoke_augmented, tmp_path):
+    # beyond the paper: pretrain_encoder.l_action > 0 regresses each task-pair clip's standardised actions
+    # (every step of its span) from E_task through a linear head that encoder.pt does not hold
+    from dill_cli.config import PretrainEncoderConfig
+    from dill_cli.data.store import EpisodeStore
+    from dill_cli.errors import ConfigError
+    from dill_cli.train.encoder import _batch, _open_data, load_encoder, tdd_terms
+    from dill_cli.transforms.pairs import batch_indices
+
+    cfg = PretrainEncoderConfig(data_dir=str(smoke_augmented), task_batch=4, domain_batch=1, l_action=0.5)
+    ds = _open_data(cfg)
+    span = (ds.T - 1) * ds.stride + 1
+    assert ds.action_dim == span * 7
+    a = ds.m.arrays
+    with EpisodeStore(smoke_augmented / "source.h5") as store:
+        raw = {e: store.arrays(e)[0] for e in ds.m.meta["episodes"]}
+    every = np.concatenate(list(raw.values()))
+    mean, std = every.mean(0), every.std(0)
+    for i in (0, len(ds) - 1):
+        got = ds.task_actions(i).reshape(2, span, 7)
+        for w, key in enumerate(("task_start_a", "task_start_b")):
+            s = int(a[key][i])
+            want = raw[int(a["task_ep"][i])][s:s + span]
+            # standardised over the source (the gripper, a command in [-1, 1], left as is)
+            np.testing.assert_allclose(got[w, :, :6], (want[:, :6] - mean[:6]) / std[:6], rtol=1e-4, atol=1e-4)
+            np.testing.assert_allclose(got[w, :, 6], np.clip(want[:, 6], -1, 1), atol=1e-6)
+    items = batch_indices(len(ds), cfg.task_batch, 2, cfg.seed)
+    targets = _batch(ds, 2, cfg)["task_actions"].numpy()
+    assert targets.shape == (2 * cfg.task_batch, ds.action_dim)
+    np.testing.assert_array_equal(targets[2 * 1 + 1], ds.task_actions(int(items[1]))[1])  # item 1, window b
+    assert "task_actions" not in _batch(ds, 2, PretrainEncoderConfig(data_dir=str(smoke_augmented)))
+
+    # the term: the weighted mean squared error of the read-out at both conditions of every clip
+    g = torch.Generator().manual_seed(0)
+    emb = {"zt": torch.randn(8, 2, 16, generator=g), "zd": torch.randn(4, 2, 16, generator=g),
+           "dom_of_task": torch.randn(8, 16, generator=g), "task_of_dom": torch.randn(4, 16, generator=g),
+           "action": torch.randn(8, 2, ds.action_dim, generator=g)}
+    target = torch.from_numpy(targets)
+    on = tdd_terms(emb, cfg, torch.Generator().manual_seed(1), task_actions=target)
+    off = tdd_terms(emb, PretrainEncoderConfig(), torch.Generator().manual_seed(1))
+    want = ((emb["action"] - target[:, None]) ** 2).mean()
+    assert "action" not in off and torch.isclose(on["action"], want)
+    assert torch.isclose(on["loss"], off["loss"] + 0.5 * want)
+
+    # a run: the term is logged, encoder.pt holds the encoder alone, and last.pt (head and all) resumes
+    enc = tmp_path / "enc"
+    args = _train_args(smoke_augmented, enc, "--set", "pretrain_encoder.l_action=1.0", "--set",
+                       "pretrain_encoder.steps=2", "--set", f"pretrain_encoder.reports_dir={tmp_path / 'rep'}")
+    r = run_dill(*args, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    last = torch.load(enc / "last.pt", weights_only=False)["model"]
+    assert any(k.startswith("action_head.") for k in last)
+    r = run_dill(*args, "--resume", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    model, ck = load_encoder(enc / "encoder.pt")
+    assert ck["metrics"]["resumed_from"] == 2 and np.isfinite(ck["metrics"]["final"]["action"])
+    assert not any("action_head" in k for k in ck["model"]) and ck["config"]["l_action"] == 1.0
+    with pytest.raises(ConfigError, match="l_action"):
+        PretrainEncoderConfig(l_action=-1.0).validate()

@@ -166,9 +166,10 @@ def test_loop_options_are_validated_and_recorded_only_when_on():
         if section == "pretrain_encoder":  # and the encoder keys that the section gained later, at their defaults
             expected["model"] = {k: v for k, v in expected["model"].items() if k not in _ENCODER_KEYS_ADDED_LATER}
         expected.pop("dis_estimator")  # L_dis's estimator: a key every section gained later
-        if section == "pretrain_encoder":  # L_task's positives and L_view's weight: keys the section gained later
+        if section == "pretrain_encoder":  # L_task's positives, L_view's and L_action's weights: keys gained later
             expected.pop("task_positives")
             expected.pop("l_view")
+            expected.pop("l_action")
         if section == "finetune":  # per_split and start_dir: keys the section gained later, at their defaults
             expected.pop("per_split")
             expected.pop("start_dir")

@@ -90,6 +90,10 @@ class PretrainEncoderConfig:
     #: anchors with their camera (``dill_cli.losses.view_offset``), which pays each source task's mean for
     #: being the same at every recorded camera (0: none; needs task_positives episode or task, its groups)
     l_view: float = field(default=0.0, metadata=ADDED_LATER)
+    #: beyond the paper: weight of L_action, a linear read-out from E_task of every task-pair clip to the
+    #: clip's own standardised actions (the common action, the robot's frame: no camera moves it); the
+    #: read-out is a training head and is not in encoder.pt (0: none)
+    l_action: float = field(default=0.0, metadata=ADDED_LATER)
     model: EncoderConfig = field(default_factory=EncoderConfig)
 
     def validate(self) -> None:
@@ -106,5 +110,6 @@ class PretrainEncoderConfig:
         _require(self.task_positives in names.TASK_POSITIVES, "pretrain_encoder.task_positives",
                  f"must be one of {', '.join(names.TASK_POSITIVES)}")
         _require(self.l_view >= 0, "pretrain_encoder.l_view", "must be >= 0")
+        _require(self.l_action >= 0, "pretrain_encoder.l_action", "must be >= 0")
         _require(self.l_view == 0 or self.task_positives != "clip", "pretrain_encoder.l_view",
                  "needs pretrain_encoder.task_positives episode or task (its groups centre the latents)")

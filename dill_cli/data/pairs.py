@@ -150,6 +150,8 @@ class FrameBank:
         #: episode -> (simulator, task id): the labels of pretrain_encoder.task_positives="task"
         self.task: dict[int, tuple[str, str]] = {e: (stores[0].infos[e].simulator, stores[0].infos[e].task_id)
                                                  for e in episodes} if stores else {}
+        #: episode -> its (num_steps, 7) common actions: the targets of pretrain_encoder.l_action
+        self.actions: dict[int, np.ndarray] = {e: stores[0].arrays(e)[0] for e in episodes} if stores else {}
         for store in stores:
             for e in episodes:
                 for cam in store.infos[e].cameras:
@@ -199,6 +201,27 @@ class PairDataset:
         if by == "task":
             return self._task_index[self.bank.task[e]]
         raise ValueError(f"no task group {by!r} (episode | task)")
+
+    @functools.cached_property
+    def _action_stats(self):
+        from dill_cli.data.action_stats import ActionStats  # torch: only a run with l_action needs it
+
+        return ActionStats.from_actions(np.concatenate([self.bank.actions[e] for e in sorted(self.bank.actions)]))
+
+    @property
+    def action_dim(self) -> int:
+        """Size of one clip's action target: the 7-d action at every step of the clip's span."""
+        return ((self.T - 1) * self.stride + 1) * int(next(iter(self.bank.actions.values())).shape[1])
+
+    def task_actions(self, i: int) -> np.ndarray:
+        """(2 windows, :attr:`action_dim`) float32: the actions of every step of task item ``i``'s two
+        windows, standardised over the bank's episodes (``ActionStats``, the gripper as is): the
+        targets of pretrain_encoder.l_action. Both conditions of a window share its target, since a
+        domain condition changes the pixels, not what the robot did."""
+        a = self.m.arrays
+        acts, span = self.bank.actions[int(a["task_ep"][i])], (self.T - 1) * self.stride + 1
+        return np.stack([np.asarray(self._action_stats.normalize(acts[s:s + span]), np.float32).reshape(-1)
+                         for s in (int(a["task_start_a"][i]), int(a["task_start_b"][i]))])
 
     def task_camera(self, i: int) -> int:
         """The index (among the manifest's cameras) of the camera that task item ``i``'s anchor clips

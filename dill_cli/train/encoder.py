@@ -11,6 +11,10 @@ random directions hardly see a code the two halves share; ``dill_cli.losses``).
 clip of the pair's episode, or of its task, in the batch is a positive (:func:`~dill_cli.losses.info_nce`'s
 groups), so the task latent is no longer rewarded for telling the moments of one episode apart.
 
+``l_action`` > 0 (beyond the paper) adds L_action: a linear read-out (a training head, not in
+``encoder.pt``) from E_task of every task-pair clip to that clip's standardised actions, so the
+task latent carries the motion in the robot's frame, which no camera moves.
+
 ``objective="entangled"`` trains the *entangled* baseline encoder instead (the target of
 the ``entangled_la`` variant, our from-scratch stand-in for the paper's mean-pooled
 V-JEPA 2 features): the task branch alone, with a plain time-contrastive InfoNCE between
@@ -74,17 +78,22 @@ def load_encoder(path: str | Path) -> tuple[TaskDomainEncoder, dict]:
     return model, ck
 
 
-def tdd_embeddings(model: TaskDomainEncoder, task: torch.Tensor, domain: torch.Tensor) -> dict[str, torch.Tensor]:
+def tdd_embeddings(model: TaskDomainEncoder, task: torch.Tensor, domain: torch.Tensor,
+                   action_head: torch.nn.Module | None = None) -> dict[str, torch.Tensor]:
     """The encoder passes of one L_TDD step (the half of :func:`tdd_loss` that DDP wraps).
 
     ``task``: (2B, 2, T, 3, H, W) task-positive pairs; ``domain``: (4B, 2, ...) domain pairs.
     Returns ``zt`` (2B, 2, D), ``zd`` (4B, 2, D), and the other branch on the anchors:
-    ``dom_of_task`` = E_dom(task anchors), ``task_of_dom`` = E_task(domain anchors).
+    ``dom_of_task`` = E_dom(task anchors), ``task_of_dom`` = E_task(domain anchors); with
+    ``action_head`` (``l_action`` > 0) also ``action`` = its read-out of ``zt`` (2B, 2, A).
     """
-    return {"zt": model.encode_task(task.flatten(0, 1)).unflatten(0, (len(task), 2)),
-            "zd": model.encode_domain(domain.flatten(0, 1)).unflatten(0, (len(domain), 2)),
-            "dom_of_task": model.encode_domain(task[:, 0]),
-            "task_of_dom": model.encode_task(domain[:, 0])}
+    emb = {"zt": model.encode_task(task.flatten(0, 1)).unflatten(0, (len(task), 2)),
+           "zd": model.encode_domain(domain.flatten(0, 1)).unflatten(0, (len(domain), 2)),
+           "dom_of_task": model.encode_domain(task[:, 0]),
+           "task_of_dom": model.encode_task(domain[:, 0])}
+    if action_head is not None:
+        emb["action"] = action_head(emb["zt"])
+    return emb
 
 
 def _same(x: torch.Tensor) -> torch.Tensor:
@@ -94,7 +103,8 @@ def _same(x: torch.Tensor) -> torch.Tensor:
 def tdd_terms(emb: dict[str, torch.Tensor], cfg: PretrainEncoderConfig, generator: torch.Generator,
               gather: Callable[[torch.Tensor], torch.Tensor] = _same,
               task_groups: torch.Tensor | None = None,
-              task_cameras: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+              task_cameras: torch.Tensor | None = None,
+              task_actions: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
     """The three terms of L_TDD and their weighted sum, in float32, from :func:`tdd_embeddings`.
 
     ``gather`` (DDP: :meth:`~dill_cli.train.distributed.Dist.gather`) concatenates every
@@ -102,7 +112,9 @@ def tdd_terms(emb: dict[str, torch.Tensor], cfg: PretrainEncoderConfig, generato
     L_dis sees u = [z_task; z_dom] of the same clips: the anchors of both kinds of pair.
     ``task_groups`` (the global batch's pair labels, ``task_positives`` other than "clip")
     makes every pair of one group a positive of L_task; with ``task_cameras`` (the anchors' camera
-    indices, ``l_view`` > 0) the sum also holds ``l_view`` times L_view of the anchors.
+    indices, ``l_view`` > 0) the sum also holds ``l_view`` times L_view of the anchors, and with
+    ``task_actions`` (the global batch's (2B, A) clip targets, ``l_action`` > 0) ``l_action`` times
+    L_action, the mean squared error of ``emb["action"]`` at both clips of every pair.
     """
     zt, zd = gather(emb["zt"].float()), gather(emb["zd"].float())
     l_task = info_nce(zt[:, 0], zt[:, 1], cfg.tau, task_groups)
@@ -117,6 +129,10 @@ def tdd_terms(emb: dict[str, torch.Tensor], cfg: PretrainEncoderConfig, generato
     if cfg.l_view > 0:
         terms["view"] = view_offset(zt[:, 0], task_groups, task_cameras)
         total = total + cfg.l_view * terms["view"]
+    if cfg.l_action > 0:
+        pred = gather(emb["action"].float())
+        terms["action"] = torch.nn.functional.mse_loss(pred, task_actions[:, None].expand_as(pred).to(pred))
+        total = total + cfg.l_action * terms["action"]
     return {"loss": total, **terms}
 
 
@@ -174,14 +190,14 @@ class _Objective(torch.nn.Module):
     """One step's encoder passes as a single module call: DDP hooks ``forward``, so the
     passes of ``encode_task`` / ``encode_domain`` must run inside it to be synchronised."""
 
-    def __init__(self, model: TaskDomainEncoder, objective: str):
+    def __init__(self, model: TaskDomainEncoder, objective: str, action_head: torch.nn.Module | None = None):
         super().__init__()
-        self.model, self.objective = model, objective
+        self.model, self.objective, self.action_head = model, objective, action_head
 
     def forward(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         if self.objective == "entangled":
             return entangled_embeddings(self.model, batch["pairs"])
-        return tdd_embeddings(self.model, batch["task"], batch["domain"])
+        return tdd_embeddings(self.model, batch["task"], batch["domain"], self.action_head)
 
 
 def _global_batches(cfg: PretrainEncoderConfig, objective: str) -> dict[str, int]:
@@ -211,6 +227,8 @@ def _batch(ds, step: int, cfg: PretrainEncoderConfig, objective: str = "tdd",
         batch["task_groups"] = torch.from_numpy(np.repeat([ds.task_group(int(i), cfg.task_positives) for i in every], 2))
     if cfg.l_view > 0:  # the anchors' cameras, in the same order
         batch["task_cameras"] = torch.from_numpy(np.repeat([ds.task_camera(int(i)) for i in every], 2))
+    if cfg.l_action > 0:  # (2B, A): item i's window w is row 2i + w, as stack_pairs orders the pairs
+        batch["task_actions"] = torch.from_numpy(np.concatenate([ds.task_actions(int(i)) for i in every]))
     return batch
 
 
@@ -248,19 +266,25 @@ def _train(cfg: PretrainEncoderConfig, resume: bool, on_step: Callable[[int, dic
     torch.manual_seed(cfg.seed)
     ds = _open_data(cfg)
     model = build_encoder(cfg.model).to(dist.device)
+    # L_action's read-out: trained beside the encoder, left out of encoder.pt (the probe reads E_task itself)
+    head = (torch.nn.Linear(cfg.model.d_z, ds.action_dim).to(dist.device)
+            if cfg.l_action > 0 and objective == "tdd" else None)
 
     def losses(emb: dict[str, torch.Tensor], batch: dict, gen: torch.Generator) -> dict[str, torch.Tensor]:
         # on the global batch (gathered; see Dist.gather for the gradients)
         if objective == "entangled":
             return entangled_terms(emb, cfg, dist.gather)
-        return tdd_terms(emb, cfg, gen, dist.gather, batch.get("task_groups"), batch.get("task_cameras"))
+        return tdd_terms(emb, cfg, gen, dist.gather, batch.get("task_groups"), batch.get("task_cameras"),
+                         batch.get("task_actions"))
 
     # the entangled objective never runs the domain branch: DDP must not wait for its gradients
-    step = Step(lambda i: _batch(ds, i, cfg, objective, dist.shard), _Objective(model, objective), losses,
+    step = Step(lambda i: _batch(ds, i, cfg, objective, dist.shard), _Objective(model, objective, head), losses,
                 find_unused_parameters=objective == "entangled")
     identity = {"config": recorded_config(cfg), "objective": objective}
     # checkpoints from before the entangled objective hold no "objective": they are L_TDD runs
-    run = train(cfg, dist, model, step, out / LAST_FILE, identity, resume, on_step, legacy={"objective": "tdd"})
+    # the loop optimises (and checkpoints) the head with the encoder; encoder.pt below holds the encoder alone
+    trained = model if head is None else torch.nn.ModuleDict({"encoder": model, "action_head": head})
+    run = train(cfg, dist, trained, step, out / LAST_FILE, identity, resume, on_step, legacy={"objective": "tdd"})
 
     clips = cfg.task_batch * 4 + (0 if objective == "entangled" else cfg.domain_batch * 8)
     metrics = {
@@ -278,6 +302,7 @@ def _train(cfg: PretrainEncoderConfig, resume: bool, on_step: Callable[[int, dic
         write_text_atomic(reports / "metrics.json", json.dumps(metrics, indent=2) + "\n")
         write_text_atomic(reports / "history.json", json.dumps(run.history) + "\n")
         plot_history(run.history, reports / "loss.png",
-                     {"task": "L_task (InfoNCE)", "dom": "L_dom (InfoNCE)", "dis": "L_dis (SIGReg)"})
+                     {"task": "L_task (InfoNCE)", "dom": "L_dom (InfoNCE)", "dis": "L_dis (SIGReg)",
+                      "view": "L_view", "action": "L_action (MSE)"})
     dist.barrier()
     return metrics
