@@ -41,7 +41,7 @@ def dill(*args: str) -> float:
 def colour_source_tasks() -> list[str]:
     """The colour suite's tasks outside the colour-view protocol (its red and blue targets): the suite
     simulator's other tabletop tasks, which an encoder's source may hold."""
-    from dill_cli.data.collect import COLOUR_VIEW_TASKS
+    from dill_cli.names import COLOUR_VIEW_TASKS
     from dill_cli.sim.suites import get_suite
 
     colour = get_suite("colour")

@@ -32,6 +32,9 @@ SUITE_NAMES: tuple[str, ...] = ("colour", "spatial")
 #: tasks per benchmark suite (both suites have ten) and their groups, the same in both suites
 SUITE_TASK_COUNT: int = 10
 TASK_GROUPS: dict[str, tuple[int, ...]] = {"L": (0, 1, 3, 5, 8), "R": (2, 4, 6, 7, 9)}
+#: the colour-view split's and protocol's tasks (colour suite) by the view side they are trained at: the red
+#: targets (pick_red, point_red) only at left views, the blue ones (pick_blue, point_blue) only at right views
+COLOUR_VIEW_TASKS: dict[str, tuple[int, ...]] = {"left": (0, 5), "right": (2, 7)}
 #: the shortcut protocol's conditions (``dill_cli.eval.protocols``)
 SHORTCUT_CONDITIONS: tuple[str, ...] = ("in_dist", "center_ood", "counter_ood")
 #: the downstream splits of the benchmark suite that a policy is tuned on

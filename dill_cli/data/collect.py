@@ -31,6 +31,7 @@ from typing import Iterable
 
 import numpy as np
 
+from dill_cli.names import COLOUR_VIEW_TASKS
 from dill_cli.config import CollectConfig, recorded_dict
 from dill_cli.errors import ConfigError, DillError
 from dill_cli.parallel import ordered_map
@@ -38,8 +39,6 @@ from dill_cli.sim.recording import EpisodeRecord
 from dill_cli.sim.registry import cached_source, close_cached_sources
 
 SPLITS = ("source", "confounded", "original", "colour_view", "suite_probe")
-#: the colour-view split's tasks (colour suite): the red targets seen only left, the blue only right
-COLOUR_VIEW_TASKS: dict[str, tuple[int, ...]] = {"left": (0, 5), "right": (2, 7)}
 _SPLIT_IDS = {name: i for i, name in enumerate(SPLITS)}
 
 

@@ -30,7 +30,7 @@ the blue ones (pick_blue, point_blue) only at right views (``dill collect --spli
 colour_view``). Conditions ``in_dist`` (red at an azimuth drawn from
 ``evaluate.colour_view.left_range``, blue from ``right_range``) and ``swapped`` (red at
 ``right_azimuth``, blue at ``left_azimuth``; the instruction unchanged). Episode ``e``
-commands :data:`COLOUR_VIEW_TASKS` ``[e % 4]``. The plan's ``view_group`` is the side of its
+commands :data:`COLOUR_VIEW_CYCLE` ``[e % 4]``. The plan's ``view_group`` is the side of its
 view (``"L"``: left, whose training colour is red; ``"R"``: right, blue), so the view's
 colour is :data:`COLOUR_VIEW_COLOURS` of it.
 """
@@ -54,8 +54,9 @@ SHORTCUT_CONDITIONS: tuple[str, ...] = names.SHORTCUT_CONDITIONS
 #: the task groups, the same in both suites (Task-L = {0,1,3,5,8}, Task-R = {2,4,6,7,9})
 GROUPS: dict[str, tuple[int, ...]] = names.TASK_GROUPS
 COLOUR_VIEW_CONDITIONS: tuple[str, ...] = ("in_dist", "swapped")
-#: the colour-view protocol's commanded tasks, cycled (colour suite: pick_red, point_red, pick_blue, point_blue)
-COLOUR_VIEW_TASKS: tuple[int, ...] = (0, 5, 2, 7)
+#: the colour-view protocol's commanded tasks, cycled: the split's left tasks, then its right ones (colour
+#: suite: pick_red, point_red, pick_blue, point_blue)
+COLOUR_VIEW_CYCLE: tuple[int, ...] = names.COLOUR_VIEW_TASKS["left"] + names.COLOUR_VIEW_TASKS["right"]
 #: the colour trained at each view side ("L": the left views, "R": the right views)
 COLOUR_VIEW_COLOURS: dict[str, str] = {"L": "red", "R": "blue"}
 #: the colour-view protocol's own task pairing (red <-> blue, same verb): the view-follower's substitution
@@ -207,7 +208,7 @@ def plan_colour_view(cfg: EvaluateConfig, suite: Suite | None = None) -> list[Ep
     plans = []
     for cond in COLOUR_VIEW_CONDITIONS:
         for e in range(cv.episodes_per_condition):
-            task = COLOUR_VIEW_TASKS[e % len(COLOUR_VIEW_TASKS)]
+            task = COLOUR_VIEW_CYCLE[e % len(COLOUR_VIEW_CYCLE)]
             red = suite.tasks[task].colour == "red"
             if cond == "in_dist":
                 lo, hi = cv.left_range if red else cv.right_range
