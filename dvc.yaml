@@ -48,6 +48,7 @@ stages:
       - dill_cli/names.py
       - dill_cli/parallel.py
       - dill_cli/data/__init__.py
+      - dill_cli/data/action_stats.py
       - dill_cli/data/augment.py
       - dill_cli/data/augment_summary.py
       - dill_cli/data/pairs.py
@@ -88,6 +89,7 @@ stages:
       - dill_cli/losses.py
       - dill_cli/names.py
       - dill_cli/data/__init__.py
+      - dill_cli/data/action_stats.py
       - dill_cli/data/pairs.py
       - dill_cli/data/store.py
       - dill_cli/models
@@ -141,6 +143,7 @@ stages:
         - dill_cli/losses.py
         - dill_cli/names.py
         - dill_cli/data/__init__.py
+        - dill_cli/data/action_stats.py
         - dill_cli/data/pairs.py
         - dill_cli/data/store.py
         - dill_cli/models
@@ -196,6 +199,7 @@ stages:
       - dill_cli/losses.py
       - dill_cli/names.py
       - dill_cli/data/__init__.py
+      - dill_cli/data/action_stats.py
       - dill_cli/data/pairs.py
       - dill_cli/data/store.py
       - dill_cli/models
