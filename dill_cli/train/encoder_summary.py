@@ -33,7 +33,7 @@ def encoder_table(m: dict, objective: str, out_dir: Path, seconds: float) -> Tab
     for col in ("term", "first step", "final (last 20 steps)"):
         table.add_column(col, justify="left" if col == "term" else "right")
     names = {"loss": "L_TDD" if objective == "tdd" else "L (InfoNCE)", "task": "L_task", "dom": "L_dom",
-             "dis": "L_dis (SIGReg)"}
+             "dis": "L_dis (SIGReg)", "view": "L_view", "action": "L_action (MSE)"}
     for key, name in names.items():
         if key in m["final"]:
             table.add_row(name, f"{m['first'].get(key, float('nan')):.4f}", f"{m['final'][key]:.4f}")
