@@ -84,6 +84,7 @@ stages:
       - dill_cli/config
       - dill_cli/console.py
       - dill_cli/devices.py
+      - dill_cli/digest.py
       - dill_cli/errors.py
       - dill_cli/interface.py
       - dill_cli/losses.py
@@ -97,6 +98,7 @@ stages:
       - dill_cli/sim/base.py
       - dill_cli/sim/recording.py
       - dill_cli/train/__init__.py
+      - dill_cli/train/artifact.py
       - dill_cli/train/distributed.py
       - dill_cli/train/encoder.py
       - dill_cli/train/encoder_summary.py
@@ -194,6 +196,7 @@ stages:
       - dill_cli/config
       - dill_cli/console.py
       - dill_cli/devices.py
+      - dill_cli/digest.py
       - dill_cli/errors.py
       - dill_cli/interface.py
       - dill_cli/losses.py
@@ -207,6 +210,7 @@ stages:
       - dill_cli/sim/base.py
       - dill_cli/sim/recording.py
       - dill_cli/train/__init__.py
+      - dill_cli/train/artifact.py
       - dill_cli/train/distributed.py
       - dill_cli/train/encoder.py
       - dill_cli/train/encoder_summary.py

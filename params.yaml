@@ -92,6 +92,8 @@ pretrain_encoder:         # Task-Domain Encoder, L_TDD (paper Eq. 6)
   task_positives: clip    # L_task's positives: clip (paper) | episode | task (beyond the paper: every clip of the pair's episode / task)
   l_view: 0.0             # weight of L_view, the per-camera term on z_task (beyond the paper; needs task_positives episode|task; 0: off)
   l_action: 0.0           # weight of L_action, a read-out of each clip's actions from z_task (beyond the paper; 0: off)
+  artifact_dir: ""        # publish the trained encoder.pt with its provenance.json here ("": no)
+  frozen: ""              # install this published encoder artifact (checked against its provenance) instead of training ("": train)
   model:
     backbone: conv        # conv (from scratch, CPU) | vjepa2 (frozen V-JEPA 2 + LoRA, needs the paper extra)
     d_z: 128

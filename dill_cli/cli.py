@@ -95,7 +95,8 @@ def pretrain_encoder(
 
     Data-parallel on N GPUs or processes: torchrun --nproc-per-node=N -m dill_cli.cli pretrain-encoder ..."""
     from dill_cli.config import load_section
-    from dill_cli.train.encoder import output_dirs, run_pretrain_encoder
+    from dill_cli.train.artifact import run_encoder_stage
+    from dill_cli.train.encoder import output_dirs
     from dill_cli.train.encoder_summary import encoder_progress, encoder_table
 
     cfg = load_section("pretrain_encoder", params, overrides)
@@ -104,7 +105,7 @@ def pretrain_encoder(
     t0 = time.perf_counter()
     with run_lock(out_dir), progress_bar() as progress:
         on_step = encoder_progress(progress, cfg.steps, objective, out_dir, resume)
-        m = run_pretrain_encoder(cfg, resume=resume, on_step=on_step, objective=objective, device=device)
+        m = run_encoder_stage(cfg, resume=resume, on_step=on_step, objective=objective, device=device)
     if main_rank():
         show(encoder_table(m, objective, out_dir, time.perf_counter() - t0))
 

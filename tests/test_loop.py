@@ -170,6 +170,8 @@ def test_loop_options_are_validated_and_recorded_only_when_on():
             expected.pop("task_positives")
             expected.pop("l_view")
             expected.pop("l_action")
+            expected.pop("artifact_dir")
+            expected.pop("frozen")
         if section == "finetune":  # per_split and start_dir: keys the section gained later, at their defaults
             expected.pop("per_split")
             expected.pop("start_dir")

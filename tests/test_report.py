@@ -427,6 +427,20 @@ def test_cost_and_wall_time_tables(full):
     assert _cells(_row(md, "DILL (seed 2)", "Per training seed"))[1:] == ["37.0 s", "70.0 s"]
 
 
+def test_a_study_on_the_frozen_encoder_artifact_leaves_its_build_out_of_the_sum(tmp_path, full):
+    # pretrain_encoder.frozen: the stage installed the committed encoder; its metrics are the artifact's training
+    _, trained = full
+    reports = build_tree(tmp_path / "reports", STUDY)
+    m = json.loads((reports / "encoder" / "metrics.json").read_text())
+    _write(reports / "encoder" / "metrics.json", {**m, "frozen": "artifacts/encoder", "build_wall_s": 2529.1})
+    r = run_report(_cfg(tmp_path, reports), STUDY)
+    row = _cells(_row(r["markdown"], "pretrain-encoder", "## Wall time"))
+    assert row[1] == "installed" and "the frozen encoder of `artifacts/encoder`" in row[2] and "not in the sum" in row[2]
+    wall, before = r["results"]["wall_time"], trained["results"]["wall_time"]
+    assert wall["stages"]["pretrain-encoder"] is None and r["warnings"] == []
+    assert wall["total_seconds"] == pytest.approx(before["total_seconds"] - 300.0)  # 600 x 0.5 s left out
+
+
 @pytest.mark.slow
 def test_cost_table_without_the_benchmark_uses_the_pipeline_records(tmp_path):
     """A plain ``dvc repro`` runs no benchmark: peak memory comes from the tuning metrics, latency from evaluation."""

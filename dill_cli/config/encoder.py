@@ -94,6 +94,12 @@ class PretrainEncoderConfig:
     #: clip's own standardised actions (the common action, the robot's frame: no camera moves it); the
     #: read-out is a training head and is not in encoder.pt (0: none)
     l_action: float = field(default=0.0, metadata=ADDED_LATER)
+    #: where to publish the trained encoder.pt with its provenance.json (``dill_cli.train.artifact``; "": not)
+    artifact_dir: str = field(default="", metadata=ADDED_LATER)
+    #: a published artifact's directory (encoder.pt + provenance.json): the stage installs that frozen
+    #: encoder, checked against its provenance, instead of training one (the keys above are then unused);
+    #: "": train (the entangled objective always trains)
+    frozen: str = field(default="", metadata=ADDED_LATER)
     model: EncoderConfig = field(default_factory=EncoderConfig)
 
     def validate(self) -> None:

@@ -799,6 +799,11 @@ def stage_tables(inputs: Inputs, study_variants: Sequence[str], robustness_varia
             m = inputs.encoder(objective)
             what = DASH if m is None else (f"training loop: {dig(m, 'steps')} steps x "
                                            f"{fmt_float(dig(m, 'seconds_per_step'), 3)} s")
+            if dig(m, "frozen"):  # pretrain_encoder.frozen: the committed artifact, built once, not by this run
+                shared_times[stage] = None
+                rows.append([stage, "installed", f"the frozen encoder of `{dig(m, 'frozen')}` "
+                             f"(pretrained once, not in the sum; its {what})", f"`{source}`"])
+                continue
             add(stage, _encoder_seconds(m), what, source)
         for branch in ("task", "domain"):
             m = inputs.probe(branch)

@@ -30,6 +30,9 @@ def encoder_table(m: dict, objective: str, out_dir: Path, seconds: float) -> Tab
     """The table of :func:`dill_cli.train.encoder.run_pretrain_encoder`'s metrics ``m``, ``seconds`` after the start."""
     table = Table(title=f"dill pretrain-encoder --objective {objective} — {seconds:.0f} s, "
                         f"encoder in {out_dir}/encoder.pt")
+    if m.get("frozen"):  # pretrain_encoder.frozen: installed, not trained; the rows are the artifact's training
+        table.title = (f"dill pretrain-encoder — installed the frozen encoder of {m['frozen']} in "
+                       f"{out_dir}/encoder.pt (pretrained once, {m.get('steps')} steps; its training below)")
     for col in ("term", "first step", "final (last 20 steps)"):
         table.add_column(col, justify="left" if col == "term" else "right")
     names = {"loss": "L_TDD" if objective == "tdd" else "L (InfoNCE)", "task": "L_task", "dom": "L_dom",
